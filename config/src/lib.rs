@@ -1,0 +1,28 @@
+//! teleswarm-config: the scenario schema (serde + TOML), its validation, the embedded default
+//! scenario and the stability check of Theorem 1.
+//!
+//! A scenario is parsed strictly (unknown keys rejected), checked for non-finite numbers, then
+//! validated; the first problem is reported as one [`ConfigError`] naming the file, the key and
+//! what is allowed. Nothing downstream ever sees an invalid scenario.
+
+mod airframe;
+mod delay_trace;
+mod error;
+mod formation;
+mod load;
+mod network;
+mod obstacles;
+mod operator;
+mod scenario;
+pub mod stability;
+mod validate;
+
+pub use airframe::{Airframe, AttitudeLoop};
+pub use delay_trace::{DelayTrace, load_delay_trace};
+pub use error::ConfigError;
+pub use formation::{ControllerVariant, Formation, FormationLaw, Gains, StabilityParams, TopologyMode};
+pub use load::{DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, default_scenario, load_file, load_str};
+pub use network::{DelayProcess, LinkOverride, LinkSpec, LossModel, Network};
+pub use obstacles::{FieldKind, FluxField, ObstacleSpec, Obstacles, PotentialField, ShapeSpec};
+pub use operator::{HandParams, Interpolation, OmniParams, OperatorConfig, StylusScript, Waypoint};
+pub use scenario::{MetricsConfig, Rates, Scenario, UavSpec};

@@ -1,0 +1,91 @@
+//! Per-link network impairments: bounded time-varying delay and loss.
+
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// A bounded, time-varying delay process. Every process redraws its value every `hold_s`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "process", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum DelayProcess {
+    Constant {
+        value_s: f64,
+    },
+    /// The paper's `T = max * rand()` draws (section 5.2), generalised to [min, max].
+    Uniform {
+        min_s: f64,
+        max_s: f64,
+        #[serde(default = "default_hold")]
+        hold_s: f64,
+    },
+    /// Normal(mean, std) truncated to [min, max] by rejection.
+    TruncatedNormal {
+        mean_s: f64,
+        std_s: f64,
+        min_s: f64,
+        max_s: f64,
+        #[serde(default = "default_hold")]
+        hold_s: f64,
+    },
+    /// A recorded delay trace: CSV with header `t_s,delay_s`, held piecewise constant.
+    /// A relative path is relative to the scenario file.
+    Trace {
+        file: PathBuf,
+        /// Replay from the start when the trace ends (otherwise its last value holds).
+        #[serde(default)]
+        repeat: bool,
+    },
+}
+
+fn default_hold() -> f64 {
+    0.01
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum LossModel {
+    None,
+    /// Each message is lost independently with probability `p`.
+    Bernoulli {
+        p: f64,
+    },
+}
+
+fn default_loss() -> LossModel {
+    LossModel::None
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSpec {
+    pub delay: DelayProcess,
+    /// T-bar of Assumption 2: the delay never exceeds it (checked at load).
+    pub delay_bound_s: f64,
+    #[serde(default = "default_loss")]
+    pub loss: LossModel,
+}
+
+/// A per-link override of the class defaults below.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkOverride {
+    /// `operator` or `uav<N>`.
+    pub from: String,
+    pub to: String,
+    pub delay: DelayProcess,
+    pub delay_bound_s: f64,
+    #[serde(default = "default_loss")]
+    pub loss: LossModel,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Network {
+    /// T_m1: operator -> leader.
+    pub master_to_leader: LinkSpec,
+    /// T_1m: leader -> operator.
+    pub leader_to_master: LinkSpec,
+    /// T_ij: every UAV -> UAV link.
+    pub uav_to_uav: LinkSpec,
+    #[serde(default)]
+    pub links: Vec<LinkOverride>,
+}

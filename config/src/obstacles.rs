@@ -1,0 +1,91 @@
+//! Obstacles and the two avoidance fields (eqs 46-47 as corrected in ERRATA, and Khatib's).
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FieldKind {
+    /// Coulomb-like field of charge spread over every obstacle's surface.
+    Flux,
+    /// Khatib's artificial potential field, the baseline.
+    Potential,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FluxField {
+    /// k_obs in eq. (47), N m^2 per unit of flux.
+    pub k_obs: f64,
+    /// Spacing of the surface charges sampled on every obstacle.
+    pub charge_spacing_m: f64,
+    /// Plummer softening of each surface charge, so the field stays finite at the surface.
+    pub softening_m: f64,
+}
+
+impl Default for FluxField {
+    fn default() -> Self {
+        FluxField { k_obs: 60.0, charge_spacing_m: 0.25, softening_m: 0.25 }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PotentialField {
+    /// eta in U = eta/2 (1/rho - 1/rho_0)^2, N m^2.
+    pub eta: f64,
+    /// rho_0: the field vanishes farther than this from an obstacle.
+    pub influence_m: f64,
+}
+
+impl Default for PotentialField {
+    fn default() -> Self {
+        PotentialField { eta: 1.0, influence_m: 2.0 }
+    }
+}
+
+/// One primitive of an obstacle, placed in the world frame. Cylinders stand vertical (z axis).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "shape", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ShapeSpec {
+    Cuboid { center_m: [f64; 3], half_extents_m: [f64; 3] },
+    Cylinder { center_m: [f64; 3], radius_m: f64, half_height_m: f64 },
+    Ball { center_m: [f64; 3], radius_m: f64 },
+}
+
+/// An obstacle: one primitive, or a compound of several.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleSpec {
+    pub name: String,
+    /// W_o in eq. (46): the flux through any closed surface around this obstacle.
+    #[serde(default = "default_flux")]
+    pub flux: f64,
+    pub parts: Vec<ShapeSpec>,
+}
+
+fn default_flux() -> f64 {
+    1.0
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Obstacles {
+    pub field: FieldKind,
+    #[serde(default)]
+    pub flux_field: FluxField,
+    #[serde(default)]
+    pub potential_field: PotentialField,
+    #[serde(default)]
+    pub list: Vec<ObstacleSpec>,
+}
+
+impl Default for Obstacles {
+    fn default() -> Self {
+        Obstacles {
+            field: FieldKind::Flux,
+            flux_field: FluxField::default(),
+            potential_field: PotentialField::default(),
+            list: Vec::new(),
+        }
+    }
+}

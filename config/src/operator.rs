@@ -1,0 +1,104 @@
+//! The operator peer: PHANTOM Omni model (Appendix A), scripted hand, stylus script.
+
+use serde::{Deserialize, Serialize};
+
+/// PHANTOM Omni constants of Appendix A (eqs 51, 57, 60, 61) and joint limits.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OmniParams {
+    /// L1, L2 of eq. (51).
+    pub link_lengths_m: [f64; 2],
+    /// k_y, k_z of eq. (51): offset from the first joint to the device origin.
+    pub offsets_m: [f64; 2],
+    /// k1..k7 of eq. (61), kg m^2.
+    pub inertia_k: [f64; 7],
+    /// k8..k10 of eq. (61), N m.
+    pub gravity_k: [f64; 3],
+    /// Lower joint limits theta_1..3.
+    pub joint_min_rad: [f64; 3],
+    pub joint_max_rad: [f64; 3],
+    /// |theta_2 - theta_3| stays below this: M(theta) loses positive definiteness near 68 deg (ERRATA).
+    pub max_joint_difference_rad: f64,
+    /// Viscous friction at each joint, N m s/rad.
+    pub joint_damping_n_m_s: [f64; 3],
+    /// Joint angles at the workspace centre, where q_m = 0.
+    pub home_joint_rad: [f64; 3],
+}
+
+impl Default for OmniParams {
+    fn default() -> Self {
+        OmniParams {
+            link_lengths_m: [0.13335, 0.13335],
+            offsets_m: [0.02335, -0.16835],
+            inertia_k: [1.798e-3, 0.865e-3, 0.487e-3, 2.767e-3, 0.309e-3, 2.526e-3, 0.653e-3],
+            gravity_k: [0.164, 0.094, 0.117],
+            joint_min_rad: [-1.0, -0.2, -0.4],
+            joint_max_rad: [1.0, 1.4, 1.4],
+            max_joint_difference_rad: 1.05,
+            joint_damping_n_m_s: [2.0e-3, 2.0e-3, 2.0e-3],
+            home_joint_rad: [0.0, 0.35, 0.55],
+        }
+    }
+}
+
+/// The scripted human: a spring-damper pulling the stylus toward the scripted point.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HandParams {
+    pub stiffness_n_m: f64,
+    pub damping_n_s_m: f64,
+    /// A hand pushes no harder than this.
+    pub max_force_n: f64,
+}
+
+impl Default for HandParams {
+    fn default() -> Self {
+        HandParams { stiffness_n_m: 250.0, damping_n_s_m: 6.0, max_force_n: 10.0 }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Interpolation {
+    Linear,
+    /// Quintic (minimum-jerk) blend between waypoints: zero velocity and acceleration at each.
+    MinJerk,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Waypoint {
+    pub t_s: f64,
+    /// Stylus position relative to the workspace centre (q_m), m.
+    pub position_m: [f64; 3],
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StylusScript {
+    #[serde(default = "default_interpolation")]
+    pub interpolation: Interpolation,
+    /// Strictly increasing times; the stylus holds the last point afterwards.
+    pub waypoints: Vec<Waypoint>,
+}
+
+fn default_interpolation() -> Interpolation {
+    Interpolation::MinJerk
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorConfig {
+    #[serde(default)]
+    pub device: OmniParams,
+    #[serde(default)]
+    pub hand: HandParams,
+    /// Half-size of the usable stylus workspace around the centre (section 5.1: 160 x 120 x 70 mm).
+    #[serde(default = "default_workspace")]
+    pub workspace_half_m: [f64; 3],
+    pub script: StylusScript,
+}
+
+fn default_workspace() -> [f64; 3] {
+    [0.08, 0.06, 0.035]
+}

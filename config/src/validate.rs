@@ -1,0 +1,322 @@
+//! Semantic checks after parsing. The first failure is returned as (key, what is allowed).
+
+use crate::{DelayProcess, LinkSpec, LossModel, Scenario, ShapeSpec, load_delay_trace};
+use std::collections::BTreeSet;
+
+type Check = Result<(), (String, String)>;
+
+fn fail(key: impl Into<String>, problem: impl Into<String>) -> Check {
+    Err((key.into(), problem.into()))
+}
+
+fn positive(key: &str, v: f64) -> Check {
+    if v > 0.0 { Ok(()) } else { fail(key, format!("must be > 0 (got {v})")) }
+}
+
+fn non_negative(key: &str, v: f64) -> Check {
+    if v >= 0.0 { Ok(()) } else { fail(key, format!("must be >= 0 (got {v})")) }
+}
+
+fn positive3(key: &str, v: [f64; 3]) -> Check {
+    for (i, x) in v.iter().enumerate() {
+        positive(&format!("{key}[{i}]"), *x)?;
+    }
+    Ok(())
+}
+
+pub fn validate(s: &Scenario) -> Check {
+    positive("duration_s", s.duration_s)?;
+    rates(s)?;
+    airframe(s)?;
+    uavs_and_formation(s)?;
+    gains(s)?;
+    obstacles(s)?;
+    operator(s)?;
+    network(s)?;
+    let m = &s.metrics;
+    if m.pass_axis.iter().all(|&x| x == 0.0) {
+        return fail("metrics.pass_axis", "must be a non-zero direction");
+    }
+    if !(m.final_hover_s > 0.0 && m.final_hover_s <= s.duration_s) {
+        return fail("metrics.final_hover_s", format!("must be in (0, duration_s = {}]", s.duration_s));
+    }
+    Ok(())
+}
+
+fn rates(s: &Scenario) -> Check {
+    let t = &s.time;
+    if t.physics_step_ms == 0 || 1000 % t.physics_step_ms != 0 {
+        return fail("time.physics_step_ms", "must be a whole divisor of 1000 ms (1, 2, 4, 5, 10, ...)");
+    }
+    let physics = t.physics_rate_hz();
+    for (key, r) in [
+        ("time.control_rate_hz", t.control_rate_hz),
+        ("time.command_rate_hz", t.command_rate_hz),
+        ("time.feedback_rate_hz", t.feedback_rate_hz),
+        ("time.haptic_rate_hz", t.haptic_rate_hz),
+        ("time.trace_rate_hz", t.trace_rate_hz),
+    ] {
+        if r == 0 || r > physics {
+            return fail(key, format!("must be in 1..={physics} Hz (the physics rate)"));
+        }
+    }
+    Ok(())
+}
+
+fn airframe(s: &Scenario) -> Check {
+    let a = &s.airframe;
+    positive("airframe.mass_kg", a.mass_kg)?;
+    positive3("airframe.inertia_kg_m2", a.inertia_kg_m2)?;
+    positive("airframe.arm_length_m", a.arm_length_m)?;
+    positive("airframe.thrust_coeff_n_s2", a.thrust_coeff_n_s2)?;
+    positive("airframe.drag_torque_coeff_n_m_s2", a.drag_torque_coeff_n_m_s2)?;
+    positive("airframe.motor_time_constant_s", a.motor_time_constant_s)?;
+    non_negative("airframe.rotor_speed_min_rad_s", a.rotor_speed_min_rad_s)?;
+    if a.rotor_speed_max_rad_s <= a.rotor_speed_min_rad_s {
+        return fail("airframe.rotor_speed_max_rad_s", "must exceed airframe.rotor_speed_min_rad_s");
+    }
+    for (i, c) in a.linear_drag_n_s_m.iter().enumerate() {
+        non_negative(&format!("airframe.linear_drag_n_s_m[{i}]"), *c)?;
+    }
+    positive("airframe.gravity_m_s2", a.gravity_m_s2)?;
+    let max_thrust = 4.0 * a.thrust_coeff_n_s2 * a.rotor_speed_max_rad_s.powi(2);
+    if max_thrust < 1.2 * a.mass_kg * a.gravity_m_s2 {
+        return fail(
+            "airframe.rotor_speed_max_rad_s",
+            format!("the rotors give at most {max_thrust:.2} N; at least 1.2 x the weight is needed"),
+        );
+    }
+    let att = &s.attitude;
+    positive("attitude.roll_pitch_bandwidth_rad_s", att.roll_pitch_bandwidth_rad_s)?;
+    positive("attitude.yaw_bandwidth_rad_s", att.yaw_bandwidth_rad_s)?;
+    positive("attitude.damping_ratio", att.damping_ratio)?;
+    if !(att.max_tilt_rad > 0.0 && att.max_tilt_rad < std::f64::consts::FRAC_PI_2) {
+        return fail("attitude.max_tilt_rad", "must be in (0, pi/2)");
+    }
+    Ok(())
+}
+
+fn uavs_and_formation(s: &Scenario) -> Check {
+    let n = s.uavs.len();
+    if n < 2 {
+        return fail("uavs", format!("a formation needs at least 2 UAVs (got {n})"));
+    }
+    let mut seen = BTreeSet::new();
+    for (i, u) in s.uavs.iter().enumerate() {
+        if !seen.insert(u.id) {
+            return fail(format!("uavs[{i}].id"), format!("duplicate UAV id {}; ids must be 1..={n}, each once", u.id));
+        }
+    }
+    for id in 1..=n as u16 {
+        if !seen.contains(&id) {
+            return fail("uavs", format!("UAV id {id} is missing; ids must be 1..={n}, each once"));
+        }
+    }
+    if !seen.contains(&s.formation.leader) {
+        return fail("formation.leader", format!("must be one of the UAV ids 1..={n}"));
+    }
+    let m = s.formation.template_m.len();
+    if m != n {
+        return fail("formation.template_m", format!("has {m} positions; it needs one per UAV ({n})"));
+    }
+    for i in 0..n {
+        for j in 0..i {
+            let (a, b) = (s.formation.template_m[i], s.formation.template_m[j]);
+            let d2: f64 = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum();
+            if d2 < 1e-6 {
+                return fail(
+                    format!("formation.template_m[{i}]"),
+                    format!("coincides with template_m[{j}]; positions must be distinct"),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn gains(s: &Scenario) -> Check {
+    let g = &s.gains;
+    for (k, v) in [
+        ("gains.k_n", g.k_n),
+        ("gains.k_s", g.k_s),
+        ("gains.k_m", g.k_m),
+        ("gains.k_v", g.k_v),
+        ("gains.k_c", g.k_c),
+        ("gains.k_d", g.k_d),
+        ("gains.alpha_m", g.alpha_m),
+        ("gains.alpha_s", g.alpha_s),
+        ("gains.beta", g.beta),
+        ("gains.max_feedback_force_n", g.max_feedback_force_n),
+        ("stability.p", s.stability.p),
+        ("stability.q", s.stability.q),
+        ("stability.delta", s.stability.delta),
+        ("stability.epsilon", s.stability.epsilon),
+    ] {
+        positive(k, v)?;
+    }
+    Ok(())
+}
+
+fn obstacles(s: &Scenario) -> Check {
+    let o = &s.obstacles;
+    positive("obstacles.flux_field.k_obs", o.flux_field.k_obs)?;
+    positive("obstacles.flux_field.charge_spacing_m", o.flux_field.charge_spacing_m)?;
+    positive("obstacles.flux_field.softening_m", o.flux_field.softening_m)?;
+    positive("obstacles.potential_field.eta", o.potential_field.eta)?;
+    positive("obstacles.potential_field.influence_m", o.potential_field.influence_m)?;
+    let mut names = BTreeSet::new();
+    for (i, ob) in o.list.iter().enumerate() {
+        let key = format!("obstacles.list[{i}]");
+        if !names.insert(ob.name.as_str()) {
+            return fail(format!("{key}.name"), format!("duplicate obstacle name `{}`", ob.name));
+        }
+        positive(&format!("{key}.flux"), ob.flux)?;
+        if ob.parts.is_empty() {
+            return fail(format!("{key}.parts"), "an obstacle needs at least one part");
+        }
+        for (j, p) in ob.parts.iter().enumerate() {
+            let pk = format!("{key}.parts[{j}]");
+            match p {
+                ShapeSpec::Cuboid { half_extents_m, .. } => {
+                    positive3(&format!("{pk}.half_extents_m"), *half_extents_m)?
+                }
+                ShapeSpec::Cylinder { radius_m, half_height_m, .. } => {
+                    positive(&format!("{pk}.radius_m"), *radius_m)?;
+                    positive(&format!("{pk}.half_height_m"), *half_height_m)?;
+                }
+                ShapeSpec::Ball { radius_m, .. } => positive(&format!("{pk}.radius_m"), *radius_m)?,
+            }
+        }
+    }
+    Ok(())
+}
+
+fn operator(s: &Scenario) -> Check {
+    let op = &s.operator;
+    positive("operator.hand.stiffness_n_m", op.hand.stiffness_n_m)?;
+    non_negative("operator.hand.damping_n_s_m", op.hand.damping_n_s_m)?;
+    positive("operator.hand.max_force_n", op.hand.max_force_n)?;
+    positive3("operator.workspace_half_m", op.workspace_half_m)?;
+    let d = &op.device;
+    positive("operator.device.link_lengths_m[0]", d.link_lengths_m[0])?;
+    positive("operator.device.link_lengths_m[1]", d.link_lengths_m[1])?;
+    for (i, k) in d.inertia_k.iter().enumerate() {
+        positive(&format!("operator.device.inertia_k[{i}]"), *k)?;
+    }
+    for i in 0..3 {
+        if d.joint_min_rad[i] >= d.joint_max_rad[i] {
+            return fail(format!("operator.device.joint_max_rad[{i}]"), "must exceed joint_min_rad");
+        }
+        if !(d.joint_min_rad[i]..=d.joint_max_rad[i]).contains(&d.home_joint_rad[i]) {
+            return fail(format!("operator.device.home_joint_rad[{i}]"), "must lie within the joint limits");
+        }
+        non_negative(&format!("operator.device.joint_damping_n_m_s[{i}]"), d.joint_damping_n_m_s[i])?;
+    }
+    positive("operator.device.max_joint_difference_rad", d.max_joint_difference_rad)?;
+    if (d.home_joint_rad[1] - d.home_joint_rad[2]).abs() >= d.max_joint_difference_rad {
+        return fail("operator.device.home_joint_rad", "|theta_2 - theta_3| must stay below max_joint_difference_rad");
+    }
+    let w = &op.script.waypoints;
+    if w.is_empty() {
+        return fail("operator.script.waypoints", "needs at least one waypoint");
+    }
+    for (i, p) in w.iter().enumerate() {
+        let key = format!("operator.script.waypoints[{i}]");
+        non_negative(&format!("{key}.t_s"), p.t_s)?;
+        if i > 0 && p.t_s <= w[i - 1].t_s {
+            return fail(format!("{key}.t_s"), "waypoint times must be strictly increasing");
+        }
+        for k in 0..3 {
+            let lim = op.workspace_half_m[k];
+            if p.position_m[k].abs() > lim {
+                return fail(
+                    format!("{key}.position_m[{k}]"),
+                    format!("must lie within the stylus workspace, |x| <= {lim} m (operator.workspace_half_m)"),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn network(s: &Scenario) -> Check {
+    let n = &s.network;
+    link("network.master_to_leader", &n.master_to_leader)?;
+    link("network.leader_to_master", &n.leader_to_master)?;
+    link("network.uav_to_uav", &n.uav_to_uav)?;
+    let ids = s.uav_ids();
+    let leader = format!("uav{}", s.formation.leader);
+    let mut seen = BTreeSet::new();
+    for (i, l) in n.links.iter().enumerate() {
+        let key = format!("network.links[{i}]");
+        let peer_ok = |p: &str| p == "operator" || ids.iter().any(|id| format!("uav{id}") == p);
+        for (field, v) in [("from", &l.from), ("to", &l.to)] {
+            if !peer_ok(v) {
+                return fail(
+                    format!("{key}.{field}"),
+                    format!("`{v}` is not a peer: expected `operator` or `uav1`..`uav{}`", ids.len()),
+                );
+            }
+        }
+        let op_link = l.from == "operator" || l.to == "operator";
+        if l.from == l.to || (op_link && l.from != leader && l.to != leader) {
+            return fail(
+                key,
+                format!("`{}` -> `{}` is not a link: links join two UAVs, or the operator and {leader}", l.from, l.to),
+            );
+        }
+        if !seen.insert((l.from.as_str(), l.to.as_str())) {
+            return fail(key, format!("`{}` -> `{}` is overridden twice", l.from, l.to));
+        }
+        link(&key, &LinkSpec { delay: l.delay.clone(), delay_bound_s: l.delay_bound_s, loss: l.loss.clone() })?;
+    }
+    Ok(())
+}
+
+fn link(key: &str, l: &LinkSpec) -> Check {
+    let bound_key = format!("{key}.delay_bound_s");
+    non_negative(&bound_key, l.delay_bound_s)?;
+    let b = l.delay_bound_s;
+    let dk = format!("{key}.delay");
+    let exceeds = |what: &str, v: f64| {
+        fail(
+            format!("{dk}.{what}"),
+            format!("the delay can reach {v} s, above {bound_key} = {b} s; it must stay within the bound"),
+        )
+    };
+    match &l.delay {
+        DelayProcess::Constant { value_s } => {
+            non_negative(&format!("{dk}.value_s"), *value_s)?;
+            if *value_s > b {
+                return exceeds("value_s", *value_s);
+            }
+        }
+        DelayProcess::Uniform { min_s, max_s, hold_s } | DelayProcess::TruncatedNormal { min_s, max_s, hold_s, .. } => {
+            non_negative(&format!("{dk}.min_s"), *min_s)?;
+            if max_s < min_s {
+                return fail(format!("{dk}.max_s"), format!("must be >= min_s = {min_s}"));
+            }
+            if *max_s > b {
+                return exceeds("max_s", *max_s);
+            }
+            positive(&format!("{dk}.hold_s"), *hold_s)?;
+            if let DelayProcess::TruncatedNormal { std_s, .. } = &l.delay {
+                positive(&format!("{dk}.std_s"), *std_s)?;
+            }
+        }
+        DelayProcess::Trace { file, .. } => {
+            let trace = load_delay_trace(file).map_err(|e| (format!("{dk}.file"), e))?;
+            let max = trace.max_delay_s();
+            if max > b {
+                return exceeds("file", max);
+            }
+        }
+    }
+    match &l.loss {
+        LossModel::None => Ok(()),
+        LossModel::Bernoulli { p } if (0.0..=1.0).contains(p) => Ok(()),
+        LossModel::Bernoulli { p } => {
+            fail(format!("{key}.loss.p"), format!("a probability must be in [0, 1] (got {p})"))
+        }
+    }
+}

@@ -1,0 +1,67 @@
+//! What peers say to each other (envelopes) and what they show to recorders (observations).
+
+use crate::{PeerId, SimTime};
+use serde::{Deserialize, Serialize};
+
+/// Bumped whenever a body's layout changes; a receiver drops other versions.
+pub const PROTOCOL_VERSION: u8 = 1;
+
+/// One message on one directed link.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Envelope {
+    pub version: u8,
+    pub run_id: u64,
+    pub src: PeerId,
+    /// Per-source sequence number, starting at 0.
+    pub seq: u64,
+    pub sent_at: SimTime,
+    pub body: Body,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Body {
+    UavState(UavState),
+    MasterCommand(MasterCommand),
+    LeaderFeedback(LeaderFeedback),
+}
+
+/// A UAV's broadcast state, sampled at the control instant it was sent.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UavState {
+    pub id: u16,
+    pub position_m: [f64; 3],
+    pub velocity_m_s: [f64; 3],
+    /// The sender's estimate of the formation's reference velocity (the leader's commanded
+    /// velocity r_s, relayed down the graph); used by the default controller's damping.
+    pub reference_velocity_m_s: [f64; 3],
+}
+
+/// Operator -> leader: the stylus position q_m (eq. 14 uses it, not its velocity).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MasterCommand {
+    pub stylus_position_m: [f64; 3],
+}
+
+/// Leader -> operator: the leader's velocity v_1, fed back through eq. (18).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LeaderFeedback {
+    pub velocity_m_s: [f64; 3],
+}
+
+/// Ground truth that a peer exposes to recorders and metrics; never impaired by netem.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Observation {
+    Uav {
+        id: u16,
+        position_m: [f64; 3],
+        velocity_m_s: [f64; 3],
+        /// The leader only: the commanded velocity r_s = k_n q_m(t - T_m1) it is tracking.
+        commanded_velocity_m_s: Option<[f64; 3]>,
+    },
+    Operator {
+        stylus_position_m: [f64; 3],
+        /// f_m after saturation: the force the device applies to the hand.
+        feedback_force_n: [f64; 3],
+        hand_force_n: [f64; 3],
+    },
+}

@@ -1,0 +1,37 @@
+//! The one behaviour that every driver runs.
+
+use crate::{Body, Envelope, Observation, PeerId, SimTime};
+
+/// A message a peer sends at the current tick; the driver stamps it into an [`Envelope`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outgoing {
+    pub dst: PeerId,
+    pub body: Body,
+}
+
+/// Something a peer wants recorded in `events.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PeerEvent {
+    pub time: SimTime,
+    pub kind: &'static str,
+    pub detail: String,
+}
+
+/// A deterministic state machine: no sockets, threads, clocks or global randomness inside.
+///
+/// The driver calls [`Peer::step`] at every physics tick t = k h, in increasing order, with the
+/// envelopes whose due time is in (t - h, t], ordered by (due time, source, sequence). The peer
+/// advances its state from the previous tick to `now`, takes in the deliveries, and pushes what it
+/// sends at `now` into `out`.
+pub trait Peer {
+    fn id(&self) -> PeerId;
+    fn step(&mut self, now: SimTime, inbox: &[Envelope], out: &mut Vec<Outgoing>);
+    /// Ground truth at the last tick.
+    fn observe(&self) -> Observation;
+    /// Column names of this peer's trace (the first column, `t_s`, is added by the driver).
+    fn trace_columns(&self) -> Vec<String>;
+    /// One trace row, in the order of [`Peer::trace_columns`].
+    fn trace_row(&self, row: &mut Vec<f64>);
+    /// Events raised since the last call.
+    fn drain_events(&mut self, _events: &mut Vec<PeerEvent>) {}
+}
