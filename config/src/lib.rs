@@ -21,7 +21,9 @@ pub use airframe::{Airframe, AttitudeLoop};
 pub use delay_trace::{DelayTrace, load_delay_trace};
 pub use error::ConfigError;
 pub use formation::{ControllerVariant, Formation, FormationLaw, Gains, StabilityParams, TopologyMode};
-pub use load::{DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, default_scenario, load_file, load_str};
+pub use load::{
+    DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, default_scenario, load_file, load_file_with, load_str, load_str_with,
+};
 pub use network::{DelayProcess, LinkOverride, LinkSpec, LossModel, Network};
 pub use obstacles::{FieldKind, FluxField, ObstacleSpec, Obstacles, PotentialField, ShapeSpec};
 pub use operator::{HandParams, Interpolation, OmniParams, OperatorConfig, StylusScript, Waypoint};

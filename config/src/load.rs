@@ -14,6 +14,11 @@ pub fn default_scenario() -> Scenario {
 }
 
 pub fn load_file(path: &Path) -> Result<Scenario, ConfigError> {
+    load_file_with(path, &[])
+}
+
+/// Like [`load_file`], with `KEY=VALUE` overrides applied before validation (see [`load_str_with`]).
+pub fn load_file_with(path: &Path, overrides: &[String]) -> Result<Scenario, ConfigError> {
     let label = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
         file: label.clone(),
@@ -21,14 +26,29 @@ pub fn load_file(path: &Path) -> Result<Scenario, ConfigError> {
         problem: format!("cannot read the scenario: {e}"),
     })?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
-    load_str(&text, &label, &base)
+    load_str_with(&text, &label, &base, overrides)
 }
 
 /// Parses and validates scenario text; `base_dir` resolves relative trace files, which are
 /// made absolute so that the resolved scenario stays valid wherever it is written.
 pub fn load_str(text: &str, file: &str, base_dir: &Path) -> Result<Scenario, ConfigError> {
+    load_str_with(text, file, base_dir, &[])
+}
+
+/// Parses scenario text with `KEY=VALUE` overrides (`gains.k_c=0.3`, `obstacles.field=potential`,
+/// `uavs[2].initial_position_m=[0,0,1]`). VALUE is read as a TOML value, or as a string if it is
+/// not one. The overridden scenario is validated like any other.
+pub fn load_str_with(text: &str, file: &str, base_dir: &Path, overrides: &[String]) -> Result<Scenario, ConfigError> {
     let err = |key: String, problem: String| ConfigError { file: file.to_string(), key, problem };
-    let value: toml::Table = text.parse().map_err(|e: toml::de::Error| err(String::new(), one_line(&e.to_string())))?;
+    let mut value: toml::Table =
+        text.parse().map_err(|e: toml::de::Error| err(String::new(), one_line(&e.to_string())))?;
+    for o in overrides {
+        apply_override(&mut value, o).map_err(|(key, problem)| ConfigError {
+            file: format!("{file} (--set {o})"),
+            key,
+            problem,
+        })?;
+    }
     if let Some(key) = first_non_finite(&toml::Value::Table(value.clone()), String::new()) {
         return Err(err(key, "numbers must be finite (nan and inf are not allowed)".into()));
     }
@@ -70,4 +90,54 @@ fn resolve_paths(s: &mut Scenario, base: &Path) {
             }
         }
     }
+}
+
+fn apply_override(root: &mut toml::Table, assignment: &str) -> Result<(), (String, String)> {
+    let (key, raw) = assignment
+        .split_once('=')
+        .ok_or_else(|| (assignment.to_string(), "an override is KEY=VALUE, e.g. gains.k_c=0.3".to_string()))?;
+    let key = key.trim();
+    let new: toml::Value = format!("v = {}", raw.trim())
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.trim().to_string()));
+    let mut parts = key.split('.').peekable();
+    let mut table = root;
+    while let Some(part) = parts.next() {
+        let (name, index) = match part.split_once('[') {
+            Some((n, rest)) => {
+                let i = rest.strip_suffix(']').and_then(|i| i.parse::<usize>().ok());
+                (n, Some(i.ok_or_else(|| (key.to_string(), format!("`{part}`: an index is written name[N]")))?))
+            }
+            None => (part, None),
+        };
+        let last = parts.peek().is_none();
+        let missing = || (key.to_string(), format!("`{name}` does not exist in the scenario"));
+        match (index, last) {
+            (None, true) => {
+                table.insert(name.to_string(), new);
+                return Ok(());
+            }
+            (None, false) => {
+                table = table
+                    .entry(name.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                    .as_table_mut()
+                    .ok_or_else(|| (key.to_string(), format!("`{name}` is not a table")))?;
+            }
+            (Some(i), _) => {
+                let arr = table.get_mut(name).and_then(|v| v.as_array_mut()).ok_or_else(missing)?;
+                let len = arr.len();
+                let slot = arr.get_mut(i).ok_or_else(|| (key.to_string(), format!("`{name}` has {len} entries")))?;
+                if last {
+                    *slot = new;
+                    return Ok(());
+                }
+                table =
+                    slot.as_table_mut().ok_or_else(|| (key.to_string(), format!("`{name}[{i}]` is not a table")))?;
+            }
+        }
+    }
+    Ok(())
 }

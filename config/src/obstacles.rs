@@ -35,11 +35,14 @@ pub struct PotentialField {
     pub eta: f64,
     /// rho_0: the field vanishes farther than this from an obstacle.
     pub influence_m: f64,
+    /// Below this clearance (and inside an obstacle) the force keeps its magnitude at this clearance,
+    /// so that it stays finite where 1/rho^2 would diverge. Must lie in (0, influence_m).
+    pub min_clearance_m: f64,
 }
 
 impl Default for PotentialField {
     fn default() -> Self {
-        PotentialField { eta: 1.0, influence_m: 2.0 }
+        PotentialField { eta: 1.0, influence_m: 2.0, min_clearance_m: 0.1 }
     }
 }
 

@@ -164,6 +164,13 @@ fn obstacles(s: &Scenario) -> Check {
     positive("obstacles.flux_field.softening_m", o.flux_field.softening_m)?;
     positive("obstacles.potential_field.eta", o.potential_field.eta)?;
     positive("obstacles.potential_field.influence_m", o.potential_field.influence_m)?;
+    positive("obstacles.potential_field.min_clearance_m", o.potential_field.min_clearance_m)?;
+    if o.potential_field.min_clearance_m >= o.potential_field.influence_m {
+        return fail(
+            "obstacles.potential_field.min_clearance_m",
+            format!("must be below influence_m = {}", o.potential_field.influence_m),
+        );
+    }
     let mut names = BTreeSet::new();
     for (i, ob) in o.list.iter().enumerate() {
         let key = format!("obstacles.list[{i}]");

@@ -1,0 +1,164 @@
+//! Every bad input the scenario loader must refuse gets one message that names the file, the key
+//! and what is allowed; good input round-trips through the resolved form.
+
+use std::path::Path;
+use teleswarm_config::{DEFAULT_SCENARIO_TOML, default_scenario, load_file, load_str};
+
+/// Loads the default scenario with `from` replaced by `to` (exactly once) and returns the error.
+fn error_after(from: &str, to: &str) -> String {
+    assert_eq!(DEFAULT_SCENARIO_TOML.matches(from).count(), 1, "`{from}` must occur once in paper.toml");
+    let text = DEFAULT_SCENARIO_TOML.replacen(from, to, 1);
+    match load_str(&text, "bad.toml", Path::new(".")) {
+        Ok(_) => panic!("accepted a scenario with `{from}` -> `{to}`"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn assert_mentions(msg: &str, parts: &[&str]) {
+    assert!(msg.starts_with("bad.toml: "), "message does not name the file: {msg}");
+    assert_eq!(msg.lines().count(), 1, "one message, one line: {msg}");
+    for p in parts {
+        assert!(msg.contains(p), "message `{msg}` lacks `{p}`");
+    }
+}
+
+#[test]
+fn the_embedded_default_is_the_paper_file_and_is_valid() {
+    let on_disk = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/paper.toml")).unwrap();
+    assert_eq!(on_disk, DEFAULT_SCENARIO_TOML);
+    let s = default_scenario();
+    assert_eq!(s.uavs.len(), 5);
+    assert_eq!(s.formation.template_m.len(), 5);
+}
+
+#[test]
+fn the_resolved_scenario_round_trips_with_every_default_written() {
+    let s = default_scenario();
+    let resolved = s.to_toml();
+    for key in ["physics_step_ms", "inertia_kg_m2", "roll_pitch_bandwidth_rad_s", "link_lengths_m", "final_hover_s"] {
+        assert!(resolved.contains(key), "resolved scenario lacks the default `{key}`");
+    }
+    assert_eq!(load_str(&resolved, "resolved.toml", Path::new(".")).unwrap(), s);
+}
+
+#[test]
+fn the_pyramid_matches_the_papers_distance_matrix() {
+    let s = default_scenario();
+    let six = 6f64.sqrt();
+    for j in 2..=5 {
+        assert!((s.desired_distance(1, j) - six).abs() < 1e-12);
+    }
+    assert!((s.desired_distance(2, 3) - 2.0 * 2f64.sqrt()).abs() < 1e-12);
+    assert!((s.desired_distance(4, 5) - 2.0 * 2f64.sqrt()).abs() < 1e-12);
+    for (i, j) in [(2, 4), (2, 5), (3, 4), (3, 5)] {
+        assert!((s.desired_distance(i, j) - 2.0).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn unknown_key() {
+    let m = error_after("k_v = 0.5 ", "k_vv = 0.5 ");
+    assert_mentions(&m, &["gains.k_vv", "unknown field", "k_v"]);
+}
+
+#[test]
+fn unknown_key_inside_a_tagged_delay_process() {
+    let m = error_after("max_s = 0.3, hold_s", "max_s = 0.3, jitter_s = 1.0, hold_s");
+    assert_mentions(&m, &["network.master_to_leader.delay", "jitter_s"]);
+}
+
+#[test]
+fn wrong_type() {
+    let m = error_after("k_c = 0.2", "k_c = \"stiff\"");
+    assert_mentions(&m, &["gains.k_c", "expected f64"]);
+}
+
+#[test]
+fn nan_and_infinity() {
+    assert_mentions(&error_after("k_c = 0.2", "k_c = nan"), &["gains.k_c", "finite"]);
+    assert_mentions(&error_after("duration_s = 170.0", "duration_s = inf"), &["duration_s", "finite"]);
+    let m = error_after("initial_position_m = [0.0, 5.0, 0.0]", "initial_position_m = [0.0, -inf, 0.0]");
+    assert_mentions(&m, &["uavs[3].initial_position_m[1]", "finite"]);
+}
+
+#[test]
+fn negative_delay_bound() {
+    let m = error_after("delay_bound_s = 0.7", "delay_bound_s = -0.7");
+    assert_mentions(&m, &["network.master_to_leader.delay_bound_s", ">= 0"]);
+}
+
+#[test]
+fn missing_delay_bound() {
+    let m = error_after("delay_bound_s = 0.7\n", "\n");
+    assert_mentions(&m, &["network.master_to_leader", "missing field `delay_bound_s`"]);
+}
+
+#[test]
+fn delay_process_that_can_exceed_its_bound() {
+    let m = error_after("max_s = 0.3", "max_s = 0.9");
+    assert_mentions(&m, &["network.master_to_leader.delay.max_s", "0.9", "delay_bound_s = 0.7"]);
+    let m = error_after(
+        "delay = { process = \"uniform\", min_s = 0.0, max_s = 0.3, hold_s = 0.01 }",
+        "delay = { process = \"constant\", value_s = 1.0 }",
+    );
+    assert_mentions(&m, &["network.master_to_leader.delay.value_s", "within the bound"]);
+}
+
+#[test]
+fn delay_trace_that_exceeds_its_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("d.csv"), "t_s,delay_s\n0.0,0.1\n1.0,0.9\n").unwrap();
+    let text = DEFAULT_SCENARIO_TOML.replacen(
+        "delay = { process = \"uniform\", min_s = 0.0, max_s = 0.3, hold_s = 0.01 }",
+        "delay = { process = \"trace\", file = \"d.csv\" }",
+        1,
+    );
+    let path = dir.path().join("s.toml");
+    std::fs::write(&path, &text).unwrap();
+    let m = load_file(&path).unwrap_err().to_string();
+    assert!(m.contains("network.master_to_leader.delay.file") && m.contains("0.9"), "{m}");
+    std::fs::write(dir.path().join("d.csv"), "t_s,delay_s\n0.0,0.1\n1.0,0.2\n").unwrap();
+    let s = load_file(&path).expect("a trace within its bound is accepted");
+    assert!(
+        s.to_toml().contains(&dir.path().canonicalize().unwrap().display().to_string()),
+        "trace path made absolute"
+    );
+}
+
+#[test]
+fn non_positive_gains() {
+    assert_mentions(&error_after("beta = 3.5", "beta = 0.0"), &["gains.beta", "> 0"]);
+    assert_mentions(&error_after("k_s = 1.0", "k_s = -1.0"), &["gains.k_s", "> 0"]);
+    assert_mentions(&error_after("k_obs = 60.0", "k_obs = 0.0"), &["obstacles.flux_field.k_obs", "> 0"]);
+}
+
+#[test]
+fn duplicate_uav_id() {
+    let m = error_after("id = 3\n", "id = 2\n");
+    assert_mentions(&m, &["uavs[2].id", "duplicate UAV id 2", "1..=5"]);
+}
+
+#[test]
+fn missing_uav_id() {
+    let m = error_after("id = 3\n", "id = 7\n");
+    assert_mentions(&m, &["`uavs`", "UAV id 3 is missing"]);
+}
+
+#[test]
+fn template_that_does_not_match_the_uav_count() {
+    let m = error_after("  [1.0, -1.0, 0.0],\n", "");
+    assert_mentions(&m, &["formation.template_m", "4 positions", "one per UAV (5)"]);
+}
+
+#[test]
+fn stylus_script_outside_the_workspace() {
+    let m =
+        error_after("{ t_s = 20.0, position_m = [0.05, 0.0, 0.0] }", "{ t_s = 20.0, position_m = [0.5, 0.0, 0.0] }");
+    assert_mentions(&m, &["operator.script.waypoints[2].position_m[0]", "workspace"]);
+}
+
+#[test]
+fn syntax_error_names_the_file() {
+    let m = load_str("name = \n", "bad.toml", Path::new(".")).unwrap_err().to_string();
+    assert!(m.starts_with("bad.toml: "), "{m}");
+}
