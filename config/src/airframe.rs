@@ -2,17 +2,23 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A quadrotor in X layout. Defaults are AR.Drone-2.0-class values; the paper gives only the
-/// mass (436 g, section 5.1). The others are of the order published for the AR.Drone 2.0 in
-/// system-identification work and in its open-source Gazebo models; they are not measured here.
+/// A quadrotor in X layout (rotor numbering and spin directions: agents/src/mixer.rs).
+///
+/// Defaults are AR.Drone-2.0-class. Only the mass is the paper's (436 g, section 5.1); the others
+/// are of the order published for the AR.Drone 2.0 in system-identification work and in its
+/// open-source Gazebo models, rounded, not measured here and not taken from one source. What they
+/// give together (checked by agents/tests/quadrotor.rs): hover at w = sqrt(m g / 4b) = 312 rad/s,
+/// 0.60 of the top rotor speed (0.36 of the top thrust); 11.9 N of thrust at full speed, i.e.
+/// 1.78 g of climb authority beyond hovering; a yaw authority of about 0.056 N m at hover.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Airframe {
     /// Paper, section 5.1: net weight 436 g.
     pub mass_kg: f64,
-    /// Principal moments of inertia about body x, y, z.
+    /// Principal moments of inertia about body x, y, z (J is diagonal in the body axes).
     pub inertia_kg_m2: [f64; 3],
-    /// Distance from each motor to the centre of gravity (l in eq. 67).
+    /// Distance from each motor to the centre of gravity (l in eq. 67); in the X layout each rotor
+    /// sits on a diagonal, so its moment arm about body x and y is l / sqrt(2).
     pub arm_length_m: f64,
     /// b in eq. (66): thrust = b w^2 per rotor.
     pub thrust_coeff_n_s2: f64,
@@ -46,6 +52,14 @@ impl Default for Airframe {
 
 /// Gains of the geometric SO(3) attitude loop, given as closed-loop bandwidths so that they
 /// scale with the inertia: k_R = J w^2 and k_Omega = 2 zeta w J per axis.
+///
+/// Tuned against the motor lag tau (0.03 s by default). The rotor commands make each rotor's w^2,
+/// hence thrust and torque, lag its target at first order (agents/src/motor.rs), so per axis the
+/// linearised loop is tau s^3 + s^2 + 2 zeta w s + w^2 = 0. With w = 8 rad/s and zeta = 0.8 its poles are a real one at
+/// 13.3 1/s and a pair at 12.6 rad/s with damping 0.79 (the tilt settles to 2% in about 0.45 s with
+/// under 1% overshoot). Faster settings leave a lightly damped pair near the motor pole: w = 18,
+/// zeta = 0.9 puts it at 28.5 rad/s with damping 0.35. Lower `motor_time_constant_s` first if a
+/// faster loop is wanted.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AttitudeLoop {
@@ -61,9 +75,9 @@ pub struct AttitudeLoop {
 impl Default for AttitudeLoop {
     fn default() -> Self {
         AttitudeLoop {
-            roll_pitch_bandwidth_rad_s: 18.0,
+            roll_pitch_bandwidth_rad_s: 8.0,
             yaw_bandwidth_rad_s: 4.0,
-            damping_ratio: 0.9,
+            damping_ratio: 0.8,
             max_tilt_rad: 0.6,
             yaw_reference_rad: 0.0,
         }

@@ -83,11 +83,11 @@ fn resolve_paths(s: &mut Scenario, base: &Path) {
         .into_iter()
         .chain(net.links.iter_mut().map(|l| &mut l.delay));
     for p in processes {
-        if let DelayProcess::Trace { file, .. } = p {
-            if file.is_relative() {
-                let joined = base.join(&*file);
-                *file = std::fs::canonicalize(&joined).unwrap_or(joined);
-            }
+        if let DelayProcess::Trace { file, .. } = p
+            && file.is_relative()
+        {
+            let joined = base.join(&*file);
+            *file = std::fs::canonicalize(&joined).unwrap_or(joined);
         }
     }
 }

@@ -3,7 +3,8 @@
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-/// A bounded, time-varying delay process. Every process redraws its value every `hold_s`.
+/// A bounded, time-varying delay process, a function of the send time. The random processes
+/// redraw every `hold_s`: a message sent at t gets the draw of the hold interval containing t.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "process", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum DelayProcess {
@@ -26,11 +27,13 @@ pub enum DelayProcess {
         #[serde(default = "default_hold")]
         hold_s: f64,
     },
-    /// A recorded delay trace: CSV with header `t_s,delay_s`, held piecewise constant.
+    /// A recorded delay trace: CSV with header `t_s,delay_s`, held piecewise constant (each sample
+    /// until the next, the first one before it starts, the last one for the spacing before it).
     /// A relative path is relative to the scenario file.
     Trace {
         file: PathBuf,
-        /// Replay from the start when the trace ends (otherwise its last value holds).
+        /// Replay from the first sample when the trace ends, i.e. loop over
+        /// [first t_s, last t_s + last spacing) (otherwise the last value holds for ever).
         #[serde(default)]
         repeat: bool,
     },

@@ -3,25 +3,32 @@
 use serde::{Deserialize, Serialize};
 
 /// PHANTOM Omni constants of Appendix A (eqs 51, 57, 60, 61) and joint limits.
+///
+/// The default home and limits are chosen so that the whole box `operator.workspace_half_m`
+/// around the home point is reachable inside the limits, away from the singularities
+/// (L1 cos th2 + L2 sin th3 = 0, cos(th2 - th3) = 0) and where M(theta) is positive definite;
+/// `teleswarm-operator`'s tests survey it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OmniParams {
-    /// L1, L2 of eq. (51).
+    /// L1, L2 of eq. (51), m.
     pub link_lengths_m: [f64; 2],
-    /// k_y, k_z of eq. (51): offset from the first joint to the device origin.
+    /// k_y, k_z of eq. (51): offset from the first joint to the device origin, m.
     pub offsets_m: [f64; 2],
     /// k1..k7 of eq. (61), kg m^2.
     pub inertia_k: [f64; 7],
     /// k8..k10 of eq. (61), N m.
     pub gravity_k: [f64; 3],
-    /// Lower joint limits theta_1..3.
+    /// Lower joint limits theta_1..3 (hard stops), rad.
     pub joint_min_rad: [f64; 3],
+    /// Upper joint limits theta_1..3 (hard stops), rad.
     pub joint_max_rad: [f64; 3],
-    /// |theta_2 - theta_3| stays below this: M(theta) loses positive definiteness near 68 deg (ERRATA).
+    /// |theta_2 - theta_3| stays below this (hard stop), rad: M(theta) loses positive
+    /// definiteness near 68 deg (ERRATA).
     pub max_joint_difference_rad: f64,
     /// Viscous friction at each joint, N m s/rad.
     pub joint_damping_n_m_s: [f64; 3],
-    /// Joint angles at the workspace centre, where q_m = 0.
+    /// Joint angles at the workspace centre, where q_m = 0, rad.
     pub home_joint_rad: [f64; 3],
 }
 
@@ -32,11 +39,16 @@ impl Default for OmniParams {
             offsets_m: [0.02335, -0.16835],
             inertia_k: [1.798e-3, 0.865e-3, 0.487e-3, 2.767e-3, 0.309e-3, 2.526e-3, 0.653e-3],
             gravity_k: [0.164, 0.094, 0.117],
+            // The box of +-(80, 60, 35) mm needs theta_1 in +-0.60, theta_2 in [0.14, 1.55],
+            // theta_3 in [-0.14, 1.33] and |theta_2 - theta_3| <= 0.94 from this home; the stops
+            // leave >= 0.1 rad of margin and keep M positive definite (min eigenvalue 4.7e-5 kg m^2)
+            // and the Jacobian regular everywhere inside them. (The former home [0, 0.35, 0.55] could
+            // not reach 80 mm forward at all.)
             joint_min_rad: [-1.0, -0.2, -0.4],
-            joint_max_rad: [1.0, 1.4, 1.4],
+            joint_max_rad: [1.0, 1.7, 1.5],
             max_joint_difference_rad: 1.05,
             joint_damping_n_m_s: [2.0e-3, 2.0e-3, 2.0e-3],
-            home_joint_rad: [0.0, 0.35, 0.55],
+            home_joint_rad: [0.0, 0.86, 0.60],
         }
     }
 }
@@ -45,9 +57,11 @@ impl Default for OmniParams {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct HandParams {
+    /// Spring from the scripted point to the stylus, N/m.
     pub stiffness_n_m: f64,
+    /// Damper on the velocity error to the script, N s/m.
     pub damping_n_s_m: f64,
-    /// A hand pushes no harder than this.
+    /// A hand pushes no harder than this, N.
     pub max_force_n: f64,
 }
 
@@ -68,8 +82,10 @@ pub enum Interpolation {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Waypoint {
+    /// Time of the waypoint, s.
     pub t_s: f64,
-    /// Stylus position relative to the workspace centre (q_m), m.
+    /// Stylus position relative to the workspace centre (q_m), in world axes (x forward, y left,
+    /// z up; see `teleswarm_operator::stylus_to_world`), m.
     pub position_m: [f64; 3],
 }
 
@@ -93,7 +109,8 @@ pub struct OperatorConfig {
     pub device: OmniParams,
     #[serde(default)]
     pub hand: HandParams,
-    /// Half-size of the usable stylus workspace around the centre (section 5.1: 160 x 120 x 70 mm).
+    /// Half-size of the usable stylus workspace around the centre, in world axes (x forward, y left,
+    /// z up), m. Section 5.1 quotes 160 x 120 x 70 mm; here 160 mm is the forward range.
     #[serde(default = "default_workspace")]
     pub workspace_half_m: [f64; 3],
     pub script: StylusScript,

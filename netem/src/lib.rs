@@ -1,1 +1,23 @@
-//! placeholder
+//! teleswarm-netem: the emulated network between the peers (DESIGN.md, "The network path").
+//!
+//! Each directed link has a [`LinkModel`]: a bounded time-varying [`DelayModel`] and a
+//! [`LinkLoss`], both drawn from counter-based streams seeded by (scenario seed, link label), so a
+//! message's fate is a pure function of the seed, its link, its send time and its sequence number.
+//! The [`Relay`] holds one model per link and a single queue that releases envelopes by
+//! (due time, source, sequence, destination), never by arrival.
+
+mod delay;
+mod error;
+mod histogram;
+mod link;
+mod loss;
+mod relay;
+mod stream;
+
+pub use delay::DelayModel;
+pub use error::NetemError;
+pub use histogram::{BIN_WIDTH, DelayHistogram, HistogramSummary};
+pub use link::{Fate, LinkModel, LinkStats, delay_stream_label, loss_stream_label};
+pub use loss::{LinkLoss, LossModel};
+pub use relay::{Relay, Submitted};
+pub use stream::CounterStreams;

@@ -1,0 +1,158 @@
+//! One directed link: its delay process, its loss model and its counters.
+
+use crate::delay::TraceCache;
+use crate::histogram::{DelayHistogram, HistogramSummary};
+use crate::{DelayModel, LinkLoss, LossModel, NetemError};
+use serde::{Deserialize, Serialize};
+use teleswarm_config::LinkSpec;
+use teleswarm_proto::{PeerId, SimTime, stream_seed};
+
+/// What a link does to one message.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fate {
+    Delivered { due: SimTime },
+    Lost,
+}
+
+#[derive(Clone, Debug)]
+pub struct LinkModel {
+    from: PeerId,
+    to: PeerId,
+    delay: DelayModel,
+    loss: LinkLoss,
+    sent: u64,
+    delivered: u64,
+    lost: u64,
+    reordered: u64,
+    highest_delivered_seq: Option<u64>,
+    delays: DelayHistogram,
+}
+
+/// The label of a link's delay stream, `"<src>-><dst>"`, e.g. `"uav1->uav2"`.
+pub fn delay_stream_label(from: PeerId, to: PeerId) -> String {
+    format!("{from}->{to}")
+}
+
+/// The label of a link's loss stream, `"<src>-><dst>/loss"`.
+pub fn loss_stream_label(from: PeerId, to: PeerId) -> String {
+    format!("{from}->{to}/loss")
+}
+
+impl LinkModel {
+    /// The link `from -> to` with impairments `spec`, its streams seeded from the scenario seed
+    /// and the link's labels.
+    pub fn new(from: PeerId, to: PeerId, spec: &LinkSpec, scenario_seed: u64) -> Result<Self, NetemError> {
+        Self::build(from, to, spec, scenario_seed, &mut TraceCache::default())
+    }
+
+    pub(crate) fn build(
+        from: PeerId,
+        to: PeerId,
+        spec: &LinkSpec,
+        scenario_seed: u64,
+        traces: &mut TraceCache,
+    ) -> Result<Self, NetemError> {
+        let on_link = |e: NetemError| e.on_link(from, to);
+        let delay_seed = stream_seed(scenario_seed, &delay_stream_label(from, to));
+        let delay = DelayModel::build(&spec.delay, spec.delay_bound_s, delay_seed, traces).map_err(on_link)?;
+        let loss_seed = stream_seed(scenario_seed, &loss_stream_label(from, to));
+        let loss = LossModel::try_from(&spec.loss).and_then(|m| LinkLoss::new(m, loss_seed)).map_err(on_link)?;
+        Ok(Self::from_parts(from, to, delay, loss))
+    }
+
+    pub fn from_parts(from: PeerId, to: PeerId, delay: DelayModel, loss: LinkLoss) -> Self {
+        LinkModel {
+            from,
+            to,
+            delay,
+            loss,
+            sent: 0,
+            delivered: 0,
+            lost: 0,
+            reordered: 0,
+            highest_delivered_seq: None,
+            delays: DelayHistogram::default(),
+        }
+    }
+
+    pub fn from(&self) -> PeerId {
+        self.from
+    }
+
+    pub fn to(&self) -> PeerId {
+        self.to
+    }
+
+    pub fn delay_model(&self) -> &DelayModel {
+        &self.delay
+    }
+
+    pub fn loss(&self) -> &LinkLoss {
+        &self.loss
+    }
+
+    /// Decides the fate of the message `seq` sent at `sent_at`, and counts it as sent (and lost).
+    /// A pure function of (seed, link, sent_at, seq): calling order does not matter.
+    pub fn fate(&mut self, sent_at: SimTime, seq: u64) -> Fate {
+        self.sent += 1;
+        if self.loss.is_lost(seq) {
+            self.lost += 1;
+            return Fate::Lost;
+        }
+        let delay = self.delay.delay_at(sent_at);
+        Fate::Delivered { due: SimTime::from_nanos(sent_at.as_nanos().saturating_add(delay.as_nanos())) }
+    }
+
+    /// Counts the delivery of message `seq` after `delay`; a delivery that follows one of a
+    /// higher sequence number on this link counts as reordered.
+    pub fn record_delivery(&mut self, seq: u64, delay: SimTime) {
+        self.delivered += 1;
+        self.delays.record(delay);
+        match self.highest_delivered_seq {
+            Some(h) if seq < h => self.reordered += 1,
+            _ => self.highest_delivered_seq = Some(seq),
+        }
+    }
+
+    pub fn stats(&self) -> LinkStats {
+        let s = |t: Option<SimTime>| t.map(SimTime::as_secs_f64);
+        let h = &self.delays;
+        LinkStats {
+            sent: self.sent,
+            delivered: self.delivered,
+            lost: self.lost,
+            in_flight: self.sent - self.delivered - self.lost,
+            reordered: self.reordered,
+            delay_bound_s: self.delay.bound().as_secs_f64(),
+            delay_min_s: s(h.min()),
+            delay_mean_s: s(h.mean()),
+            delay_p50_s: s(h.percentile(0.50)),
+            delay_p95_s: s(h.percentile(0.95)),
+            delay_p99_s: s(h.percentile(0.99)),
+            delay_max_s: s(h.max()),
+            delay_histogram: h.summary(),
+        }
+    }
+}
+
+/// One link's account, as written to summary.json. Delay statistics are over delivered messages
+/// (`None` before the first delivery); percentiles are nearest-rank at the histogram's 1 ms
+/// resolution, never below the true value.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LinkStats {
+    pub sent: u64,
+    pub delivered: u64,
+    pub lost: u64,
+    /// sent - delivered - lost: queued in the relay, due later.
+    pub in_flight: u64,
+    /// Deliveries that came after a delivery of a higher sequence number on the same link.
+    pub reordered: u64,
+    pub delay_bound_s: f64,
+    pub delay_min_s: Option<f64>,
+    pub delay_mean_s: Option<f64>,
+    pub delay_p50_s: Option<f64>,
+    pub delay_p95_s: Option<f64>,
+    pub delay_p99_s: Option<f64>,
+    pub delay_max_s: Option<f64>,
+    pub delay_histogram: HistogramSummary,
+}

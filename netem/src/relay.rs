@@ -1,0 +1,149 @@
+//! The relay: every envelope crosses its directed link's model and waits in one queue until due.
+//!
+//! Deliveries leave in the order (due time, source, sequence, destination), integers all, never
+//! in the order envelopes arrived at netem (DESIGN.md, "Time"): the same submissions give the same
+//! deliveries whatever the hosts and the scheduling.
+
+use crate::delay::TraceCache;
+use crate::{Fate, LinkModel, LinkStats, NetemError};
+use std::cmp::{Ordering, Reverse};
+use std::collections::{BTreeMap, BinaryHeap};
+use teleswarm_config::Scenario;
+use teleswarm_proto::{Envelope, PeerId, SimTime};
+
+/// What became of a submitted envelope.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Submitted {
+    /// Queued; delivered by the first `deliver_due(now)` with now >= due.
+    Queued { due: SimTime },
+    /// Lost on its link (counted in the link's stats).
+    Lost,
+    /// Not on a known link (unknown peer, self, netem, operator <-> follower): counted, dropped.
+    Rejected,
+}
+
+#[derive(Debug)]
+pub struct Relay {
+    links: BTreeMap<(PeerId, PeerId), LinkModel>,
+    queue: BinaryHeap<Reverse<Queued>>,
+    rejected: u64,
+    /// Breaks ties between otherwise identical keys (a source reusing a sequence number).
+    submissions: u64,
+}
+
+/// (due ns, source order key, sequence, destination order key, submission index).
+type OrderKey = (u64, u32, u64, u32, u64);
+
+#[derive(Debug)]
+struct Queued {
+    key: OrderKey,
+    dst: PeerId,
+    env: Envelope,
+}
+
+impl PartialEq for Queued {
+    fn eq(&self, other: &Self) -> bool {
+        self.key == other.key
+    }
+}
+impl Eq for Queued {}
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Queued {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.key.cmp(&other.key)
+    }
+}
+
+impl Relay {
+    /// One link model per directed link of the scenario: operator -> leader, leader -> operator
+    /// and every ordered pair of distinct UAVs, each with `scenario.link_spec(from, to)`.
+    /// Every process is checked here (bounds, trace files), so a bad link fails before the run.
+    pub fn new(scenario: &Scenario) -> Result<Self, NetemError> {
+        let leader = PeerId::Uav(scenario.formation.leader);
+        let uavs: Vec<PeerId> = scenario.uav_ids().into_iter().map(PeerId::Uav).collect();
+        let mut pairs = vec![(PeerId::Operator, leader), (leader, PeerId::Operator)];
+        for &i in &uavs {
+            pairs.extend(uavs.iter().filter(|&&j| j != i).map(|&j| (i, j)));
+        }
+        let mut traces = TraceCache::default();
+        let links = pairs
+            .into_iter()
+            .map(|(from, to)| {
+                LinkModel::build(from, to, &scenario.link_spec(from, to), scenario.seed, &mut traces)
+                    .map(|l| ((from, to), l))
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Relay { links, queue: BinaryHeap::new(), rejected: 0, submissions: 0 })
+    }
+
+    /// A relay over the given links only (each keyed by its own endpoints).
+    pub fn from_links(links: impl IntoIterator<Item = LinkModel>) -> Self {
+        let links = links.into_iter().map(|l| ((l.from(), l.to()), l)).collect();
+        Relay { links, queue: BinaryHeap::new(), rejected: 0, submissions: 0 }
+    }
+
+    pub fn is_link(&self, from: PeerId, to: PeerId) -> bool {
+        self.links.contains_key(&(from, to))
+    }
+
+    pub fn link(&self, from: PeerId, to: PeerId) -> Option<&LinkModel> {
+        self.links.get(&(from, to))
+    }
+
+    /// The directed links, in (source, destination) order.
+    pub fn links(&self) -> impl Iterator<Item = (PeerId, PeerId)> + '_ {
+        self.links.keys().copied()
+    }
+
+    /// Decides the fate of `env` on the link `env.src -> dst` and queues it if it is delivered.
+    pub fn submit(&mut self, dst: PeerId, env: Envelope) -> Submitted {
+        let Some(link) = self.links.get_mut(&(env.src, dst)) else {
+            self.rejected += 1;
+            return Submitted::Rejected;
+        };
+        match link.fate(env.sent_at, env.seq) {
+            Fate::Lost => Submitted::Lost,
+            Fate::Delivered { due } => {
+                let key = (due.as_nanos(), env.src.order_key(), env.seq, dst.order_key(), self.submissions);
+                self.submissions += 1;
+                self.queue.push(Reverse(Queued { key, dst, env }));
+                Submitted::Queued { due }
+            }
+        }
+    }
+
+    /// Appends to `out` every queued envelope due at or before `now`, in (due, source, sequence,
+    /// destination) order, and counts them delivered on their links.
+    pub fn deliver_due(&mut self, now: SimTime, out: &mut Vec<(PeerId, Envelope)>) {
+        while self.queue.peek().is_some_and(|Reverse(q)| q.key.0 <= now.as_nanos()) {
+            let Reverse(Queued { key, dst, env }) = self.queue.pop().expect("peeked");
+            let delay = SimTime::from_nanos(key.0 - env.sent_at.as_nanos());
+            self.links.get_mut(&(env.src, dst)).expect("queued only on a known link").record_delivery(env.seq, delay);
+            out.push((dst, env));
+        }
+    }
+
+    /// The earliest due time in the queue: a conductor may skip idle time up to it.
+    pub fn next_due(&self) -> Option<SimTime> {
+        self.queue.peek().map(|Reverse(q)| SimTime::from_nanos(q.key.0))
+    }
+
+    /// Envelopes queued and not yet delivered.
+    pub fn in_flight(&self) -> usize {
+        self.queue.len()
+    }
+
+    /// Envelopes submitted to a destination that is not on a known link from their source.
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
+    /// Every link's account, in (source, destination) order.
+    pub fn stats(&self) -> Vec<(PeerId, PeerId, LinkStats)> {
+        self.links.iter().map(|(&(from, to), l)| (from, to, l.stats())).collect()
+    }
+}
