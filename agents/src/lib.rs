@@ -2,9 +2,17 @@
 //!
 //! - [`quadrotor`], [`motor`], [`mixer`]: the 6-DOF airframe (Appendix B) in X layout, integrated by RK4.
 //! - [`attitude`]: the inner geometric SO(3) loop that realises the force the formation asks for.
+//! - [`obstacles`]: parry3d obstacles, the flux-conserved field (eqs 46-47, ERRATA) and Khatib's baseline.
+//! - [`peer`]: the UAV peer behind the deterministic `Peer` interface.
+//! - [`topology`]: rigidity, minimum-weight rigid graphs, persistent orientations (section 4).
 //! - [`formation`]: the consensus formation controller, eq. (19) as corrected in ERRATA.
 pub mod attitude;
 pub mod formation;
 pub mod mixer;
 pub mod motor;
+pub mod obstacles;
+pub mod peer;
 pub mod quadrotor;
+pub mod topology;
+
+pub use peer::{AgentError, AgentPeer};

@@ -41,7 +41,7 @@ impl Default for Airframe {
             arm_length_m: 0.18,
             thrust_coeff_n_s2: 1.1e-5,
             drag_torque_coeff_n_m_s2: 1.5e-7,
-            motor_time_constant_s: 0.03,
+            motor_time_constant_s: 0.015,
             rotor_speed_min_rad_s: 60.0,
             rotor_speed_max_rad_s: 520.0,
             linear_drag_n_s_m: [0.08, 0.08, 0.12],
@@ -53,13 +53,14 @@ impl Default for Airframe {
 /// Gains of the geometric SO(3) attitude loop, given as closed-loop bandwidths so that they
 /// scale with the inertia: k_R = J w^2 and k_Omega = 2 zeta w J per axis.
 ///
-/// Tuned against the motor lag tau (0.03 s by default). The rotor commands make each rotor's w^2,
-/// hence thrust and torque, lag its target at first order (agents/src/motor.rs), so per axis the
-/// linearised loop is tau s^3 + s^2 + 2 zeta w s + w^2 = 0. With w = 8 rad/s and zeta = 0.8 its poles are a real one at
-/// 13.3 1/s and a pair at 12.6 rad/s with damping 0.79 (the tilt settles to 2% in about 0.45 s with
-/// under 1% overshoot). Faster settings leave a lightly damped pair near the motor pole: w = 18,
-/// zeta = 0.9 puts it at 28.5 rad/s with damping 0.35. Lower `motor_time_constant_s` first if a
-/// faster loop is wanted.
+/// Tuned against the motor lag tau (0.015 s by default, a small brushless motor with its propeller).
+/// The rotor commands make each rotor's w^2, hence thrust and torque, lag its target at first
+/// order (agents/src/motor.rs), so per axis the linearised loop is
+/// tau s^3 + s^2 + 2 zeta w s + w^2 = 0. With w = 15 rad/s and zeta = 0.8 its poles are a real one
+/// at 30 1/s and a pair at 22 rad/s with damping 0.82. The formation controller's velocity loop,
+/// (beta + sum k_v)/m, must stay several times slower than this (about 5 rad/s in paper.toml):
+/// a force command the attitude loop cannot follow costs thrust and makes the formation sink.
+/// With tau = 0.03 s, w = 8 rad/s and zeta = 0.8 are the fastest well-damped choice.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AttitudeLoop {
@@ -75,7 +76,7 @@ pub struct AttitudeLoop {
 impl Default for AttitudeLoop {
     fn default() -> Self {
         AttitudeLoop {
-            roll_pitch_bandwidth_rad_s: 8.0,
+            roll_pitch_bandwidth_rad_s: 15.0,
             yaw_bandwidth_rad_s: 4.0,
             damping_ratio: 0.8,
             max_tilt_rad: 0.6,

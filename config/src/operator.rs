@@ -39,11 +39,11 @@ impl Default for OmniParams {
             offsets_m: [0.02335, -0.16835],
             inertia_k: [1.798e-3, 0.865e-3, 0.487e-3, 2.767e-3, 0.309e-3, 2.526e-3, 0.653e-3],
             gravity_k: [0.164, 0.094, 0.117],
-            // The box of +-(80, 60, 35) mm needs theta_1 in +-0.60, theta_2 in [0.14, 1.55],
-            // theta_3 in [-0.14, 1.33] and |theta_2 - theta_3| <= 0.94 from this home; the stops
-            // leave >= 0.1 rad of margin and keep M positive definite (min eigenvalue 4.7e-5 kg m^2)
-            // and the Jacobian regular everywhere inside them. (The former home [0, 0.35, 0.55] could
-            // not reach 80 mm forward at all.)
+            // From this home the box +-(80, 60, 35) mm (world axes) needs theta_1 in +-0.63,
+            // theta_2 in [0.14, 1.55], theta_3 in [-0.13, 1.33] and |theta_2 - theta_3| <= 0.94;
+            // the stops leave >= 0.1 rad of margin, and everywhere inside them M stays positive
+            // definite (min eigenvalue 4.7e-5 kg m^2) and the Jacobian regular. (The former home
+            // [0, 0.35, 0.55] with theta_2, theta_3 <= 1.4 could not reach the back of the box.)
             joint_min_rad: [-1.0, -0.2, -0.4],
             joint_max_rad: [1.0, 1.7, 1.5],
             max_joint_difference_rad: 1.05,

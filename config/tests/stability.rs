@@ -9,6 +9,9 @@ fn with_paper_gains() -> Scenario {
     let sets: Vec<String> = [
         "gains.k_m=1.0",
         "gains.k_c=0.006",
+        "gains.k_v=0.5",
+        "stability.delta=1.0",
+        "stability.epsilon=1.0",
         "gains.alpha_m=2.0",
         "gains.alpha_s=15.0",
         "gains.beta=5.0",

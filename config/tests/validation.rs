@@ -57,7 +57,7 @@ fn the_pyramid_matches_the_papers_distance_matrix() {
 
 #[test]
 fn unknown_key() {
-    let m = error_after("k_v = 0.5 ", "k_vv = 0.5 ");
+    let m = error_after("k_v = 0.25\n", "k_vv = 0.25\n");
     assert_mentions(&m, &["gains.k_vv", "unknown field", "k_v"]);
 }
 
@@ -69,13 +69,13 @@ fn unknown_key_inside_a_tagged_delay_process() {
 
 #[test]
 fn wrong_type() {
-    let m = error_after("k_c = 0.2", "k_c = \"stiff\"");
+    let m = error_after("k_c = 0.08", "k_c = \"stiff\"");
     assert_mentions(&m, &["gains.k_c", "expected f64"]);
 }
 
 #[test]
 fn nan_and_infinity() {
-    assert_mentions(&error_after("k_c = 0.2", "k_c = nan"), &["gains.k_c", "finite"]);
+    assert_mentions(&error_after("k_c = 0.08", "k_c = nan"), &["gains.k_c", "finite"]);
     assert_mentions(&error_after("duration_s = 170.0", "duration_s = inf"), &["duration_s", "finite"]);
     let m = error_after("initial_position_m = [0.0, 5.0, 0.0]", "initial_position_m = [0.0, -inf, 0.0]");
     assert_mentions(&m, &["uavs[3].initial_position_m[1]", "finite"]);
@@ -127,7 +127,7 @@ fn delay_trace_that_exceeds_its_bound() {
 
 #[test]
 fn non_positive_gains() {
-    assert_mentions(&error_after("beta = 3.5", "beta = 0.0"), &["gains.beta", "> 0"]);
+    assert_mentions(&error_after("beta = 1.3", "beta = 0.0"), &["gains.beta", "> 0"]);
     assert_mentions(&error_after("k_s = 1.0", "k_s = -1.0"), &["gains.k_s", "> 0"]);
     assert_mentions(&error_after("k_obs = 60.0", "k_obs = 0.0"), &["obstacles.flux_field.k_obs", "> 0"]);
 }

@@ -1,0 +1,203 @@
+//! The UAV peer: one quadrotor, its attitude loop, its formation controller and its avoidance
+//! field, behind the deterministic [`Peer`] interface.
+//!
+//! At every physics tick it integrates its dynamics (RK4, attitude loop at every step); at the
+//! control rate it runs the formation controller on the newest sample of each neighbour and
+//! broadcasts its state to the UAVs that hear it; the leader also feeds its velocity back to the
+//! operator at the feedback rate.
+
+use crate::attitude::AttitudeController;
+use crate::formation::{ControlInput, FormationController, NeighbourSample};
+use crate::obstacles::AvoidanceField;
+use crate::quadrotor::Quadrotor;
+use nalgebra::Vector3;
+use std::collections::BTreeMap;
+use teleswarm_config::Scenario;
+use teleswarm_proto::{
+    Body, Envelope, LeaderFeedback, Observation, Outgoing, Peer, PeerId, RateSchedule, SimTime, UavState,
+};
+
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    #[error("uav{0} is not in the scenario")]
+    UnknownUav(u16),
+    #[error("obstacles: {0}")]
+    Obstacles(String),
+}
+
+pub struct AgentPeer {
+    id: u16,
+    quad: Quadrotor,
+    attitude: AttitudeController,
+    yaw_reference: f64,
+    controller: FormationController,
+    field: AvoidanceField,
+    h_s: f64,
+    k_n: f64,
+    /// Who hears this UAV (its state goes to each of them).
+    listeners: Vec<PeerId>,
+    /// Who this UAV hears: with topology `full`, every other UAV.
+    hears: Vec<u16>,
+    neighbours: BTreeMap<u16, NeighbourSample>,
+    /// Leader only: the newest stylus position (by send time) and its send time.
+    command: Option<(SimTime, Vector3<f64>)>,
+    control: RateSchedule,
+    feedback: RateSchedule,
+    last_tick: Option<SimTime>,
+    force: Vector3<f64>,
+    obstacle_force: Vector3<f64>,
+    reference_velocity: Vector3<f64>,
+    rejected: u64,
+}
+
+impl AgentPeer {
+    pub fn new(scenario: &Scenario, id: u16) -> Result<Self, AgentError> {
+        let spec = scenario.uavs.iter().find(|u| u.id == id).ok_or(AgentError::UnknownUav(id))?;
+        let field =
+            AvoidanceField::from_config(&scenario.obstacles).map_err(|e| AgentError::Obstacles(e.to_string()))?;
+        let h = teleswarm_proto::SimTime::from_millis(scenario.time.physics_step_ms as u64);
+        let others: Vec<u16> = scenario.uav_ids().into_iter().filter(|&j| j != id).collect();
+        let mut listeners: Vec<PeerId> = others.iter().map(|&j| PeerId::Uav(j)).collect();
+        listeners.sort();
+        Ok(AgentPeer {
+            id,
+            quad: Quadrotor::new(&scenario.airframe, Vector3::from(spec.initial_position_m)),
+            attitude: AttitudeController::new(&scenario.airframe, &scenario.attitude),
+            yaw_reference: scenario.attitude.yaw_reference_rad,
+            controller: FormationController::new(scenario, id),
+            field,
+            h_s: h.as_secs_f64(),
+            k_n: scenario.gains.k_n,
+            listeners,
+            hears: others,
+            neighbours: BTreeMap::new(),
+            command: None,
+            control: RateSchedule::new(scenario.time.control_rate_hz, h),
+            feedback: RateSchedule::new(scenario.time.feedback_rate_hz, h),
+            last_tick: None,
+            force: Vector3::zeros(),
+            obstacle_force: Vector3::zeros(),
+            reference_velocity: Vector3::zeros(),
+            rejected: 0,
+        })
+    }
+
+    fn is_leader(&self) -> bool {
+        self.controller.is_leader()
+    }
+
+    fn commanded_velocity(&self) -> Option<Vector3<f64>> {
+        // Eq. (14) as corrected: r_s = k_n q_m(t - T_m1).
+        self.command.map(|(_, q_m)| self.k_n * q_m)
+    }
+
+    fn take(&mut self, env: &Envelope) {
+        match &env.body {
+            Body::UavState(s) if s.id != self.id && self.hears.contains(&s.id) => {
+                // Keep the newest sample by send time: a reordered, older arrival is dropped.
+                if self.neighbours.get(&s.id).is_some_and(|old| old.sent_at >= env.sent_at) {
+                    return;
+                }
+                self.neighbours.insert(
+                    s.id,
+                    NeighbourSample {
+                        sent_at: env.sent_at,
+                        position: Vector3::from(s.position_m),
+                        velocity: Vector3::from(s.velocity_m_s),
+                        reference_velocity: Vector3::from(s.reference_velocity_m_s),
+                    },
+                );
+            }
+            Body::MasterCommand(c) if self.is_leader() => {
+                if self.command.is_some_and(|(t, _)| t >= env.sent_at) {
+                    return;
+                }
+                self.command = Some((env.sent_at, Vector3::from(c.stylus_position_m)));
+            }
+            _ => self.rejected += 1,
+        }
+    }
+}
+
+impl Peer for AgentPeer {
+    fn id(&self) -> PeerId {
+        PeerId::Uav(self.id)
+    }
+
+    fn step(&mut self, now: SimTime, inbox: &[Envelope], out: &mut Vec<Outgoing>) {
+        if let Some(prev) = self.last_tick {
+            let ticks = ((now - prev).as_secs_f64() / self.h_s).round() as u64;
+            for _ in 0..ticks {
+                let cmd = self.attitude.control(self.quad.state(), &self.force, self.yaw_reference);
+                self.quad.step(self.h_s, cmd.rotor_speed_cmd);
+            }
+        }
+        self.last_tick = Some(now);
+        for env in inbox {
+            self.take(env);
+        }
+        if self.control.fire(now) {
+            let position = self.quad.position();
+            self.obstacle_force = self.field.force(&position);
+            let commanded = self.commanded_velocity();
+            let output = self.controller.control(&ControlInput {
+                position,
+                velocity: self.quad.velocity(),
+                neighbours: &self.neighbours,
+                commanded_velocity: commanded,
+                obstacle_force: self.obstacle_force,
+            });
+            self.force = output.force;
+            self.reference_velocity = output.reference_velocity;
+            let state = UavState {
+                id: self.id,
+                position_m: position.into(),
+                velocity_m_s: self.quad.velocity().into(),
+                reference_velocity_m_s: self.reference_velocity.into(),
+            };
+            for &dst in &self.listeners {
+                out.push(Outgoing { dst, body: Body::UavState(state.clone()) });
+            }
+        }
+        if self.is_leader() && self.feedback.fire(now) {
+            out.push(Outgoing {
+                dst: PeerId::Operator,
+                body: Body::LeaderFeedback(LeaderFeedback { velocity_m_s: self.quad.velocity().into() }),
+            });
+        }
+    }
+
+    fn observe(&self) -> Observation {
+        Observation::Uav {
+            id: self.id,
+            position_m: self.quad.position().into(),
+            velocity_m_s: self.quad.velocity().into(),
+            commanded_velocity_m_s: if self.is_leader() {
+                Some(self.commanded_velocity().unwrap_or_else(Vector3::zeros).into())
+            } else {
+                None
+            },
+        }
+    }
+
+    fn trace_columns(&self) -> Vec<String> {
+        [
+            "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "fx", "fy", "fz", "fobs_x", "fobs_y", "fobs_z",
+            "rref_x", "rref_y", "rref_z", "w1", "w2", "w3", "w4",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    }
+
+    fn trace_row(&self, row: &mut Vec<f64>) {
+        let (roll, pitch, yaw) = self.quad.attitude().euler_angles();
+        row.extend(self.quad.position().iter());
+        row.extend(self.quad.velocity().iter());
+        row.extend([roll, pitch, yaw]);
+        row.extend(self.force.iter());
+        row.extend(self.obstacle_force.iter());
+        row.extend(self.reference_velocity.iter());
+        row.extend(self.quad.rotor_speeds());
+    }
+}

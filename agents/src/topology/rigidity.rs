@@ -1,0 +1,241 @@
+//! The rigidity matrix (eq. 1) and an incremental numerical rank of its rows.
+//!
+//! Row of edge (i, j), with 3n columns (three per vertex):
+//! `[0 .. 0  (q_i - q_j)^T  0 .. 0  (q_j - q_i)^T  0 .. 0]`. A framework of n >= 2 vertices in 3D is
+//! infinitesimally rigid iff the rank is [`required_rank`]`(n)` (Lemma 1); a rigid one is minimally rigid
+//! iff it has exactly that many edges (Lemma 2).
+//!
+//! # Tolerance
+//!
+//! [`IncrementalRank`] keeps an orthonormal basis of the rows it accepted. A candidate row is projected
+//! onto the orthogonal complement of that basis; it is **dependent** when
+//!
+//! ```text
+//! |residual| <= RANK_TOLERANCE * |row|        (RANK_TOLERANCE = 1e-9)
+//! ```
+//!
+//! The ratio is the sine of the angle between the row and the span of the accepted rows, a pure number:
+//! the rows depend only on differences of positions, so the test is invariant under translation, under
+//! rotation (an orthogonal change of the columns keeps every norm) and under uniform scaling (every row,
+//! hence every residual, scales by the same factor). A swarm in millimetres or in kilometres gets the same
+//! graph. Rounding noise in the residual is about `f64::EPSILON * sqrt(rank)`, below 1e-13 for any swarm
+//! this emulator runs, so 1e-9 leaves four orders of margin above noise while still calling dependent a
+//! row that is within a nano-radian of the span: such a link would add no usable stiffness anyway.
+//! A zero row (an edge between coincident vertices) is always dependent.
+//!
+//! # Cost
+//!
+//! Testing a row costs O(3n * rank): the first projection uses the row's six non-zeros for the
+//! coefficients (and skips basis vectors that do not touch either vertex), and a second, classical
+//! Gram-Schmidt pass ("twice is enough", Kahan-Parlett) re-orthogonalises only when the first pass
+//! cancelled more than 1 - 1/sqrt(2) of the row, which is when orthogonality could be lost.
+
+use nalgebra::{DMatrix, Vector3};
+
+/// Relative tolerance of the rank test: see the module documentation.
+pub const RANK_TOLERANCE: f64 = 1e-9;
+
+/// Rank of an infinitesimally rigid framework of `n` vertices in 3D (Lemma 1): `3n - 6` for n >= 3
+/// (this equals n(n-1)/2 for n = 3 and n = 4), 1 for two vertices, 0 for one or none.
+pub fn required_rank(n: usize) -> usize {
+    match n {
+        0 | 1 => 0,
+        2 => 1,
+        _ => 3 * n - 6,
+    }
+}
+
+/// The six non-zeros of the row of edge (i, j) (eq. 1): `q_i - q_j` at columns `3i..3i+3` and its
+/// negation at `3j..3j+3`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidityRow {
+    pub i: usize,
+    pub j: usize,
+    /// `q_i - q_j`.
+    pub d: Vector3<f64>,
+}
+
+impl RigidityRow {
+    pub fn new(i: usize, j: usize, qi: &Vector3<f64>, qj: &Vector3<f64>) -> Self {
+        assert_ne!(i, j, "a rigidity row needs two distinct vertices");
+        Self { i, j, d: qi - qj }
+    }
+
+    /// Euclidean norm of the row: `sqrt(2) * |q_i - q_j|`.
+    pub fn norm(&self) -> f64 {
+        std::f64::consts::SQRT_2 * self.d.norm()
+    }
+
+    /// The row as a dense vector of length `dim` (= 3n).
+    pub fn to_dense(&self, dim: usize) -> Vec<f64> {
+        let mut v = vec![0.0; dim];
+        for a in 0..3 {
+            v[3 * self.i + a] = self.d[a];
+            v[3 * self.j + a] = -self.d[a];
+        }
+        v
+    }
+}
+
+/// The rigidity matrix of eq. (1): one row per edge (in the order given), 3 columns per vertex.
+/// Edges are index pairs into `positions`.
+pub fn rigidity_matrix(positions: &[Vector3<f64>], edges: &[(usize, usize)]) -> DMatrix<f64> {
+    let dim = 3 * positions.len();
+    let mut m = DMatrix::zeros(edges.len(), dim);
+    for (r, &(i, j)) in edges.iter().enumerate() {
+        let row = RigidityRow::new(i, j, &positions[i], &positions[j]);
+        for a in 0..3 {
+            m[(r, 3 * i + a)] = row.d[a];
+            m[(r, 3 * j + a)] = -row.d[a];
+        }
+    }
+    m
+}
+
+/// An orthonormal basis of the rigidity rows accepted so far; [`IncrementalRank::rank`] is their
+/// numerical rank under [`RANK_TOLERANCE`] (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct IncrementalRank {
+    dim: usize,
+    tolerance: f64,
+    /// Row-major, `rank * dim` entries: basis vector k is `basis[k*dim .. (k+1)*dim]`.
+    basis: Vec<f64>,
+    /// Scratch for the residual, kept to avoid an allocation per test.
+    work: Vec<f64>,
+}
+
+/// What testing a row found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RowTest {
+    /// `|residual| / |row|`: the sine of the angle between the row and the accepted span (0 for a zero row).
+    pub relative_residual: f64,
+    /// Whether the row is independent of the accepted rows (it would raise the rank).
+    pub independent: bool,
+}
+
+impl IncrementalRank {
+    /// An empty basis for rows of `dim` (= 3n) columns, with [`RANK_TOLERANCE`].
+    pub fn new(dim: usize) -> Self {
+        Self::with_tolerance(dim, RANK_TOLERANCE)
+    }
+
+    /// An empty basis with another relative tolerance (for experiments; the graphs use the default).
+    pub fn with_tolerance(dim: usize, tolerance: f64) -> Self {
+        assert!(tolerance > 0.0 && tolerance < 1.0, "relative tolerance must be in (0, 1)");
+        Self { dim, tolerance, basis: Vec::new(), work: vec![0.0; dim] }
+    }
+
+    /// Number of accepted (independent) rows.
+    pub fn rank(&self) -> usize {
+        self.basis.len() / self.dim.max(1)
+    }
+
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    /// Whether `row` would raise the rank, without changing the basis.
+    pub fn test(&mut self, row: &RigidityRow) -> RowTest {
+        self.project(row)
+    }
+
+    /// Tests `row` and, if it is independent, adds it to the basis. Returns whether the rank rose.
+    pub fn insert(&mut self, row: &RigidityRow) -> bool {
+        let t = self.project(row);
+        if t.independent {
+            let norm = self.work.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let inv = 1.0 / norm;
+            self.basis.extend(self.work.iter().map(|x| x * inv));
+        }
+        t.independent
+    }
+
+    /// Leaves the residual of `row` against the basis in `self.work`.
+    fn project(&mut self, row: &RigidityRow) -> RowTest {
+        assert!(
+            3 * row.i + 3 <= self.dim && 3 * row.j + 3 <= self.dim,
+            "row ({}, {}) does not fit {} columns",
+            row.i,
+            row.j,
+            self.dim
+        );
+        let row_norm = row.norm();
+        if row_norm == 0.0 || !row_norm.is_finite() {
+            return RowTest { relative_residual: 0.0, independent: false };
+        }
+        let dim = self.dim;
+        let (bi, bj) = (3 * row.i, 3 * row.j);
+        let w = &mut self.work;
+        w.iter_mut().for_each(|x| *x = 0.0);
+        for a in 0..3 {
+            w[bi + a] = row.d[a];
+            w[bj + a] = -row.d[a];
+        }
+        // Pass 1 (classical Gram-Schmidt): coefficients from the sparse row, O(6) per basis vector;
+        // a basis vector that is zero on both vertices contributes nothing and is skipped.
+        for b in self.basis.chunks_exact(dim) {
+            let c =
+                (b[bi] - b[bj]) * row.d[0] + (b[bi + 1] - b[bj + 1]) * row.d[1] + (b[bi + 2] - b[bj + 2]) * row.d[2];
+            if c != 0.0 {
+                w.iter_mut().zip(b).for_each(|(x, y)| *x -= c * y);
+            }
+        }
+        let r1 = norm(w);
+        // The computed residual bounds the true distance to the span from above (any coefficients do),
+        // so a small one settles dependence without a second pass.
+        if r1 <= self.tolerance * row_norm {
+            return RowTest { relative_residual: r1 / row_norm, independent: false };
+        }
+        if r1 >= std::f64::consts::FRAC_1_SQRT_2 * row_norm {
+            return RowTest { relative_residual: r1 / row_norm, independent: true };
+        }
+        // Pass 2: re-orthogonalise the residual (modified Gram-Schmidt over the dense residual).
+        for b in self.basis.chunks_exact(dim) {
+            let c: f64 = w.iter().zip(b).map(|(x, y)| x * y).sum();
+            w.iter_mut().zip(b).for_each(|(x, y)| *x -= c * y);
+        }
+        let r2 = norm(w);
+        RowTest { relative_residual: r2 / row_norm, independent: r2 > self.tolerance * row_norm }
+    }
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64, z: f64) -> Vector3<f64> {
+        Vector3::new(x, y, z)
+    }
+
+    #[test]
+    fn tetrahedron_has_rank_six_and_a_fifth_vertex_adds_three() {
+        let q = [v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.0, 1.0, 0.0), v(0.0, 0.0, 1.0), v(1.0, 1.0, 1.0)];
+        let mut r = IncrementalRank::new(15);
+        for i in 0..4 {
+            for j in i + 1..4 {
+                assert!(r.insert(&RigidityRow::new(i, j, &q[i], &q[j])));
+            }
+        }
+        assert_eq!(r.rank(), 6);
+        let accepted: Vec<bool> = (0..4).map(|i| r.insert(&RigidityRow::new(i, 4, &q[i], &q[4]))).collect();
+        assert_eq!(accepted, [true, true, true, false]);
+        assert_eq!(r.rank(), required_rank(5));
+    }
+
+    #[test]
+    fn zero_row_is_dependent_and_test_does_not_insert() {
+        let q = [v(1.0, 2.0, 3.0), v(1.0, 2.0, 3.0), v(0.0, 0.0, 0.0)];
+        let mut r = IncrementalRank::new(9);
+        assert!(!r.insert(&RigidityRow::new(0, 1, &q[0], &q[1])));
+        assert!(r.test(&RigidityRow::new(0, 2, &q[0], &q[2])).independent);
+        assert_eq!(r.rank(), 0);
+    }
+}

@@ -1,0 +1,222 @@
+//! The operator peer: a simulated Omni held by a scripted hand, closing the master loop of eq. (18)
+//! and sending the stylus position to the leader (which flies at r_s = k_n q_m, ERRATA eq. 14).
+//!
+//! Per physics tick t (in this order): integrate the device from the previous tick to t, with the
+//! hand's force evaluated continuously and f_m held since the last haptic instant; take in the
+//! leader's feedback; at haptic instants recompute f_m; at command instants send q_m.
+
+use crate::error::positive;
+use crate::mapping::{stylus_to_world, survey_workspace, world_to_stylus};
+use crate::{MasterController, Omni, OperatorError, ScriptedHand, StylusFrame};
+use nalgebra::Vector3;
+use teleswarm_config::Scenario;
+use teleswarm_proto::{
+    Body, Envelope, MasterCommand, Observation, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule,
+    SimTime,
+};
+
+/// Points per axis of the workspace survey done at construction.
+const SURVEY_POINTS_PER_AXIS: usize = 9;
+
+/// Trace columns, in the order `trace_row` writes them. World axes except the joint angles.
+pub const TRACE_COLUMNS: [&str; 18] = [
+    "qm_x", "qm_y", "qm_z", // stylus position q_m, m
+    "qmdot_x", "qmdot_y", "qmdot_z", // stylus velocity, m/s
+    "ref_x", "ref_y", "ref_z", // scripted reference p_ref, m
+    "fm_x", "fm_y", "fm_z", // saturated feedback force f_m (eq. 18), N
+    "fh_x", "fh_y", "fh_z", // hand force f_h, N
+    "theta_1", "theta_2", "theta_3", // joint angles, rad
+];
+
+#[derive(Clone, Debug)]
+pub struct OperatorPeer {
+    leader: PeerId,
+    step_ns: u64,
+    omni: Omni,
+    frame: StylusFrame,
+    hand: ScriptedHand,
+    controller: MasterController,
+    haptic: RateSchedule,
+    command: RateSchedule,
+    last_tick: SimTime,
+    // Sampled at the last tick, for observe() and the trace.
+    q_m: Vector3<f64>,
+    q_m_dot: Vector3<f64>,
+    p_ref: Vector3<f64>,
+    hand_force: Vector3<f64>,
+    rejected: u64,
+    stale: u64,
+    events: Vec<PeerEvent>,
+}
+
+impl OperatorPeer {
+    pub fn new(scenario: &Scenario) -> Result<Self, OperatorError> {
+        let rates = &scenario.time;
+        if rates.physics_step_ms == 0 {
+            return Err(OperatorError::invalid("time.physics_step_ms", "must be > 0"));
+        }
+        for (key, r) in [("time.haptic_rate_hz", rates.haptic_rate_hz), ("time.command_rate_hz", rates.command_rate_hz)]
+        {
+            if r == 0 {
+                return Err(OperatorError::invalid(key, "must be >= 1 Hz"));
+            }
+        }
+        let op = &scenario.operator;
+        let omni = Omni::new(&op.device)?;
+        positive("operator.workspace_half_m", &op.workspace_half_m)?;
+        // The script may go anywhere in this box: make sure the arm can follow it there.
+        survey_workspace(&omni, &Vector3::from(op.workspace_half_m), SURVEY_POINTS_PER_AXIS)?;
+        let step = SimTime::from_millis(rates.physics_step_ms as u64);
+        let hand = ScriptedHand::new(&op.hand, &op.script)?;
+        let (p_ref, _) = hand.reference(0.0);
+        Ok(OperatorPeer {
+            leader: PeerId::Uav(scenario.formation.leader),
+            step_ns: step.as_nanos(),
+            frame: StylusFrame::new(&op.device),
+            omni,
+            hand,
+            controller: MasterController::new(&scenario.gains)?,
+            haptic: RateSchedule::new(rates.haptic_rate_hz, step),
+            command: RateSchedule::new(rates.command_rate_hz, step),
+            last_tick: SimTime::ZERO,
+            q_m: Vector3::zeros(),
+            q_m_dot: Vector3::zeros(),
+            p_ref,
+            hand_force: Vector3::zeros(),
+            rejected: 0,
+            stale: 0,
+            events: Vec::new(),
+        })
+    }
+
+    pub fn omni(&self) -> &Omni {
+        &self.omni
+    }
+    pub fn frame(&self) -> &StylusFrame {
+        &self.frame
+    }
+    pub fn controller(&self) -> &MasterController {
+        &self.controller
+    }
+    pub fn leader(&self) -> PeerId {
+        self.leader
+    }
+    /// q_m at the last tick, world axes, m.
+    pub fn stylus_position(&self) -> Vector3<f64> {
+        self.q_m
+    }
+    /// qdot_m at the last tick, world axes, m/s.
+    pub fn stylus_velocity(&self) -> Vector3<f64> {
+        self.q_m_dot
+    }
+    /// The script's p_ref at the last tick, world axes, m.
+    pub fn reference(&self) -> Vector3<f64> {
+        self.p_ref
+    }
+    /// Envelopes dropped: wrong version, feedback not from the leader, or a body the operator
+    /// does not take.
+    pub fn rejected_envelopes(&self) -> u64 {
+        self.rejected
+    }
+    /// Leader feedback dropped for being older than the one in use (or not finite).
+    pub fn stale_feedback(&self) -> u64 {
+        self.stale
+    }
+
+    /// Integrates the device from `from` to `to` in steps of at most h.
+    fn integrate(&mut self, from: SimTime, to: SimTime) {
+        // f_m is a sampled-data output: held constant (zero-order hold) over the interval.
+        let f_m_device = world_to_stylus(&self.controller.force());
+        let mut t = from.as_nanos();
+        while t < to.as_nanos() {
+            let dt = self.step_ns.min(to.as_nanos() - t);
+            let t0 = SimTime::from_nanos(t).as_secs_f64();
+            let (frame, hand) = (&self.frame, &self.hand);
+            let force = |s: f64, hip: &Vector3<f64>, hip_vel: &Vector3<f64>| {
+                let f_h = hand.force(t0 + s, &frame.q_m(hip), &stylus_to_world(hip_vel));
+                world_to_stylus(&f_h) + f_m_device
+            };
+            if let Err(e) = self.omni.step(dt as f64 * 1e-9, force) {
+                // Cannot happen inside validated limits; if it does, stop the arm rather than
+                // propagate garbage, and say so.
+                let theta = self.omni.theta();
+                let _ = self.omni.set_state(theta, Vector3::zeros());
+                self.events.push(PeerEvent {
+                    time: SimTime::from_nanos(t + dt),
+                    kind: "omni-fault",
+                    detail: e.to_string(),
+                });
+            }
+            t += dt;
+        }
+    }
+
+    fn take_in(&mut self, env: &Envelope) {
+        if env.version != PROTOCOL_VERSION {
+            self.rejected += 1;
+            return;
+        }
+        match &env.body {
+            Body::LeaderFeedback(fb) if env.src == self.leader => {
+                if !self.controller.offer_feedback(env.sent_at, env.seq, fb.velocity_m_s) {
+                    self.stale += 1;
+                }
+            }
+            _ => self.rejected += 1,
+        }
+    }
+}
+
+impl Peer for OperatorPeer {
+    fn id(&self) -> PeerId {
+        PeerId::Operator
+    }
+
+    fn step(&mut self, now: SimTime, inbox: &[Envelope], out: &mut Vec<Outgoing>) {
+        if now > self.last_tick {
+            self.integrate(self.last_tick, now);
+            self.last_tick = now;
+        }
+        let (q, qd) = self.frame.stylus_state(&self.omni);
+        let t = now.as_secs_f64();
+        self.q_m = q;
+        self.q_m_dot = qd;
+        self.p_ref = self.hand.reference(t).0;
+        self.hand_force = self.hand.force(t, &q, &qd);
+        for env in inbox {
+            self.take_in(env);
+        }
+        if self.haptic.fire(now) {
+            self.controller.update(&q, &qd);
+        }
+        if self.command.fire(now) {
+            out.push(Outgoing {
+                dst: self.leader,
+                body: Body::MasterCommand(MasterCommand { stylus_position_m: q.into() }),
+            });
+        }
+    }
+
+    fn observe(&self) -> Observation {
+        Observation::Operator {
+            stylus_position_m: self.q_m.into(),
+            feedback_force_n: self.controller.force().into(),
+            hand_force_n: self.hand_force.into(),
+        }
+    }
+
+    fn trace_columns(&self) -> Vec<String> {
+        TRACE_COLUMNS.iter().map(|c| c.to_string()).collect()
+    }
+
+    fn trace_row(&self, row: &mut Vec<f64>) {
+        let th = self.omni.theta();
+        for v in [self.q_m, self.q_m_dot, self.p_ref, self.controller.force(), self.hand_force, th] {
+            row.extend_from_slice(v.as_slice());
+        }
+    }
+
+    fn drain_events(&mut self, events: &mut Vec<PeerEvent>) {
+        events.append(&mut self.events);
+    }
+}

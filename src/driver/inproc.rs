@@ -1,0 +1,132 @@
+//! The in-process lockstep driver: every peer and every link model in one process, stepped
+//! together on the physics grid. Deterministic from the seed: peers are stepped in a fixed order,
+//! deliveries come out of the relay ordered by (due time, source, sequence).
+
+use crate::metrics::MetricsRecorder;
+use anyhow::{Context, Result};
+use std::io::Write;
+use std::path::Path;
+use teleswarm_agents::AgentPeer;
+use teleswarm_config::Scenario;
+use teleswarm_netem::{LinkStats, Relay};
+use teleswarm_operator::OperatorPeer;
+use teleswarm_proto::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule, SimTime};
+
+pub struct RunResult {
+    pub metrics: MetricsRecorder,
+    pub link_stats: Vec<(PeerId, PeerId, LinkStats)>,
+    pub events: Vec<(PeerId, PeerEvent)>,
+    pub sim_time: SimTime,
+}
+
+pub struct InProcessDriver {
+    scenario: Scenario,
+    peers: Vec<Box<dyn Peer>>,
+    relay: Relay,
+    next_seq: Vec<u64>,
+    run_id: u64,
+}
+
+impl InProcessDriver {
+    pub fn new(scenario: &Scenario) -> Result<Self> {
+        let mut peers: Vec<Box<dyn Peer>> =
+            vec![Box::new(OperatorPeer::new(scenario).context("cannot build the operator peer")?)];
+        for id in scenario.uav_ids() {
+            peers.push(Box::new(AgentPeer::new(scenario, id).with_context(|| format!("cannot build uav{id}"))?));
+        }
+        let relay = Relay::new(scenario).context("cannot build the network emulator")?;
+        let next_seq = vec![0; peers.len()];
+        Ok(InProcessDriver {
+            scenario: scenario.clone(),
+            peers,
+            relay,
+            next_seq,
+            run_id: teleswarm_proto::stream_seed(scenario.seed, &scenario.name),
+        })
+    }
+
+    /// Runs the whole scenario, writing one trace per peer into `trace_dir` (as `<peer>.csv`).
+    /// `progress` is called with the fraction done, about a hundred times.
+    pub fn run(mut self, trace_dir: &Path, mut progress: impl FnMut(f64)) -> Result<RunResult> {
+        let s = &self.scenario;
+        let h = SimTime::from_millis(s.time.physics_step_ms as u64);
+        let end = SimTime::from_secs_f64(s.duration_s);
+        let mut traces = Vec::new();
+        for p in &self.peers {
+            let path = trace_dir.join(format!("{}.csv", p.id()));
+            let mut w = std::io::BufWriter::new(
+                std::fs::File::create(&path).with_context(|| format!("cannot create {}", path.display()))?,
+            );
+            writeln!(w, "t_s,{}", p.trace_columns().join(","))?;
+            traces.push(w);
+        }
+        let mut metrics = MetricsRecorder::new(s)?;
+        let mut trace_sched = RateSchedule::new(s.time.trace_rate_hz, h);
+        let mut metric_sched = RateSchedule::new(s.time.control_rate_hz, h);
+        let index_of = |id: PeerId| match id {
+            PeerId::Operator => Some(0),
+            PeerId::Uav(i) => Some(i as usize),
+            PeerId::Netem => None,
+        };
+        let mut inboxes: Vec<Vec<Envelope>> = vec![Vec::new(); self.peers.len()];
+        let mut due = Vec::new();
+        let mut out: Vec<Outgoing> = Vec::new();
+        let mut events = Vec::new();
+        let mut row = Vec::new();
+        let steps = end.as_nanos() / h.as_nanos();
+        let report_every = (steps / 100).max(1);
+        for k in 0..=steps {
+            let now = SimTime::from_nanos(k * h.as_nanos());
+            due.clear();
+            self.relay.deliver_due(now, &mut due);
+            for (dst, env) in due.drain(..) {
+                if let Some(i) = index_of(dst).filter(|&i| i < inboxes.len()) {
+                    inboxes[i].push(env);
+                }
+            }
+            for (i, peer) in self.peers.iter_mut().enumerate() {
+                out.clear();
+                peer.step(now, &inboxes[i], &mut out);
+                inboxes[i].clear();
+                for o in out.drain(..) {
+                    let env = Envelope {
+                        version: PROTOCOL_VERSION,
+                        run_id: self.run_id,
+                        src: peer.id(),
+                        seq: self.next_seq[i],
+                        sent_at: now,
+                        body: o.body,
+                    };
+                    self.next_seq[i] += 1;
+                    self.relay.submit(o.dst, env);
+                }
+                let mut evs = Vec::new();
+                peer.drain_events(&mut evs);
+                events.extend(evs.into_iter().map(|e| (peer.id(), e)));
+            }
+            if metric_sched.fire(now) {
+                metrics.record(now, self.peers.iter().map(|p| p.observe()));
+            }
+            if trace_sched.fire(now) {
+                for (p, w) in self.peers.iter().zip(traces.iter_mut()) {
+                    row.clear();
+                    p.trace_row(&mut row);
+                    write!(w, "{}", now)?;
+                    for x in &row {
+                        write!(w, ",{x}")?;
+                    }
+                    writeln!(w)?;
+                }
+            }
+            if k % report_every == 0 {
+                progress(k as f64 / steps.max(1) as f64);
+            }
+        }
+        for mut w in traces {
+            w.flush()?;
+        }
+        events.extend(metrics.take_events().into_iter().map(|e| (PeerId::Netem, e)));
+        events.sort_by_key(|(p, e)| (e.time, p.order_key()));
+        Ok(RunResult { metrics, link_stats: self.relay.stats(), events, sim_time: end })
+    }
+}

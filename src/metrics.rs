@@ -1,0 +1,161 @@
+//! Ground-truth measurements of a run, fed with every peer's observation at the control rate.
+//! Definitions are documented in docs/summary.md.
+
+use anyhow::Result;
+use nalgebra::Vector3;
+use teleswarm_agents::obstacles::ObstacleWorld;
+use teleswarm_config::Scenario;
+use teleswarm_proto::{Observation, PeerEvent, SimTime};
+
+pub struct MetricsRecorder {
+    ids: Vec<u16>,
+    /// (index i, index j, desired distance |d_ij|) for every pair i < j of the template.
+    pairs: Vec<(usize, usize, f64)>,
+    world: ObstacleWorld,
+    obstacle_names: Vec<String>,
+    /// The farthest point of each obstacle along the pass axis.
+    obstacle_extent: Vec<f64>,
+    pass_axis: Vector3<f64>,
+    hover_start: SimTime,
+    positions: Vec<Vector3<f64>>,
+    sq_err_sum: f64,
+    sq_err_n: u64,
+    min_pair: f64,
+    min_clearance: f64,
+    leader_velocity: Vec<Vector3<f64>>,
+    commanded_velocity: Vec<Vector3<f64>>,
+    max_feedback_force: f64,
+    /// passed[uav][obstacle]: when the UAV first got beyond the obstacle.
+    passed_at: Vec<Vec<Option<SimTime>>>,
+    events: Vec<PeerEvent>,
+}
+
+impl MetricsRecorder {
+    pub fn new(s: &Scenario) -> Result<Self> {
+        let ids = s.uav_ids();
+        let n = ids.len();
+        let mut pairs = Vec::new();
+        for a in 0..n {
+            for b in a + 1..n {
+                pairs.push((a, b, s.desired_distance(ids[a], ids[b])));
+            }
+        }
+        let world = ObstacleWorld::new(&s.obstacles)?;
+        let pass_axis = Vector3::from(s.metrics.pass_axis).normalize();
+        let obstacle_extent = (0..world.len()).map(|o| world.farthest_extent_along(o, &pass_axis)).collect::<Vec<_>>();
+        let obstacle_names = s.obstacles.list.iter().map(|o| o.name.clone()).collect();
+        let n_obs = obstacle_extent.len();
+        Ok(MetricsRecorder {
+            pairs,
+            world,
+            obstacle_names,
+            obstacle_extent,
+            pass_axis,
+            hover_start: SimTime::from_secs_f64(s.duration_s - s.metrics.final_hover_s),
+            positions: vec![Vector3::zeros(); n],
+            sq_err_sum: 0.0,
+            sq_err_n: 0,
+            min_pair: f64::INFINITY,
+            min_clearance: f64::INFINITY,
+            leader_velocity: Vec::new(),
+            commanded_velocity: Vec::new(),
+            max_feedback_force: 0.0,
+            passed_at: vec![vec![None; n_obs]; n],
+            events: Vec::new(),
+            ids,
+        })
+    }
+
+    pub fn record(&mut self, now: SimTime, observations: impl Iterator<Item = Observation>) {
+        for o in observations {
+            match o {
+                Observation::Uav { id, position_m, velocity_m_s, commanded_velocity_m_s } => {
+                    let Some(i) = self.ids.iter().position(|&x| x == id) else { continue };
+                    let p = Vector3::from(position_m);
+                    self.positions[i] = p;
+                    if let Some(c) = commanded_velocity_m_s {
+                        self.leader_velocity.push(Vector3::from(velocity_m_s));
+                        self.commanded_velocity.push(Vector3::from(c));
+                    }
+                    if !self.world.is_empty() {
+                        self.min_clearance = self.min_clearance.min(self.world.clearance(&p));
+                    }
+                    let along = p.dot(&self.pass_axis);
+                    for (k, extent) in self.obstacle_extent.iter().enumerate() {
+                        if self.passed_at[i][k].is_none() && along > *extent {
+                            self.passed_at[i][k] = Some(now);
+                            self.events.push(PeerEvent {
+                                time: now,
+                                kind: "passed_obstacle",
+                                detail: format!("uav{id} beyond {}", self.obstacle_names[k]),
+                            });
+                        }
+                    }
+                }
+                Observation::Operator { feedback_force_n, .. } => {
+                    self.max_feedback_force = self.max_feedback_force.max(Vector3::from(feedback_force_n).norm());
+                }
+            }
+        }
+        for &(a, b, d) in &self.pairs {
+            let dist = (self.positions[a] - self.positions[b]).norm();
+            self.min_pair = self.min_pair.min(dist);
+            if now >= self.hover_start {
+                self.sq_err_sum += (dist - d).powi(2);
+                self.sq_err_n += 1;
+            }
+        }
+    }
+
+    pub fn take_events(&mut self) -> Vec<PeerEvent> {
+        std::mem::take(&mut self.events)
+    }
+
+    /// RMS of |q_i - q_j| - |d_ij| over every template pair and every sample of the final hover.
+    pub fn formation_rms_error_m(&self) -> f64 {
+        (self.sq_err_sum / self.sq_err_n.max(1) as f64).sqrt()
+    }
+
+    pub fn min_inter_uav_distance_m(&self) -> f64 {
+        self.min_pair
+    }
+
+    /// Infinite when the scenario has no obstacles.
+    pub fn min_obstacle_clearance_m(&self) -> f64 {
+        self.min_clearance
+    }
+
+    /// Zero-lag normalised cross-correlation (Pearson, pooled over x, y, z) of the leader's velocity
+    /// with the commanded velocity it received, r_s = k_n q_m(t - T_m1).
+    pub fn leader_velocity_tracking_corr(&self) -> f64 {
+        let n = self.leader_velocity.len().max(1) as f64;
+        let mv = self.leader_velocity.iter().sum::<Vector3<f64>>() / n;
+        let mc = self.commanded_velocity.iter().sum::<Vector3<f64>>() / n;
+        let (mut num, mut sv, mut sc) = (0.0, 0.0, 0.0);
+        for (v, c) in self.leader_velocity.iter().zip(&self.commanded_velocity) {
+            let (dv, dc) = (v - mv, c - mc);
+            num += dv.dot(&dc);
+            sv += dv.norm_squared();
+            sc += dc.norm_squared();
+        }
+        if sv > 0.0 && sc > 0.0 { num / (sv * sc).sqrt() } else { 0.0 }
+    }
+
+    pub fn max_feedback_force_n(&self) -> f64 {
+        self.max_feedback_force
+    }
+
+    /// True when every UAV's final position lies beyond every obstacle along the pass axis.
+    pub fn passed_obstacles(&self) -> bool {
+        self.positions.iter().all(|p| self.obstacle_extent.iter().all(|e| p.dot(&self.pass_axis) > *e))
+    }
+
+    pub fn final_positions(&self) -> impl Iterator<Item = (u16, Vector3<f64>)> + '_ {
+        self.ids.iter().copied().zip(self.positions.iter().copied())
+    }
+
+    /// The time at which the last UAV got beyond the last obstacle, if all did.
+    pub fn time_all_passed(&self) -> Option<SimTime> {
+        self.passed_at.iter().flatten().try_fold(SimTime::ZERO, |acc, t| t.map(|t| acc.max(t)))
+    }
+}
