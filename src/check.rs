@@ -31,10 +31,11 @@ pub fn check(s: &Scenario, source: &str) -> CheckOutcome {
         report.position_gain, report.position_gain_note
     );
     let _ = writeln!(t, "  per vertex: beta_i > required (margin = beta_i - required)");
+    let _ = writeln!(t, "    {:<22} {:<26} {:<26}", "", "paper (45)", "conservative");
     let _ = writeln!(
         t,
-        "    {:<6} {:>6} {:>8} {:>26} {:>28}",
-        "vertex", "degree", "beta", "paper (45): required/margin", "conservative: required/margin"
+        "    {:<6} {:>6} {:>8} {:>12} {:>8} {:<4} {:>12} {:>8} {:<4}",
+        "vertex", "degree", "beta", "required", "margin", "", "required", "margin", ""
     );
     for v in &report.vertices {
         let _ = writeln!(

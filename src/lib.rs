@@ -4,6 +4,7 @@
 pub mod check;
 pub mod driver;
 pub mod metrics;
+pub mod run;
 pub mod run_dir;
 pub mod summary;
 

@@ -1,14 +1,12 @@
 //! The `teleswarm` command line.
 
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
-use teleswarm::run_dir::{StagedRunDir, trace_sha256};
+use teleswarm::check;
+use teleswarm::run::run_scenario;
 use teleswarm::summary::Summary;
-use teleswarm::{InProcessDriver, check};
 use teleswarm_config::{DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, Scenario, load_file_with, load_str_with};
 
 #[derive(Parser)]
@@ -83,11 +81,6 @@ fn main() {
 fn run(args: &ScenarioArgs, out: Option<PathBuf>, seed: Option<u64>) -> Result<()> {
     let (scenario, source) = load(args, seed)?;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
-    if out.exists() && !out.is_dir() {
-        bail!("--out {}: exists and is not a directory", out.display());
-    }
-    let staged = StagedRunDir::create(&out)?;
-    std::fs::write(staged.path().join("scenario.toml"), scenario.to_toml()).context("cannot write scenario.toml")?;
     eprintln!(
         "running `{}` from {source} (seed {}, {} s simulated)",
         scenario.name, scenario.seed, scenario.duration_s
@@ -97,32 +90,11 @@ fn run(args: &ScenarioArgs, out: Option<PathBuf>, seed: Option<u64>) -> Result<(
         ProgressStyle::with_template("{bar:40} {percent:>3}% sim {msg} elapsed {elapsed_precise} eta {eta}")
             .expect("static template"),
     );
-    let started = Instant::now();
-    let driver = InProcessDriver::new(&scenario)?;
-    let result = driver.run(&staged.trace_dir(), |f| {
+    let (summary, dir) = run_scenario(&scenario, &out, |f| {
         bar.set_position((f * 1000.0) as u64);
         bar.set_message(format!("{:.1} s", f * scenario.duration_s));
     })?;
     bar.finish_and_clear();
-    let wall = started.elapsed().as_secs_f64();
-    let hash = trace_sha256(&staged.trace_dir())?;
-
-    let mut events = std::io::BufWriter::new(std::fs::File::create(staged.path().join("events.csv"))?);
-    writeln!(events, "t_s,source,kind,detail")?;
-    writeln!(
-        events,
-        "0.000000000,driver,run_start,scenario {} seed {} transport inproc clock virtual",
-        scenario.name, scenario.seed
-    )?;
-    for (src, e) in &result.events {
-        writeln!(events, "{},{},{},{}", e.time, src, e.kind, e.detail.replace(',', ";"))?;
-    }
-    writeln!(events, "{},driver,run_end,", result.sim_time)?;
-    events.flush()?;
-
-    let summary = Summary::new(&scenario, &result, wall, hash);
-    std::fs::write(staged.path().join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")?;
-    let dir = staged.commit()?;
     print_table(&summary);
     println!("results in {}", dir.display());
     Ok(())

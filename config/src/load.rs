@@ -39,7 +39,18 @@ pub fn load_str(text: &str, file: &str, base_dir: &Path) -> Result<Scenario, Con
 /// `uavs[2].initial_position_m=[0,0,1]`). VALUE is read as a TOML value, or as a string if it is
 /// not one. The overridden scenario is validated like any other.
 pub fn load_str_with(text: &str, file: &str, base_dir: &Path, overrides: &[String]) -> Result<Scenario, ConfigError> {
-    let err = |key: String, problem: String| ConfigError { file: file.to_string(), key, problem };
+    // An error on a key that an override set names the override, so the user knows where to look.
+    let err = |key: String, problem: String| {
+        let set_by = overrides.iter().find(|o| {
+            let k = o.split_once('=').map_or(o.as_str(), |(k, _)| k.trim());
+            !key.is_empty() && (key == k || key.starts_with(&format!("{k}.")) || key.starts_with(&format!("{k}[")))
+        });
+        let file = match set_by {
+            Some(o) => format!("{file} (--set {o})"),
+            None => file.to_string(),
+        };
+        ConfigError { file, key, problem }
+    };
     let mut value: toml::Table =
         text.parse().map_err(|e: toml::de::Error| err(String::new(), one_line(&e.to_string())))?;
     for o in overrides {

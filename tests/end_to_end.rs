@@ -1,0 +1,110 @@
+//! The paper's scenario end to end in one process: the acceptance figures, determinism, the
+//! corner trap, and the run directory's contents.
+
+use std::path::Path;
+use teleswarm::run::run_scenario;
+use teleswarm::summary::Summary;
+use teleswarm_config::{Scenario, default_scenario, load_file_with};
+
+fn run(s: &Scenario, dir: &Path) -> Summary {
+    run_scenario(s, dir, |_| {}).expect("the run succeeds").0
+}
+
+fn scenario_file(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("config/scenarios").join(name)
+}
+
+#[test]
+fn default_scenario_meets_the_acceptance_figures_and_is_deterministic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = default_scenario();
+    let a = run(&s, &tmp.path().join("a"));
+    assert!(a.formation_rms_error_m < 0.10, "formation error {}", a.formation_rms_error_m);
+    assert!(a.min_inter_uav_distance_m > 0.6, "min inter-UAV distance {}", a.min_inter_uav_distance_m);
+    let clearance = a.min_obstacle_clearance_m.expect("the scenario has obstacles");
+    assert!(clearance > 0.2, "min clearance {clearance}");
+    assert!(a.leader_velocity_tracking_corr > 0.9, "tracking {}", a.leader_velocity_tracking_corr);
+    assert!(a.max_feedback_force_n <= 3.3 && a.max_feedback_force_n > 0.0, "force {}", a.max_feedback_force_n);
+    assert!(a.passed_obstacles);
+    assert_eq!(a.sim_time_s, 170.0);
+    // Every UAV really travelled past the column (x = 42 m), not just the metric's reading.
+    assert!(a.final_positions_m.values().all(|p| p[0] > 43.0), "{:?}", a.final_positions_m);
+
+    let again = run(&s, &tmp.path().join("b"));
+    assert_eq!(a.trace_sha256, again.trace_sha256, "same seed, same trace");
+    let mut other = s.clone();
+    other.seed = 2;
+    let c = run(&other, &tmp.path().join("c"));
+    assert_ne!(a.trace_sha256, c.trace_sha256, "another seed, another trace");
+    // The figures do not hinge on one seed.
+    assert!(c.formation_rms_error_m < 0.10 && c.passed_obstacles && c.min_obstacle_clearance_m.unwrap() > 0.2);
+}
+
+#[test]
+fn the_run_directory_holds_everything_the_docs_promise() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut s = default_scenario();
+    s.duration_s = 30.0;
+    s.metrics.final_hover_s = 5.0;
+    let dir = tmp.path().join("short");
+    let summary = run(&s, &dir);
+
+    let resolved = teleswarm_config::load_file(&dir.join("scenario.toml")).expect("scenario.toml is a valid scenario");
+    assert_eq!(resolved, s);
+    for peer in ["operator", "uav1", "uav2", "uav3", "uav4", "uav5"] {
+        let text = std::fs::read_to_string(dir.join("trace").join(format!("{peer}.csv"))).unwrap();
+        let rows = text.lines().count();
+        // Header + 50 Hz over [0, 30] s inclusive.
+        assert_eq!(rows, 1 + 30 * 50 + 1, "{peer}.csv rows");
+        assert!(text.starts_with("t_s,"));
+    }
+    let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    assert!(events.starts_with("t_s,source,kind,detail\n"));
+    assert!(events.contains(",run_start,") && events.contains(",run_end,"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "sim_time_s",
+        "wall_time_s",
+        "formation_rms_error_m",
+        "min_inter_uav_distance_m",
+        "min_obstacle_clearance_m",
+        "leader_velocity_tracking_corr",
+        "max_feedback_force_n",
+        "passed_obstacles",
+        "trace_sha256",
+        "links",
+    ] {
+        assert!(json.get(key).is_some(), "summary.json lacks `{key}`");
+    }
+    assert_eq!(json["trace_sha256"], summary.trace_sha256);
+    assert_eq!(teleswarm::run_dir::trace_sha256(&dir.join("trace")).unwrap(), summary.trace_sha256);
+    // 30 s is too short to reach the corner: the metric must say so.
+    assert!(!summary.passed_obstacles);
+    // Every UAV -> UAV link carried the 200 Hz state stream (6001 instants at 200 Hz over [0, 30] s).
+    let link = &json["links"]["uav2->uav3"];
+    assert_eq!(link["sent"], 6001);
+    assert_eq!(link["lost"], 0);
+    assert!(link["delay_max_s"].as_f64().unwrap() <= 0.8);
+    // A second run into the same directory replaces it whole.
+    let again = run(&s, &dir);
+    assert_eq!(again.trace_sha256, summary.trace_sha256);
+    assert!(
+        !std::fs::read_dir(tmp.path()).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains("partial"))
+    );
+}
+
+#[test]
+fn corner_trap_holds_the_potential_field_and_the_flux_field_escapes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = scenario_file("corner-trap.toml");
+    let potential = load_file_with(&path, &["obstacles.field=potential".into()]).unwrap();
+    let flux = load_file_with(&path, &["obstacles.field=flux".into()]).unwrap();
+    let p = run(&potential, &tmp.path().join("potential"));
+    let f = run(&flux, &tmp.path().join("flux"));
+    assert!(!p.passed_obstacles, "the potential field should be trapped: {:?}", p.final_positions_m);
+    assert!(f.passed_obstacles, "the flux field should escape: {:?}", f.final_positions_m);
+    assert!(f.min_obstacle_clearance_m.unwrap() > 0.2, "escaping without touching the walls");
+    // Trapped means stopped in front of the wall (x = 20), not wandering elsewhere.
+    assert!(p.final_positions_m.values().all(|q| q[0] < 20.0 && q[0] > 15.0), "{:?}", p.final_positions_m);
+}
