@@ -5,9 +5,11 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use teleswarm::check;
-use teleswarm::run::run_scenario;
+use teleswarm::driver::Transport;
+use teleswarm::run::{RunMode, run_scenario};
 use teleswarm::summary::Summary;
 use teleswarm_config::{DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, Scenario, load_file_with, load_str_with};
+use teleswarm_proto::driver::{ClockArg, PeerProcessArgs};
 
 #[derive(Parser)]
 #[command(name = "teleswarm", version, about = "Emulator of a bilaterally teleoperated UAV formation")]
@@ -37,6 +39,30 @@ enum Command {
         /// Seed of every random stream (overrides the scenario's `seed`).
         #[arg(long)]
         seed: Option<u64>,
+        /// zenoh: one OS process per peer on loopback; inproc: every peer in this process.
+        #[arg(long, value_enum, default_value_t = Transport::Zenoh)]
+        transport: Transport,
+        /// virtual: reproducible, as fast as the machine allows; wall: real time (zenoh only).
+        #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
+        clock: ClockArg,
+    },
+    /// Run one UAV as a Zenoh peer (what `teleswarm-agent` runs).
+    Agent {
+        /// The UAV's id in the scenario.
+        #[arg(long)]
+        id: u16,
+        #[command(flatten)]
+        peer: PeerProcessArgs,
+    },
+    /// Run the operator as a Zenoh peer (what `teleswarm-operator` runs).
+    Operator {
+        #[command(flatten)]
+        peer: PeerProcessArgs,
+    },
+    /// Run the network emulator and virtual-time conductor as a Zenoh peer (what `teleswarm-netem` runs).
+    Netem {
+        #[command(flatten)]
+        peer: PeerProcessArgs,
     },
     /// Validate a scenario and check the conditions of Theorem 1 for its gains and delay bounds.
     Check {
@@ -62,7 +88,12 @@ fn load(args: &ScenarioArgs, seed: Option<u64>) -> Result<(Scenario, String)> {
 fn main() {
     let cli = Cli::parse();
     let code = match cli.command {
-        Command::Run { scenario, out, seed } => run(&scenario, out, seed).map(|()| 0),
+        Command::Run { scenario, out, seed, transport, clock } => {
+            run(&scenario, out, seed, RunMode { transport, clock: clock.into() }).map(|()| 0)
+        }
+        Command::Agent { id, peer } => peer_exit(teleswarm_agents::process::run(&peer, id).map(|_| ())),
+        Command::Operator { peer } => peer_exit(teleswarm_operator::process::run(&peer).map(|_| ())),
+        Command::Netem { peer } => peer_exit(teleswarm_netem::process::run(&peer).map(|_| ())),
         Command::Check { scenario } => load(&scenario, None).map(|(s, source)| {
             let outcome = check::check(&s, &source);
             print!("{}", outcome.text);
@@ -78,7 +109,18 @@ fn main() {
     }
 }
 
-fn run(args: &ScenarioArgs, out: Option<PathBuf>, seed: Option<u64>) -> Result<()> {
+/// A peer process's exit: its one-line error on stderr (the supervisor shows its tail).
+fn peer_exit(r: std::result::Result<(), String>) -> Result<i32> {
+    match r {
+        Ok(()) => Ok(0),
+        Err(e) => {
+            eprintln!("error: {e}");
+            Ok(1)
+        }
+    }
+}
+
+fn run(args: &ScenarioArgs, out: Option<PathBuf>, seed: Option<u64>, mode: RunMode) -> Result<()> {
     let (scenario, source) = load(args, seed)?;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
     eprintln!(
@@ -90,7 +132,7 @@ fn run(args: &ScenarioArgs, out: Option<PathBuf>, seed: Option<u64>) -> Result<(
         ProgressStyle::with_template("{bar:40} {percent:>3}% sim {msg} elapsed {elapsed_precise} eta {eta}")
             .expect("static template"),
     );
-    let (summary, dir) = run_scenario(&scenario, &out, |f| {
+    let (summary, dir) = run_scenario(&scenario, &out, mode, |f| {
         bar.set_position((f * 1000.0) as u64);
         bar.set_message(format!("{:.1} s", f * scenario.duration_s));
     })?;

@@ -1,6 +1,8 @@
 //! `teleswarm run`: one scenario, start to finish, into a run directory (see docs/summary.md).
 
 use crate::InProcessDriver;
+use crate::driver::Transport;
+use crate::driver::zenoh::ZenohRun;
 use crate::run_dir::{StagedRunDir, trace_sha256};
 use crate::summary::Summary;
 use anyhow::{Context, Result, bail};
@@ -8,17 +10,49 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use teleswarm_config::Scenario;
+use teleswarm_proto::driver::ClockMode;
 
-/// Runs `scenario` in process and writes `out/` all or nothing. `progress` gets the fraction done.
-pub fn run_scenario(scenario: &Scenario, out: &Path, progress: impl FnMut(f64)) -> Result<(Summary, PathBuf)> {
+/// How to run: which transport and which clock.
+#[derive(Clone, Copy, Debug)]
+pub struct RunMode {
+    pub transport: Transport,
+    pub clock: ClockMode,
+}
+
+impl RunMode {
+    pub const INPROC: RunMode = RunMode { transport: Transport::Inproc, clock: ClockMode::Virtual };
+}
+
+/// Runs `scenario` and writes `out/` all or nothing. `progress` gets the fraction done.
+pub fn run_scenario(
+    scenario: &Scenario,
+    out: &Path,
+    mode: RunMode,
+    progress: impl FnMut(f64),
+) -> Result<(Summary, PathBuf)> {
+    if mode.transport == Transport::Inproc && mode.clock == ClockMode::Wall {
+        bail!("--clock wall needs --transport zenoh (the in-process driver runs in virtual time)");
+    }
     if out.exists() && !out.is_dir() {
         bail!("--out {}: exists and is not a directory", out.display());
     }
     let staged = StagedRunDir::create(out)?;
     std::fs::write(staged.path().join("scenario.toml"), scenario.to_toml()).context("cannot write scenario.toml")?;
     let started = Instant::now();
-    let driver = InProcessDriver::new(scenario)?;
-    let result = driver.run(&staged.trace_dir(), progress)?;
+    let result = match mode.transport {
+        Transport::Inproc => InProcessDriver::new(scenario)?.run(&staged.trace_dir(), progress)?,
+        Transport::Zenoh => {
+            let z = ZenohRun {
+                clock: mode.clock,
+                scenario_file: staged.path().join("scenario.toml"),
+                trace_dir: staged.trace_dir(),
+                log_dir: staged.path().join("logs"),
+                netem_report: staged.path().join("netem.json"),
+            };
+            crate::driver::zenoh::run(scenario, &z, progress)?
+        }
+    };
+    let (transport, clock) = (mode.label_transport(), mode.label_clock());
     let wall = started.elapsed().as_secs_f64();
     let hash = trace_sha256(&staged.trace_dir())?;
 
@@ -35,8 +69,23 @@ pub fn run_scenario(scenario: &Scenario, out: &Path, progress: impl FnMut(f64)) 
     writeln!(events, "{},driver,run_end,", result.sim_time)?;
     events.flush()?;
 
-    let summary = Summary::new(scenario, &result, wall, hash);
+    let summary = Summary::new(scenario, &result, transport, clock, wall, hash);
     std::fs::write(staged.path().join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")?;
     let dir = staged.commit()?;
     Ok((summary, dir))
+}
+
+impl RunMode {
+    fn label_transport(&self) -> &'static str {
+        match self.transport {
+            Transport::Inproc => "inproc",
+            Transport::Zenoh => "zenoh",
+        }
+    }
+    fn label_clock(&self) -> &'static str {
+        match self.clock {
+            ClockMode::Virtual => "virtual",
+            ClockMode::Wall => "wall",
+        }
+    }
 }

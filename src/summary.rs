@@ -37,14 +37,21 @@ pub struct Summary {
 }
 
 impl Summary {
-    pub fn new(s: &Scenario, r: &RunResult, wall_time_s: f64, trace_sha256: String) -> Self {
+    pub fn new(
+        s: &Scenario,
+        r: &RunResult,
+        transport: &'static str,
+        clock: &'static str,
+        wall_time_s: f64,
+        trace_sha256: String,
+    ) -> Self {
         let m = &r.metrics;
         Summary {
             schema_version: SCHEMA_VERSION,
             scenario: s.name.clone(),
             seed: s.seed,
-            transport: "inproc",
-            clock: "virtual",
+            transport,
+            clock,
             field: label(&s.obstacles.field),
             variant: label(&s.formation.variant),
             law: label(&s.formation.law),

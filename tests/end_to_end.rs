@@ -7,7 +7,7 @@ use teleswarm::summary::Summary;
 use teleswarm_config::{Scenario, default_scenario, load_file_with};
 
 fn run(s: &Scenario, dir: &Path) -> Summary {
-    run_scenario(s, dir, |_| {}).expect("the run succeeds").0
+    run_scenario(s, dir, teleswarm::run::RunMode::INPROC, |_| {}).expect("the run succeeds").0
 }
 
 fn scenario_file(name: &str) -> std::path::PathBuf {

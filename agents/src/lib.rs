@@ -12,6 +12,7 @@ pub mod mixer;
 pub mod motor;
 pub mod obstacles;
 pub mod peer;
+pub mod process;
 pub mod quadrotor;
 pub mod topology;
 

@@ -4,7 +4,7 @@ use attitude::AttitudeController;
 use mixer::{Mixer, PITCH_SIGNS, ROLL_SIGNS, Wrench, YAW_SIGNS};
 use nalgebra::{UnitQuaternion, Vector3};
 use quadrotor::{QuadState, Quadrotor, hover_rotor_speed};
-use teleswarm_agents::{attitude, mixer, motor, quadrotor};
+use teleswarm_agents::{attitude, mixer, quadrotor};
 use teleswarm_config::{Airframe, AttitudeLoop};
 
 /// The physics step used by every peer.

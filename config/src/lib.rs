@@ -15,6 +15,7 @@ mod obstacles;
 mod operator;
 mod scenario;
 pub mod stability;
+mod timing;
 mod validate;
 
 pub use airframe::{Airframe, AttitudeLoop};

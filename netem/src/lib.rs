@@ -6,13 +6,17 @@
 //! The [`Relay`] holds one model per link and a single queue that releases envelopes by
 //! (due time, source, sequence, destination), never by arrival.
 
+pub mod conductor;
 mod delay;
 mod error;
 mod histogram;
 mod link;
 mod loss;
+pub mod process;
 mod relay;
+pub mod scheduler;
 mod stream;
+pub mod wall;
 
 pub use delay::DelayModel;
 pub use error::NetemError;
@@ -20,4 +24,5 @@ pub use histogram::{BIN_WIDTH, DelayHistogram, HistogramSummary};
 pub use link::{Fate, LinkModel, LinkStats, delay_stream_label, loss_stream_label};
 pub use loss::{LinkLoss, LossModel};
 pub use relay::{Relay, Submitted};
+pub use scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerHandle, SchedulerStats, ShutdownMode};
 pub use stream::CounterStreams;

@@ -25,6 +25,7 @@ pub mod kinematics;
 pub mod limits;
 pub mod mapping;
 pub mod peer;
+pub mod process;
 pub mod script;
 
 pub use controller::MasterController;

@@ -15,7 +15,8 @@ use teleswarm_proto::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, Pee
 pub struct RunResult {
     pub metrics: MetricsRecorder,
     pub link_stats: Vec<(PeerId, PeerId, LinkStats)>,
-    pub events: Vec<(PeerId, PeerEvent)>,
+    /// (source, event): a peer id, or `recorder` for the metrics' own events.
+    pub events: Vec<(String, PeerEvent)>,
     pub sim_time: SimTime,
 }
 
@@ -102,7 +103,7 @@ impl InProcessDriver {
                 }
                 let mut evs = Vec::new();
                 peer.drain_events(&mut evs);
-                events.extend(evs.into_iter().map(|e| (peer.id(), e)));
+                events.extend(evs.into_iter().map(|e| (peer.id().to_string(), e)));
             }
             if metric_sched.fire(now) {
                 metrics.record(now, self.peers.iter().map(|p| p.observe()));
@@ -125,8 +126,8 @@ impl InProcessDriver {
         for mut w in traces {
             w.flush()?;
         }
-        events.extend(metrics.take_events().into_iter().map(|e| (PeerId::Netem, e)));
-        events.sort_by_key(|(p, e)| (e.time, p.order_key()));
+        events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
+        events.sort_by_key(|(_, e)| e.time);
         Ok(RunResult { metrics, link_stats: self.relay.stats(), events, sim_time: end })
     }
 }

@@ -7,28 +7,41 @@
 //!
 //! # Tolerance
 //!
-//! [`IncrementalRank`] keeps an orthonormal basis of the rows it accepted. A candidate row is projected
-//! onto the orthogonal complement of that basis; it is **dependent** when
+//! [`IncrementalRank`] keeps an orthonormal basis of the rows it accepted. A candidate row `a` is
+//! projected onto the orthogonal complement of that basis; it is **dependent** when
 //!
 //! ```text
-//! |residual| <= RANK_TOLERANCE * |row|        (RANK_TOLERANCE = 1e-9)
+//! |residual| <= max( RANK_TOLERANCE * |a|,                                   RANK_TOLERANCE = 1e-9
+//!                    NOISE_FACTOR * EPSILON * (|a| + sum_k |c_k| |a_k|) )     NOISE_FACTOR = 1000
 //! ```
 //!
-//! The ratio is the sine of the angle between the row and the span of the accepted rows, a pure number:
-//! the rows depend only on differences of positions, so the test is invariant under translation, under
-//! rotation (an orthogonal change of the columns keeps every norm) and under uniform scaling (every row,
-//! hence every residual, scales by the same factor). A swarm in millimetres or in kilometres gets the same
-//! graph. Rounding noise in the residual is about `f64::EPSILON * sqrt(rank)`, below 1e-13 for any swarm
-//! this emulator runs, so 1e-9 leaves four orders of margin above noise while still calling dependent a
-//! row that is within a nano-radian of the span: such a link would add no usable stiffness anyway.
-//! A zero row (an edge between coincident vertices) is always dependent.
+//! where `a_k` are the accepted rows and `c_k` the coefficients of the projection of `a` on them.
+//!
+//! The first term is an angle: `|residual| / |a|` is the sine of the angle between the row and the span
+//! of the accepted rows. The rows depend only on differences of positions, so the test is invariant
+//! under translation, under rotation (an orthogonal change of the columns keeps every norm) and under
+//! uniform scaling (every row, residual and `|c_k| |a_k|` scales by the same factor): a swarm in
+//! millimetres or in kilometres gets the same graph.
+//!
+//! The second term is the rounding floor. A row that is exactly a combination of accepted rows comes out
+//! of floating point with a residual of about `EPSILON * sum_k |c_k| |a_k|`, and the coefficients are
+//! large when the framework built so far is nearly flexible, which the shortest-edge graphs of large
+//! swarms are (smallest singular value of the unit-row rigidity matrix down to 1e-9 at n = 300). With
+//! the angle test alone, random swarms of 300 UAVs got exactly dependent rows accepted with residuals
+//! of 3e-9 and 9e-9 (2 of 10 seeds), and their graphs broke the count `|E(S)| <= 3|S| - 6`, so they were
+//! not minimally rigid and could not be oriented. Measured on such swarms, exactly dependent rows sit
+//! below 10 times the floor's `EPSILON * (..)` and independent ones above 1000 times it: a row within
+//! `NOISE_FACTOR` of rounding is numerically dependent and is refused, which can only make the greedy
+//! take a longer edge, never a dependent one. A zero row (an edge between coincident vertices) is
+//! always dependent.
 //!
 //! # Cost
 //!
 //! Testing a row costs O(3n * rank): the first projection uses the row's six non-zeros for the
 //! coefficients (and skips basis vectors that do not touch either vertex), and a second, classical
 //! Gram-Schmidt pass ("twice is enough", Kahan-Parlett) re-orthogonalises only when the first pass
-//! cancelled more than 1 - 1/sqrt(2) of the row, which is when orthogonality could be lost.
+//! cancelled more than 1 - 1/sqrt(2) of the row, which is when orthogonality could be lost. Only then is
+//! the rounding floor computed, by a triangular solve in O(rank^2) (rank <= 3n).
 
 use nalgebra::{DMatrix, Vector3};
 
@@ -92,16 +105,27 @@ pub fn rigidity_matrix(positions: &[Vector3<f64>], edges: &[(usize, usize)]) -> 
     m
 }
 
+/// How far above rounding a residual must be to count (see the module documentation).
+pub const NOISE_FACTOR: f64 = 1000.0;
+
 /// An orthonormal basis of the rigidity rows accepted so far; [`IncrementalRank::rank`] is their
-/// numerical rank under [`RANK_TOLERANCE`] (see the module documentation).
+/// numerical rank under [`RANK_TOLERANCE`] and [`NOISE_FACTOR`] (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct IncrementalRank {
     dim: usize,
     tolerance: f64,
     /// Row-major, `rank * dim` entries: basis vector k is `basis[k*dim .. (k+1)*dim]`.
     basis: Vec<f64>,
-    /// Scratch for the residual, kept to avoid an allocation per test.
+    /// Packed lower triangle L, row k of length k + 1: accepted row k is `sum_{j<=k} L[k][j] basis[j]`.
+    lower: Vec<f64>,
+    /// Norms of the accepted rows.
+    row_norms: Vec<f64>,
+    /// Scratch: the residual of the row under test.
     work: Vec<f64>,
+    /// Scratch: the coefficients of the row under test on the basis vectors.
+    coef: Vec<f64>,
+    /// Scratch for the triangular solve.
+    solve: Vec<f64>,
 }
 
 /// What testing a row found.
@@ -109,6 +133,8 @@ pub struct IncrementalRank {
 pub struct RowTest {
     /// `|residual| / |row|`: the sine of the angle between the row and the accepted span (0 for a zero row).
     pub relative_residual: f64,
+    /// The rounding floor divided by `|row|`, when it was computed (see the module documentation).
+    pub relative_noise_floor: Option<f64>,
     /// Whether the row is independent of the accepted rows (it would raise the rank).
     pub independent: bool,
 }
@@ -119,15 +145,24 @@ impl IncrementalRank {
         Self::with_tolerance(dim, RANK_TOLERANCE)
     }
 
-    /// An empty basis with another relative tolerance (for experiments; the graphs use the default).
+    /// An empty basis with another angle tolerance (for experiments; the graphs use the default).
     pub fn with_tolerance(dim: usize, tolerance: f64) -> Self {
         assert!(tolerance > 0.0 && tolerance < 1.0, "relative tolerance must be in (0, 1)");
-        Self { dim, tolerance, basis: Vec::new(), work: vec![0.0; dim] }
+        Self {
+            dim,
+            tolerance,
+            basis: Vec::new(),
+            lower: Vec::new(),
+            row_norms: Vec::new(),
+            work: vec![0.0; dim],
+            coef: Vec::new(),
+            solve: Vec::new(),
+        }
     }
 
     /// Number of accepted (independent) rows.
     pub fn rank(&self) -> usize {
-        self.basis.len() / self.dim.max(1)
+        self.row_norms.len()
     }
 
     pub fn dim(&self) -> usize {
@@ -147,14 +182,30 @@ impl IncrementalRank {
     pub fn insert(&mut self, row: &RigidityRow) -> bool {
         let t = self.project(row);
         if t.independent {
-            let norm = self.work.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let norm = norm(&self.work);
             let inv = 1.0 / norm;
             self.basis.extend(self.work.iter().map(|x| x * inv));
+            self.lower.extend_from_slice(&self.coef);
+            self.lower.push(norm);
+            self.row_norms.push(row.norm());
         }
         t.independent
     }
 
-    /// Leaves the residual of `row` against the basis in `self.work`.
+    /// Largest `|<b_i, b_j> - delta_ij|` over the basis: a diagnostic for tests, O(rank^2 * dim).
+    pub fn orthogonality_error(&self) -> f64 {
+        let b: Vec<&[f64]> = self.basis.chunks_exact(self.dim.max(1)).collect();
+        let mut worst = 0.0f64;
+        for i in 0..b.len() {
+            for j in 0..=i {
+                let d: f64 = b[i].iter().zip(b[j]).map(|(x, y)| x * y).sum();
+                worst = worst.max((d - if i == j { 1.0 } else { 0.0 }).abs());
+            }
+        }
+        worst
+    }
+
+    /// Leaves the residual of `row` in `self.work` and its coefficients on the basis in `self.coef`.
     fn project(&mut self, row: &RigidityRow) -> RowTest {
         assert!(
             3 * row.i + 3 <= self.dim && 3 * row.j + 3 <= self.dim,
@@ -165,7 +216,7 @@ impl IncrementalRank {
         );
         let row_norm = row.norm();
         if row_norm == 0.0 || !row_norm.is_finite() {
-            return RowTest { relative_residual: 0.0, independent: false };
+            return RowTest { relative_residual: 0.0, relative_noise_floor: None, independent: false };
         }
         let dim = self.dim;
         let (bi, bj) = (3 * row.i, 3 * row.j);
@@ -177,9 +228,11 @@ impl IncrementalRank {
         }
         // Pass 1 (classical Gram-Schmidt): coefficients from the sparse row, O(6) per basis vector;
         // a basis vector that is zero on both vertices contributes nothing and is skipped.
+        self.coef.clear();
         for b in self.basis.chunks_exact(dim) {
             let c =
                 (b[bi] - b[bj]) * row.d[0] + (b[bi + 1] - b[bj + 1]) * row.d[1] + (b[bi + 2] - b[bj + 2]) * row.d[2];
+            self.coef.push(c);
             if c != 0.0 {
                 w.iter_mut().zip(b).for_each(|(x, y)| *x -= c * y);
             }
@@ -188,18 +241,43 @@ impl IncrementalRank {
         // The computed residual bounds the true distance to the span from above (any coefficients do),
         // so a small one settles dependence without a second pass.
         if r1 <= self.tolerance * row_norm {
-            return RowTest { relative_residual: r1 / row_norm, independent: false };
+            return RowTest { relative_residual: r1 / row_norm, relative_noise_floor: None, independent: false };
         }
+        // Most of the row survived: clearly independent, and orthogonal to working precision already.
         if r1 >= std::f64::consts::FRAC_1_SQRT_2 * row_norm {
-            return RowTest { relative_residual: r1 / row_norm, independent: true };
+            return RowTest { relative_residual: r1 / row_norm, relative_noise_floor: None, independent: true };
         }
         // Pass 2: re-orthogonalise the residual (modified Gram-Schmidt over the dense residual).
-        for b in self.basis.chunks_exact(dim) {
+        for (b, h) in self.basis.chunks_exact(dim).zip(self.coef.iter_mut()) {
             let c: f64 = w.iter().zip(b).map(|(x, y)| x * y).sum();
+            *h += c;
             w.iter_mut().zip(b).for_each(|(x, y)| *x -= c * y);
         }
         let r2 = norm(w);
-        RowTest { relative_residual: r2 / row_norm, independent: r2 > self.tolerance * row_norm }
+        let floor = NOISE_FACTOR * f64::EPSILON * (row_norm + self.combination_weight());
+        RowTest {
+            relative_residual: r2 / row_norm,
+            relative_noise_floor: Some(floor / row_norm),
+            independent: r2 > (self.tolerance * row_norm).max(floor),
+        }
+    }
+
+    /// `sum_k |c_k| |a_k|` for the projection `sum_j coef_j b_j = sum_k c_k a_k`: solves `L^T c = coef`
+    /// by back substitution, column by column so that L is read row-contiguously.
+    fn combination_weight(&mut self) -> f64 {
+        let h = &mut self.solve;
+        h.clear();
+        h.extend_from_slice(&self.coef);
+        let mut weight = 0.0;
+        let mut end = self.lower.len();
+        for k in (0..h.len()).rev() {
+            let l = &self.lower[end - (k + 1)..end];
+            end -= k + 1;
+            let c = h[k] / l[k];
+            weight += c.abs() * self.row_norms[k];
+            h[..k].iter_mut().zip(&l[..k]).for_each(|(x, y)| *x -= c * y);
+        }
+        weight
     }
 }
 

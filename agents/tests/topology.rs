@@ -1,0 +1,649 @@
+//! The topology algorithms (section 4 as corrected by ERRATA) against the paper's numbers, brute force,
+//! closed forms and an independent dense rank (nalgebra's SVD), plus property tests on random swarms.
+
+use nalgebra::{DMatrix, SVD, Vector3};
+use proptest::prelude::*;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use teleswarm_agents::topology::{
+    Degeneracy, IncrementalRank, PersistentGraph, RigidGraph, RigidityRow, Topology, TopologyError, hakimi_orientation,
+    min_weight_rigid_graph, orient, required_rank,
+};
+
+type V = Vector3<f64>;
+
+/// UAVs with 1-based ids in the order given.
+fn uavs(points: &[[f64; 3]]) -> Vec<(u16, V)> {
+    points.iter().enumerate().map(|(k, p)| (k as u16 + 1, V::new(p[0], p[1], p[2]))).collect()
+}
+
+/// The paper's initial positions (section 5, ERRATA): UAV1 is the leader.
+fn paper() -> Vec<(u16, V)> {
+    uavs(&[[3.0, 3.0, 2.5], [0.0, 0.0, 0.0], [6.0, 4.0, 0.0], [0.0, 5.0, 0.0], [5.0, 0.0, -1.0]])
+}
+
+fn random_uavs(n: usize, seed: u64, side: f64) -> Vec<(u16, V)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (1..=n as u16)
+        .map(|id| (id, V::new(rng.random_range(0.0..side), rng.random_range(0.0..side), rng.random_range(0.0..side))))
+        .collect()
+}
+
+fn all_usable(_: u16, _: u16) -> bool {
+    true
+}
+
+fn position(uavs: &[(u16, V)], id: u16) -> V {
+    uavs.iter().find(|u| u.0 == id).expect("known id").1
+}
+
+/// The rigidity matrix built here, independently of the crate, with unit rows when `unit`.
+fn dense_matrix(uavs: &[(u16, V)], edges: &[(u16, u16)], unit: bool) -> DMatrix<f64> {
+    let col = |id: u16| 3 * uavs.iter().position(|u| u.0 == id).expect("known id");
+    let mut m = DMatrix::zeros(edges.len(), 3 * uavs.len());
+    for (r, &(a, b)) in edges.iter().enumerate() {
+        let d = position(uavs, a) - position(uavs, b);
+        let s = if unit { 1.0 / d.norm() } else { 1.0 };
+        for k in 0..3 {
+            m[(r, col(a) + k)] = s * d[k];
+            m[(r, col(b) + k)] = -s * d[k];
+        }
+    }
+    m
+}
+
+/// Numerical rank by SVD, relative threshold 1e-8 (deliberately not the crate's rule).
+fn dense_rank(uavs: &[(u16, V)], edges: &[(u16, u16)]) -> usize {
+    if edges.is_empty() {
+        return 0;
+    }
+    let m = dense_matrix(uavs, edges, false);
+    let svd = SVD::new(m, false, false);
+    let top = svd.singular_values.iter().cloned().fold(0.0, f64::max);
+    svd.singular_values.iter().filter(|&&s| s > 1e-8 * top).count()
+}
+
+fn pairs(g: &RigidGraph) -> Vec<(u16, u16)> {
+    g.edges.iter().map(|e| (e.0, e.1)).collect()
+}
+
+fn edge_set(g: &RigidGraph) -> BTreeSet<(u16, u16)> {
+    pairs(g).into_iter().collect()
+}
+
+fn complete_minus(n: u16, missing: (u16, u16)) -> BTreeSet<(u16, u16)> {
+    (1..=n).flat_map(|a| (a + 1..=n).map(move |b| (a, b))).filter(|&e| e != missing).collect()
+}
+
+/// Independent cycle check (Kahn) on the arcs.
+fn has_cycle(p: &PersistentGraph) -> bool {
+    let mut indeg: BTreeMap<u16, usize> = p.out_neighbours.keys().map(|&v| (v, 0)).collect();
+    for js in p.out_neighbours.values() {
+        for j in js {
+            *indeg.get_mut(j).unwrap() += 1;
+        }
+    }
+    let mut queue: VecDeque<u16> = indeg.iter().filter(|e| *e.1 == 0).map(|e| *e.0).collect();
+    let mut seen = 0;
+    while let Some(v) = queue.pop_front() {
+        seen += 1;
+        for j in &p.out_neighbours[&v] {
+            let d = indeg.get_mut(j).unwrap();
+            *d -= 1;
+            if *d == 0 {
+                queue.push_back(*j);
+            }
+        }
+    }
+    seen < indeg.len()
+}
+
+/// The orientation invariants: leader 0, first follower 1, second 2, all others 3 (for n >= 3), every
+/// undirected edge oriented exactly once and no other arc, `out_degree` consistent, `acyclic` honest.
+fn check_orientation(g: &RigidGraph, p: &PersistentGraph, leader: u16) {
+    let n = g.vertices.len();
+    assert_eq!(p.leader, leader);
+    assert_eq!(p.out_neighbours.len(), n);
+    for v in &g.vertices {
+        let expected = if *v == leader {
+            0
+        } else if Some(*v) == p.first_follower {
+            1
+        } else if Some(*v) == p.second_follower {
+            2
+        } else {
+            3
+        };
+        assert_eq!(p.out_neighbours[v].len(), expected, "out-degree of uav{v}");
+        assert_eq!(p.out_degree[v], expected);
+    }
+    assert_eq!(p.first_follower.is_some(), n >= 2);
+    assert_eq!(p.second_follower.is_some(), n >= 3);
+    assert_ne!(p.first_follower, p.second_follower);
+    let mut seen = BTreeSet::new();
+    for (i, j) in p.arcs() {
+        assert!(g.contains(i, j), "arc uav{i} -> uav{j} is not a rigid-graph edge");
+        assert!(seen.insert((i.min(j), i.max(j))), "edge uav{i}-uav{j} oriented twice");
+    }
+    assert_eq!(seen, edge_set(g));
+    assert_eq!(p.acyclic, !has_cycle(p));
+}
+
+// ---------------------------------------------------------------------------------------------------
+// The paper's configuration
+
+#[test]
+fn paper_min_weight_graph_is_k5_minus_uav2_uav3() {
+    let q = paper();
+    let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+    assert_eq!(edge_set(&g), complete_minus(5, (2, 3)));
+    assert_eq!(g.rank, 9);
+    assert_eq!(dense_rank(&q, &pairs(&g)), 9);
+    assert!((g.total_weight - 45.934).abs() < 1e-3, "total weight {}", g.total_weight);
+    let sum: f64 = g.edges.iter().map(|e| (position(&q, e.0) - position(&q, e.1)).norm()).sum();
+    assert!((sum - g.total_weight).abs() < 1e-12);
+    assert!(g.edges.windows(2).all(|w| w[0].2 <= w[1].2), "edges come in non-decreasing length");
+}
+
+#[test]
+fn paper_g2_is_not_the_minimum() {
+    // ERRATA: K5 minus the shortest edge UAV1-UAV3 (the paper's G2) is rigid but heavier.
+    let q = paper();
+    let best = min_weight_rigid_graph(&q, all_usable).unwrap();
+    let g2 = min_weight_rigid_graph(&q, |a, b| (a, b) != (1, 3)).unwrap();
+    assert_eq!(edge_set(&g2), complete_minus(5, (1, 3)));
+    assert!(g2.total_weight > best.total_weight + 0.5, "{} vs {}", g2.total_weight, best.total_weight);
+}
+
+#[test]
+fn paper_orientation_follows_the_documented_rule() {
+    let q = paper();
+    let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+    let p = orient(&g, 1).unwrap();
+    check_orientation(&g, &p, 1);
+    // Peeling: uav2 and uav3 have degree 3; uav2 is farther from the leader (4.92 m vs 4.03 m) and goes
+    // first, then uav5 (5.02 m) from the remaining K4; uav3 (nearest) and uav4 are the followers.
+    assert_eq!(p.first_follower, Some(3));
+    assert_eq!(p.second_follower, Some(4));
+    assert!(p.acyclic);
+    let expected: BTreeMap<u16, Vec<u16>> =
+        [(1, vec![]), (2, vec![1, 4, 5]), (3, vec![1]), (4, vec![1, 3]), (5, vec![1, 3, 4])].into_iter().collect();
+    assert_eq!(p.out_neighbours, expected);
+    assert_eq!(p.listeners(1), vec![2, 3, 4, 5]);
+    assert_eq!(p.listeners(2), Vec::<u16>::new());
+}
+
+#[test]
+fn paper_every_leader_gets_a_valid_acyclic_orientation() {
+    let q = paper();
+    let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+    for leader in 1..=5 {
+        let p = orient(&g, leader).unwrap();
+        check_orientation(&g, &p, leader);
+        assert!(p.acyclic, "leader uav{leader}");
+    }
+    assert_eq!(orient(&g, 9), Err(TopologyError::UnknownLeader(9)));
+}
+
+#[test]
+fn topology_summary_joins_graph_and_orientation() {
+    let t = Topology::compute(&paper(), 1, all_usable).unwrap();
+    assert_eq!((t.rank, t.required_rank, t.edges.len()), (9, 9, 9));
+    assert!((t.total_weight_m - 45.934).abs() < 1e-3);
+    assert!(t.edges.iter().all(|e| e.listener != 1), "the leader hears nobody");
+    assert_eq!(t.out_degree.values().sum::<usize>(), 9);
+    let text = t.to_string();
+    assert!(text.contains("rank 9 of 9") && text.contains("uav5     hears uav1"), "{text}");
+    assert_eq!(Topology::compute(&paper(), 7, all_usable), Err(TopologyError::UnknownLeader(7)));
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Brute force on small n
+
+/// Every k-subset of 0..m, in lexicographic order.
+fn for_each_subset(m: usize, k: usize, mut f: impl FnMut(&[usize])) {
+    let mut idx: Vec<usize> = (0..k).collect();
+    loop {
+        f(&idx);
+        let Some(p) = (0..k).rev().find(|&p| idx[p] != p + m - k) else { return };
+        idx[p] += 1;
+        for q in p + 1..k {
+            idx[q] = idx[q - 1] + 1;
+        }
+    }
+}
+
+#[test]
+fn greedy_matches_brute_force_for_every_n_up_to_7() {
+    for n in 2..=7usize {
+        let seeds = if n == 7 { 4 } else { 12 };
+        for seed in 0..seeds {
+            let q = random_uavs(n, 1000 * n as u64 + seed, 10.0);
+            let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+            let k = required_rank(n);
+            assert_eq!((g.edges.len(), g.rank), (k, k));
+            assert_eq!(dense_rank(&q, &pairs(&g)), k, "n {n} seed {seed}: greedy graph not rigid");
+
+            let all: Vec<(u16, u16)> = (1..=n as u16).flat_map(|a| (a + 1..=n as u16).map(move |b| (a, b))).collect();
+            let w: Vec<f64> = all.iter().map(|&(a, b)| (position(&q, a) - position(&q, b)).norm()).collect();
+            let mut subsets: Vec<(f64, Vec<usize>)> = Vec::new();
+            for_each_subset(all.len(), k, |s| subsets.push((s.iter().map(|&e| w[e]).sum(), s.to_vec())));
+            // Lightest first: the first infinitesimally rigid subset is the minimum over all of them.
+            subsets.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let min_degree = (n - 1).min(3);
+            let rigid = |s: &[usize]| {
+                let edges: Vec<(u16, u16)> = s.iter().map(|&e| all[e]).collect();
+                let mut deg = vec![0; n + 1];
+                for &(a, b) in &edges {
+                    deg[a as usize] += 1;
+                    deg[b as usize] += 1;
+                }
+                deg[1..].iter().all(|&d| d >= min_degree) && dense_rank(&q, &edges) == k
+            };
+            let (best_w, best) = subsets.iter().find(|(_, s)| rigid(s)).expect("a rigid subset exists");
+            assert!(
+                (best_w - g.total_weight).abs() < 1e-9,
+                "n {n} seed {seed}: brute {best_w} greedy {}",
+                g.total_weight
+            );
+            let best: BTreeSet<(u16, u16)> = best.iter().map(|&e| all[e]).collect();
+            assert_eq!(best, edge_set(&g), "n {n} seed {seed}: the (generically unique) minimiser");
+            if n == 5 {
+                // ERRATA: the minimally rigid graphs on five generic points are exactly K5 minus one edge.
+                assert_eq!(subsets.iter().filter(|(_, s)| rigid(s)).count(), 10);
+            }
+        }
+    }
+}
+
+#[test]
+fn incremental_rank_agrees_with_svd_on_random_edge_sets() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for trial in 0..60 {
+        let n = 3 + trial % 9;
+        let q = random_uavs(n, 500 + trial as u64, 5.0);
+        let mut all: Vec<(u16, u16)> = (1..=n as u16).flat_map(|a| (a + 1..=n as u16).map(move |b| (a, b))).collect();
+        all.retain(|_| rng.random_range(0.0..1.0) < 0.6);
+        let mut basis = IncrementalRank::new(3 * n);
+        for &(a, b) in &all {
+            let (i, j) = (a as usize - 1, b as usize - 1);
+            basis.insert(&RigidityRow::new(i, j, &q[i].1, &q[j].1));
+        }
+        assert_eq!(basis.rank(), dense_rank(&q, &all), "trial {trial}");
+        assert!(basis.rank() <= required_rank(n));
+    }
+}
+
+#[test]
+fn the_basis_stays_orthonormal_and_reports_its_floor() {
+    let q = random_uavs(40, 9, 15.0);
+    let mut basis = IncrementalRank::new(120);
+    let mut floors = 0;
+    for i in 0..40 {
+        for j in i + 1..40 {
+            let row = RigidityRow::new(i, j, &q[i].1, &q[j].1);
+            let t = basis.test(&row);
+            if let Some(f) = t.relative_noise_floor {
+                floors += 1;
+                assert!(f > 0.0 && f < 1e-6, "floor {f}");
+            }
+            assert_eq!(basis.insert(&row), t.independent);
+        }
+    }
+    assert_eq!(basis.rank(), 114);
+    assert!(floors > 0, "the second pass ran");
+    assert!(basis.orthogonality_error() < 1e-13, "{}", basis.orthogonality_error());
+}
+
+/// Regression for the rounding floor (see `rigidity`): with the angle test alone, seed 0 here accepted
+/// exactly dependent rows and its graph could not be oriented.
+#[test]
+#[ignore = "about a minute in a debug build: cargo test --release -p teleswarm-agents --test topology -- --ignored"]
+fn large_random_swarms_are_minimally_rigid_and_orientable() {
+    let n = 300usize;
+    let side = 5.0 * (n as f64).cbrt();
+    for seed in 0..3 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let q: Vec<(u16, V)> =
+            (1..=n as u16).map(|id| (id, V::from([(); 3].map(|_| rng.random_range(0.0..side))))).collect();
+        let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+        assert_eq!((g.edges.len(), g.rank), (894, 894));
+        let p = orient(&g, 1).unwrap();
+        check_orientation(&g, &p, 1);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Degenerate configurations
+
+fn degenerate(points: &[[f64; 3]]) -> Degeneracy {
+    match min_weight_rigid_graph(&uavs(points), all_usable) {
+        Err(TopologyError::Degenerate(cause)) => cause,
+        other => panic!("expected a degenerate configuration, got {other:?}"),
+    }
+}
+
+#[test]
+fn coplanar_five_are_reported_as_coplanar() {
+    let plane = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [0.0, 3.0, 0.0], [5.0, 6.0, 0.0], [1.0, 7.0, 0.0]];
+    assert_eq!(degenerate(&plane), Degeneracy::Coplanar);
+    // A tilted plane is no different.
+    let tilted: Vec<[f64; 3]> = plane.iter().map(|p| [p[0], p[1], 0.3 * p[0] - 2.0 * p[1] + 1.0]).collect();
+    assert_eq!(degenerate(&tilted), Degeneracy::Coplanar);
+    // Out of plane by about 3e-12 of the spread: within the tolerance, still coplanar.
+    let mut almost = plane;
+    almost[3][2] = 1e-11;
+    assert_eq!(degenerate(&almost), Degeneracy::Coplanar);
+    // A real offset makes it rigid.
+    almost[3][2] = 0.5;
+    assert!(min_weight_rigid_graph(&uavs(&almost), all_usable).is_ok());
+    // Three coplanar UAVs are not degenerate: a triangle is rigid.
+    assert_eq!(min_weight_rigid_graph(&uavs(&plane[..3]), all_usable).unwrap().edges.len(), 3);
+}
+
+#[test]
+fn collinear_uavs_are_reported_as_collinear() {
+    let line = |n: usize| -> Vec<[f64; 3]> {
+        (0..n).map(|k| [1.0 + 2.0 * k as f64, -1.0 + 3.0 * k as f64, 0.5 * k as f64]).collect()
+    };
+    assert_eq!(degenerate(&line(3)), Degeneracy::Collinear);
+    assert_eq!(degenerate(&line(4)), Degeneracy::Collinear);
+    assert_eq!(degenerate(&line(6)), Degeneracy::Collinear);
+    let err = min_weight_rigid_graph(&uavs(&line(4)), all_usable).unwrap_err();
+    assert!(err.to_string().contains("collinear"), "{err}");
+}
+
+#[test]
+fn coincident_uavs_are_named() {
+    // Four UAVs, two at one place: only three distinct positions remain.
+    let four = [[0.0, 0.0, 0.0], [1.0, 2.0, 3.0], [4.0, 0.0, 1.0], [1.0, 2.0, 3.0]];
+    assert_eq!(degenerate(&four), Degeneracy::Coincident { groups: vec![vec![2, 4]] });
+    let err = min_weight_rigid_graph(&uavs(&four), all_usable).unwrap_err();
+    assert!(err.to_string().contains("coincident UAVs uav2, uav4"), "{err}");
+    // Two UAVs at one place.
+    assert_eq!(degenerate(&[[1.0, 1.0, 1.0], [1.0, 1.0, 1.0]]), Degeneracy::Coincident { groups: vec![vec![1, 2]] });
+    // Five UAVs on three places: two groups.
+    let five = [[0.0, 0.0, 0.0], [3.0, 1.0, 0.0], [0.0, 0.0, 0.0], [1.0, 4.0, 2.0], [3.0, 1.0, 0.0]];
+    assert_eq!(degenerate(&five), Degeneracy::Coincident { groups: vec![vec![1, 3], vec![2, 5]] });
+    // Collinear is the cause, not the coincidence, when three distinct places are on a line.
+    let line = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [2.0, 2.0, 2.0]];
+    assert_eq!(degenerate(&line), Degeneracy::Collinear);
+}
+
+#[test]
+fn a_coincident_pair_among_spanning_uavs_is_still_rigid() {
+    // Each of the two coincident UAVs is pinned by three non-coplanar edges, so the complete graph is
+    // rigid; the zero-length edge between them carries no constraint and is never chosen.
+    let mut pts =
+        [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, 5.0], [2.0, 2.0, 2.0], [0.0, 0.0, 0.0]];
+    pts[5] = pts[0];
+    let q = uavs(&pts);
+    let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+    assert!(!g.contains(1, 6));
+    assert_eq!(dense_rank(&q, &pairs(&g)), 12);
+}
+
+#[test]
+fn bad_inputs_are_errors() {
+    assert_eq!(min_weight_rigid_graph(&uavs(&[[0.0; 3]]), all_usable), Err(TopologyError::TooFewUavs(1)));
+    let mut q = paper();
+    q[3].0 = 2;
+    assert_eq!(min_weight_rigid_graph(&q, all_usable), Err(TopologyError::DuplicateId(2)));
+    let mut q = paper();
+    q[2].1.y = f64::NAN;
+    assert_eq!(min_weight_rigid_graph(&q, all_usable), Err(TopologyError::NonFinitePosition(3)));
+}
+
+#[test]
+fn the_graph_is_invariant_under_scale_rotation_translation_and_input_order() {
+    let q = paper();
+    let base = min_weight_rigid_graph(&q, all_usable).unwrap();
+    let rot = nalgebra::Rotation3::from_euler_angles(0.3, -1.1, 2.0);
+    for scale in [1e-4, 1e-2, 1.0, 1e3, 1e6] {
+        let mut moved: Vec<(u16, V)> =
+            q.iter().map(|&(id, p)| (id, rot * (scale * p) + V::new(1e3 * scale, -7.0, 2.5))).collect();
+        moved.reverse();
+        let g = min_weight_rigid_graph(&moved, all_usable).unwrap();
+        assert_eq!(edge_set(&g), edge_set(&base), "scale {scale}");
+        assert!((g.total_weight / scale - base.total_weight).abs() < 1e-9 * base.total_weight, "scale {scale}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Screening
+
+#[test]
+fn forbidden_edges_are_never_chosen_and_the_result_stays_rigid() {
+    let q = paper();
+    let g = min_weight_rigid_graph(&q, |a, b| (a, b) != (1, 2)).unwrap();
+    assert!(!g.contains(1, 2));
+    assert_eq!(edge_set(&g), complete_minus(5, (1, 2)));
+
+    for seed in 0..6 {
+        let q = random_uavs(12, 40 + seed, 20.0);
+        let base = min_weight_rigid_graph(&q, all_usable).unwrap();
+        for &(a, b, _) in base.edges.iter().take(6) {
+            let g = min_weight_rigid_graph(&q, |x, y| (x, y) != (a, b)).unwrap();
+            assert!(!g.contains(a, b));
+            assert_eq!(g.edges.len(), 30);
+            assert_eq!(dense_rank(&q, &pairs(&g)), 30);
+            assert!(g.total_weight >= base.total_weight - 1e-12);
+        }
+        // A radio range: with a generous one only shorter links appear.
+        let range = base.edges.last().unwrap().2 * 1.2;
+        let g = min_weight_rigid_graph(&q, |x, y| (position(&q, x) - position(&q, y)).norm() <= range).unwrap();
+        assert_eq!(edge_set(&g), edge_set(&base));
+        // Without the chosen longest edge and everything longer, the greedy's last step is missing: every
+        // shorter edge was already found dependent, so one degree of freedom stays free.
+        let tight = base.edges.last().unwrap().2 * 0.999;
+        let err = min_weight_rigid_graph(&q, |x, y| (position(&q, x) - position(&q, y)).norm() <= tight);
+        assert!(matches!(err, Err(TopologyError::Flexible { rank: 29, required: 30, .. })), "{err:?}");
+    }
+}
+
+#[test]
+fn the_predicate_sees_every_pair_once_in_id_order() {
+    let mut q = random_uavs(8, 3, 10.0);
+    q.reverse();
+    let mut calls = Vec::new();
+    min_weight_rigid_graph(&q, |a, b| {
+        calls.push((a, b));
+        true
+    })
+    .unwrap();
+    let unique: BTreeSet<(u16, u16)> = calls.iter().copied().collect();
+    assert_eq!((calls.len(), unique.len()), (28, 28));
+    assert!(calls.iter().all(|&(a, b)| a < b));
+}
+
+#[test]
+fn screening_that_leaves_a_uav_loose_is_a_flexible_error() {
+    let q = random_uavs(6, 11, 10.0);
+    // uav6 may talk to uav1 and uav2 only: one degree of freedom stays free (rank 9 + 2 of 12).
+    let err = min_weight_rigid_graph(&q, |a, b| b != 6 || a <= 2).unwrap_err();
+    assert_eq!(err, TopologyError::Flexible { rank: 11, required: 12, under_constrained: vec![6] });
+    assert!(err.to_string().contains("rank 11 of required 12") && err.to_string().contains("uav6"), "{err}");
+    // A failed peer: no link to uav3 at all.
+    let err = min_weight_rigid_graph(&q, |a, b| a != 3 && b != 3).unwrap_err();
+    assert_eq!(err, TopologyError::Flexible { rank: 9, required: 12, under_constrained: vec![3] });
+    // Every UAV keeps three links but two tetrahedra joined by a hinge bend: global flexibility.
+    let two = uavs(&[
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.3, 1.0, 0.0],
+        [0.4, 0.3, 1.0],
+        [0.5, -1.0, 0.1],
+        [0.6, -0.4, -1.0],
+    ]);
+    let left = [1, 2, 3, 4];
+    let right = [1, 2, 5, 6];
+    let err = min_weight_rigid_graph(&two, |a, b| {
+        (left.contains(&a) && left.contains(&b)) || (right.contains(&a) && right.contains(&b))
+    })
+    .unwrap_err();
+    assert_eq!(err, TopologyError::Flexible { rank: 11, required: 12, under_constrained: vec![] });
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Orientation
+
+#[test]
+fn two_and_three_uavs() {
+    let q = uavs(&[[0.0, 0.0, 0.0], [3.0, 4.0, 0.0]]);
+    let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+    assert_eq!(g.edges, vec![(1, 2, 5.0)]);
+    let p = orient(&g, 2).unwrap();
+    check_orientation(&g, &p, 2);
+    assert_eq!(p.out_neighbours[&1], vec![2]);
+
+    let q = uavs(&[[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+    let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+    let p = orient(&g, 1).unwrap();
+    check_orientation(&g, &p, 1);
+    // uav3 is nearer the leader than uav2: it is the first follower.
+    assert_eq!((p.first_follower, p.second_follower), (Some(3), Some(2)));
+    assert_eq!(p.out_neighbours[&2], vec![1, 3]);
+}
+
+/// A convex triangulated polyhedron is minimally rigid (Cauchy, Dehn) and has no vertex of degree 3:
+/// no vertex-addition order exists, so the orientation has cycles and comes from the flow.
+fn check_polyhedron(points: &[[f64; 3]], edges: usize, degree: usize) {
+    let q = uavs(points);
+    let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+    assert_eq!(g.edges.len(), edges);
+    assert_eq!(dense_rank(&q, &pairs(&g)), edges);
+    assert!(g.vertices.iter().all(|&v| g.degree(v) == degree));
+    for leader in [1, points.len() as u16] {
+        let p = orient(&g, leader).unwrap();
+        check_orientation(&g, &p, leader);
+        assert!(!p.acyclic && has_cycle(&p));
+    }
+}
+
+#[test]
+fn octahedron_and_icosahedron_need_the_flow_and_have_cycles() {
+    let octa =
+        [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]];
+    check_polyhedron(&octa, 12, 4);
+    let phi = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut ico = Vec::new();
+    for s in [1.0, -1.0] {
+        for t in [phi, -phi] {
+            ico.push([0.0, s, t]);
+            ico.push([s, t, 0.0]);
+            ico.push([t, 0.0, s]);
+        }
+    }
+    check_polyhedron(&ico, 30, 5);
+}
+
+#[test]
+fn hakimi_orientation_is_exact() {
+    // K4 with capacities 0, 1, 2, 3 has a unique orientation; with 0, 1, 2, 2 none.
+    let k4 = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
+    let tails = hakimi_orientation(4, &k4, &[0, 1, 2, 3]).unwrap();
+    assert_eq!(tails, vec![1, 2, 3, 2, 3, 3]);
+    assert_eq!(hakimi_orientation(4, &k4, &[0, 1, 2, 2]), Err(5));
+    // A rigid graph oriented with uav-indices as capacities matches Hakimi's counting bound.
+    let q = random_uavs(15, 2, 10.0);
+    let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+    let e: Vec<(usize, usize)> = g.edges.iter().map(|&(a, b, _)| (a as usize - 1, b as usize - 1)).collect();
+    let mut cap = vec![3; 15];
+    cap[4] = 0;
+    cap[9] = 1;
+    cap[13] = 2;
+    let tails = hakimi_orientation(15, &e, &cap).unwrap();
+    let mut out = vec![0; 15];
+    for (t, &(i, j)) in tails.iter().zip(&e) {
+        assert!(*t == i || *t == j);
+        out[*t] += 1;
+    }
+    assert_eq!(out, cap);
+    cap[0] = 2;
+    assert!(matches!(hakimi_orientation(15, &e, &cap), Err(p) if p < e.len()));
+    // A graph with too many edges cannot be oriented by `orient` either.
+    let k5 = RigidGraph {
+        vertices: vec![1, 2, 3, 4, 5],
+        edges: (1..=5u16).flat_map(|a| (a + 1..=5).map(move |b| (a, b, 1.0))).collect(),
+        rank: 9,
+        total_weight: 10.0,
+    };
+    assert!(matches!(orient(&k5, 1), Err(TopologyError::NoOrientation { oriented: 9, edges: 10 })));
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Property tests on larger random swarms
+
+/// For every non-chosen edge e, its unit row's coordinates c in the chosen unit rows (the fundamental
+/// circuit of e). Replacing chosen f by e keeps full rank iff c_f != 0, so optimality is: c_f = 0
+/// whenever w(e) < w(f). A few such swaps are also checked directly by SVD.
+fn check_no_lighter_swap(q: &[(u16, V)], g: &RigidGraph) -> Result<(), TestCaseError> {
+    let n = q.len() as u16;
+    let chosen = pairs(g);
+    let others: Vec<(u16, u16)> =
+        (1..=n).flat_map(|a| (a + 1..=n).map(move |b| (a, b))).filter(|&(a, b)| !g.contains(a, b)).collect();
+    let len = |(a, b): (u16, u16)| (position(q, a) - position(q, b)).norm();
+    let bt = dense_matrix(q, &chosen, true).transpose();
+    let rt = dense_matrix(q, &others, true).transpose();
+    let svd = SVD::new(bt.clone(), true, true);
+    let c = svd.solve(&rt, 1e-12).map_err(TestCaseError::fail)?;
+    let residual = (&bt * &c - &rt).abs().max();
+    prop_assert!(residual < 1e-8, "a non-chosen edge is outside the chosen span: {}", residual);
+    let mut direct = 0;
+    for (col, &e) in others.iter().enumerate() {
+        for (row, &f) in chosen.iter().enumerate() {
+            if len(e) < len(f) {
+                prop_assert!(c[(row, col)].abs() < 1e-7, "swapping {:?} for lighter {:?} stays rigid", f, e);
+                if direct < 4 {
+                    direct += 1;
+                    let swapped: Vec<(u16, u16)> = chosen.iter().map(|&x| if x == f { e } else { x }).collect();
+                    prop_assert!(dense_rank(q, &swapped) < chosen.len());
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn swarm() -> impl Strategy<Value = (Vec<(u16, V)>, u16)> {
+    (8usize..40).prop_flat_map(|n| {
+        (prop::collection::vec((-50.0..50.0f64, -50.0..50.0f64, -50.0..50.0f64), n), 1..=n as u16).prop_map(|(p, l)| {
+            (p.into_iter().enumerate().map(|(k, (x, y, z))| (k as u16 + 1, V::new(x, y, z))).collect(), l)
+        })
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    #[test]
+    fn random_swarms_get_a_minimal_rigid_persistent_graph((q, leader) in swarm()) {
+        let n = q.len();
+        let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+        prop_assert_eq!(g.edges.len(), 3 * n - 6);
+        prop_assert_eq!(g.rank, 3 * n - 6);
+        prop_assert_eq!(dense_rank(&q, &pairs(&g)), 3 * n - 6);
+        let sum: f64 = g.edges.iter().map(|e| e.2).sum();
+        prop_assert!((sum - g.total_weight).abs() < 1e-9 * sum);
+        let p = orient(&g, leader).unwrap();
+        check_orientation(&g, &p, leader);
+        check_no_lighter_swap(&q, &g)?;
+        // The input order does not matter.
+        let mut shuffled = q.clone();
+        shuffled.rotate_left(n / 3);
+        prop_assert_eq!(&min_weight_rigid_graph(&shuffled, all_usable).unwrap(), &g);
+    }
+
+    #[test]
+    fn screened_edges_are_avoided_on_random_swarms((q, leader) in swarm(), drop in 0usize..1000) {
+        let base = min_weight_rigid_graph(&q, all_usable).unwrap();
+        let (a, b, _) = base.edges[drop % base.edges.len()];
+        let g = min_weight_rigid_graph(&q, |x, y| (x, y) != (a, b)).unwrap();
+        prop_assert!(!g.contains(a, b));
+        prop_assert_eq!(dense_rank(&q, &pairs(&g)), 3 * q.len() - 6);
+        prop_assert!(g.total_weight >= base.total_weight - 1e-9);
+        let p = orient(&g, leader).unwrap();
+        check_orientation(&g, &p, leader);
+    }
+}

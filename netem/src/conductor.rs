@@ -1,0 +1,237 @@
+//! The netem peer behind Zenoh: it relays every envelope over the link models and, in virtual
+//! time, conducts the clock (DESIGN.md, "Time"): for each tick t it publishes the deliveries due at
+//! t on `rx/<dst>`, then `clock/tick/<dst>` naming them in (due, source, sequence) order; it waits
+//! for every peer's `clock/done/<peer>` and the envelopes it announced on `tx/<peer>/*`, submits
+//! them to the relay, and moves to the next tick. The relay is the same code the in-process driver
+//! uses, so the two produce the same deliveries.
+
+use crate::{LinkStats, Relay};
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::Duration;
+use teleswarm_proto::clock::{Tick, decode_done, encode_tick};
+use teleswarm_proto::driver::DriverError;
+use teleswarm_proto::keys::Keys;
+use teleswarm_proto::wire::{decode_envelope_zbytes, encode_envelope_zbytes};
+use teleswarm_proto::{Envelope, PeerId, SimTime};
+use tokio::sync::mpsc::{UnboundedReceiver, unbounded_channel};
+use zenoh::Session;
+use zenoh::pubsub::Publisher;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::SampleKind;
+
+#[derive(Clone, Debug)]
+pub struct ConductorOptions {
+    pub step: SimTime,
+    pub end: SimTime,
+    /// How long to wait for every peer to appear, and for any answer during the run.
+    pub peer_timeout: Duration,
+    /// Also wait for the recorder (`teleswarm run`) before the first tick.
+    pub await_recorder: bool,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct ConductorReport {
+    pub ticks: u64,
+    pub relayed: u64,
+    /// Envelopes that were malformed, foreign, or stamped with another time than their tick.
+    pub rejected: u64,
+    pub links: Vec<(PeerId, PeerId, LinkStats)>,
+}
+
+enum Event {
+    Tx { src: PeerId, dst: PeerId, env: Envelope },
+    Done { src: PeerId, t: SimTime, sent: u32 },
+    Alive { peer: PeerId, present: bool },
+    Rejected,
+}
+
+struct Wiring {
+    events: UnboundedReceiver<Event>,
+    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
+    _token: zenoh::liveliness::LivelinessToken,
+    rx: BTreeMap<PeerId, Publisher<'static>>,
+    tick: BTreeMap<PeerId, Publisher<'static>>,
+}
+
+async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) -> Result<Wiring, DriverError> {
+    let (send, events) = unbounded_channel();
+    let mut subs = Vec::new();
+    let s = send.clone();
+    subs.push(
+        session
+            .declare_subscriber(keys.tx_all())
+            .callback(move |sample| {
+                let key = sample.key_expr().as_str();
+                let ev =
+                    match (Keys::second_last_peer(key), Keys::last_peer(key), decode_envelope_zbytes(sample.payload()))
+                    {
+                        (Some(src), Some(dst), Ok(env)) if env.src == src && env.run_id == run_id => {
+                            Event::Tx { src, dst, env }
+                        }
+                        _ => Event::Rejected,
+                    };
+                let _ = s.send(ev);
+            })
+            .await
+            .map_err(DriverError::zenoh)?,
+    );
+    let s = send.clone();
+    subs.push(
+        session
+            .declare_subscriber(keys.done_all())
+            .callback(move |sample| {
+                let ev = match (Keys::last_peer(sample.key_expr().as_str()), decode_done(sample.payload())) {
+                    (Some(src), Ok(d)) => Event::Done { src, t: d.t, sent: d.sent },
+                    _ => Event::Rejected,
+                };
+                let _ = s.send(ev);
+            })
+            .await
+            .map_err(DriverError::zenoh)?,
+    );
+    let s = send;
+    subs.push(
+        session
+            .liveliness()
+            .declare_subscriber(keys.alive_all())
+            .history(true)
+            .callback(move |sample| {
+                let key = sample.key_expr().as_str();
+                // The recorder's token counts as the netem id: netem never waits for itself.
+                let peer =
+                    if key.ends_with("/alive/recorder/recorder") { Some(PeerId::Netem) } else { Keys::last_peer(key) };
+                if let Some(peer) = peer {
+                    let _ = s.send(Event::Alive { peer, present: sample.kind() == SampleKind::Put });
+                }
+            })
+            .await
+            .map_err(DriverError::zenoh)?,
+    );
+    let token = session.liveliness().declare_token(keys.alive(PeerId::Netem)).await.map_err(DriverError::zenoh)?;
+    let mut rx = BTreeMap::new();
+    let mut tick = BTreeMap::new();
+    for &p in peers {
+        let pub_rx = session
+            .declare_publisher(keys.rx(p))
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(DriverError::zenoh)?;
+        let pub_tick = session
+            .declare_publisher(keys.tick(p))
+            .congestion_control(CongestionControl::Block)
+            .priority(Priority::RealTime)
+            .await
+            .map_err(DriverError::zenoh)?;
+        rx.insert(p, pub_rx);
+        tick.insert(p, pub_tick);
+    }
+    Ok(Wiring { events, _subs: subs, _token: token, rx, tick })
+}
+
+/// Waits until every expected peer's liveliness token is present.
+async fn wait_for_peers(w: &mut Wiring, peers: &[PeerId], timeout: Duration) -> Result<(), DriverError> {
+    let mut present = BTreeSet::new();
+    let deadline = tokio::time::Instant::now() + timeout;
+    while !peers.iter().all(|p| present.contains(p)) {
+        match tokio::time::timeout_at(deadline, w.events.recv()).await {
+            Ok(Some(Event::Alive { peer, present: true })) => {
+                present.insert(peer);
+            }
+            Ok(Some(Event::Alive { peer, present: false })) => {
+                present.remove(&peer);
+            }
+            Ok(Some(_)) => {}
+            Ok(None) => return Err(DriverError::Protocol("event channel closed".into())),
+            Err(_) => {
+                let missing: Vec<String> =
+                    peers.iter().filter(|p| !present.contains(p)).map(|p| p.to_string()).collect();
+                return Err(DriverError::Timeout(format!("peers never appeared: {}", missing.join(", "))));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Virtual time: conducts the run from t = 0 to `end`, then announces the end.
+pub async fn run_virtual(
+    session: &Session,
+    keys: &Keys,
+    mut relay: Relay,
+    peers: &[PeerId],
+    run_id: u64,
+    opts: &ConductorOptions,
+) -> Result<ConductorReport, DriverError> {
+    let mut w = wire_up(session, keys, peers, run_id).await?;
+    let mut awaited = peers.to_vec();
+    if opts.await_recorder {
+        awaited.push(PeerId::Netem);
+    }
+    wait_for_peers(&mut w, &awaited, opts.peer_timeout).await?;
+    let mut report = ConductorReport::default();
+    let h = opts.step.as_nanos();
+    let steps = opts.end.as_nanos() / h;
+    let mut due = Vec::new();
+    let mut per_dst: BTreeMap<PeerId, Vec<Envelope>> = peers.iter().map(|&p| (p, Vec::new())).collect();
+    let mut sent: BTreeMap<PeerId, Vec<(PeerId, Envelope)>> = BTreeMap::new();
+    let mut done: BTreeMap<PeerId, u32> = BTreeMap::new();
+    for k in 0..=steps {
+        let now = SimTime::from_nanos(k * h);
+        due.clear();
+        relay.deliver_due(now, &mut due);
+        for (dst, env) in due.drain(..) {
+            per_dst.get_mut(&dst).map(|v| v.push(env)).unwrap_or_else(|| report.rejected += 1);
+        }
+        for (&p, envs) in per_dst.iter_mut() {
+            let order: Vec<(PeerId, u64)> = envs.iter().map(|e| (e.src, e.seq)).collect();
+            for env in envs.drain(..) {
+                w.rx[&p].put(encode_envelope_zbytes(&env)).await.map_err(DriverError::zenoh)?;
+                report.relayed += 1;
+            }
+            w.tick[&p].put(encode_tick(&Tick { t: now, deliveries: order })).await.map_err(DriverError::zenoh)?;
+        }
+        // Collect every peer's answer and the envelopes it announced.
+        sent.clear();
+        done.clear();
+        let complete = |sent: &BTreeMap<PeerId, Vec<(PeerId, Envelope)>>, done: &BTreeMap<PeerId, u32>| {
+            peers.iter().all(|p| done.get(p).is_some_and(|&n| sent.get(p).map_or(0, Vec::len) == n as usize))
+        };
+        while !complete(&sent, &done) {
+            match tokio::time::timeout(opts.peer_timeout, w.events.recv()).await {
+                Ok(Some(Event::Tx { src, dst, env })) if env.sent_at == now && peers.contains(&src) => {
+                    sent.entry(src).or_default().push((dst, env));
+                }
+                Ok(Some(Event::Tx { .. })) | Ok(Some(Event::Rejected)) => report.rejected += 1,
+                Ok(Some(Event::Done { src, t, sent: n })) if t == now => {
+                    done.insert(src, n);
+                }
+                Ok(Some(Event::Done { .. })) => report.rejected += 1,
+                Ok(Some(Event::Alive { peer, present: false })) if peers.contains(&peer) => {
+                    return Err(DriverError::Protocol(format!("{peer} left the run at t = {now} s")));
+                }
+                Ok(Some(Event::Alive { .. })) => {}
+                Ok(None) => return Err(DriverError::Protocol("event channel closed".into())),
+                Err(_) => {
+                    let late: Vec<String> =
+                        peers.iter().filter(|p| !done.contains_key(p)).map(|p| p.to_string()).collect();
+                    return Err(DriverError::Timeout(format!("no answer to tick {now} from {}", late.join(", "))));
+                }
+            }
+        }
+        // Submit in a fixed order (peer, then sequence); the relay's fates do not depend on it anyway.
+        for p in peers {
+            if let Some(mut envs) = sent.remove(p) {
+                envs.sort_by_key(|(_, e)| e.seq);
+                for (dst, env) in envs {
+                    relay.submit(dst, env);
+                }
+            }
+        }
+        report.ticks += 1;
+    }
+    session.put(keys.end(), Vec::<u8>::new()).await.map_err(DriverError::zenoh)?;
+    // Let the end reach every peer before netem's liveliness token goes away with its session.
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    report.rejected += relay.rejected();
+    report.links = relay.stats();
+    Ok(report)
+}

@@ -1,0 +1,70 @@
+//! `teleswarm-netem` / `teleswarm netem`: the network emulator (and, in virtual time, the
+//! conductor of the clock) as its own Zenoh peer process.
+
+use crate::conductor::{self, ConductorOptions};
+use crate::{LinkStats, Relay, wall};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use teleswarm_proto::driver::{ClockMode, PeerProcessArgs, open_session, runtime};
+use teleswarm_proto::{Keys, PeerId, SimTime};
+
+/// What netem writes to `--report` at the end of a run (read by `teleswarm run`).
+#[derive(Debug, Serialize, serde::Deserialize)]
+pub struct NetemReport {
+    pub ticks: u64,
+    pub relayed: u64,
+    pub rejected: u64,
+    pub links: BTreeMap<String, LinkStats>,
+    /// Wall time only: lateness of deliveries against their due instants, in seconds.
+    pub delivery_lateness_p50_s: Option<f64>,
+    pub delivery_lateness_p99_s: Option<f64>,
+    pub delivery_lateness_max_s: Option<f64>,
+}
+
+pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
+    let scenario = teleswarm_config::load_file(&args.scenario).map_err(|e| e.to_string())?;
+    let relay = Relay::new(&scenario).map_err(|e| e.to_string())?;
+    let peers: Vec<PeerId> =
+        std::iter::once(PeerId::Operator).chain(scenario.uav_ids().into_iter().map(PeerId::Uav)).collect();
+    let max_delay = relay
+        .links()
+        .filter_map(|(a, b)| relay.link(a, b).map(|l| l.delay_model().bound()))
+        .max()
+        .unwrap_or(SimTime::ZERO);
+    let keys = Keys::new(&args.run)?;
+    let opts = ConductorOptions {
+        step: scenario.physics_step(),
+        end: scenario.end_time(),
+        peer_timeout: args.timeout(),
+        await_recorder: args.await_recorder,
+    };
+    let rt = runtime().map_err(|e| format!("cannot start the runtime: {e}"))?;
+    let report = rt.block_on(async {
+        let session = open_session(&args.endpoints()).await.map_err(|e| e.to_string())?;
+        let result = match ClockMode::from(args.clock) {
+            ClockMode::Virtual => {
+                conductor::run_virtual(&session, &keys, relay, &peers, args.run_id(), &opts).await.map(|c| (c, None))
+            }
+            ClockMode::Wall => wall::run_wall(&session, &keys, relay, &peers, args.run_id(), &opts, max_delay)
+                .await
+                .map(|w| (w.conductor, Some(w.lateness))),
+        };
+        let _ = session.close().await;
+        result.map_err(|e| e.to_string())
+    })?;
+    let (c, lateness) = report;
+    let report = NetemReport {
+        ticks: c.ticks,
+        relayed: c.relayed,
+        rejected: c.rejected,
+        links: c.links.into_iter().map(|(a, b, s)| (format!("{a}->{b}"), s)).collect(),
+        delivery_lateness_p50_s: lateness.map(|l| l.p50.as_secs_f64()),
+        delivery_lateness_p99_s: lateness.map(|l| l.p99.as_secs_f64()),
+        delivery_lateness_max_s: lateness.map(|l| l.max.as_secs_f64()),
+    };
+    if let Some(path) = &args.report {
+        let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+        std::fs::write(path, json + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(report)
+}

@@ -1,0 +1,159 @@
+//! The netem peer in wall time: envelopes arrive on `tx/*/*` whenever peers send them; the relay
+//! decides their fate and queues them; a dedicated delivery thread ([`DeliveryScheduler`]) wakes at
+//! each due instant of the monotonic clock and publishes what is due on `rx/<dst>`.
+
+use crate::conductor::{ConductorOptions, ConductorReport};
+use crate::scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerStats, ShutdownMode};
+use crate::{Relay, Submitted};
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use teleswarm_proto::clock::encode_start;
+use teleswarm_proto::driver::DriverError;
+use teleswarm_proto::keys::Keys;
+use teleswarm_proto::wire::{decode_envelope_zbytes, encode_envelope_zbytes};
+use teleswarm_proto::{Envelope, PeerId, SimTime};
+use tokio::sync::mpsc::unbounded_channel;
+use zenoh::Session;
+use zenoh::Wait;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::SampleKind;
+
+enum Event {
+    Tx(PeerId, Envelope),
+    Alive(PeerId, bool),
+    Rejected,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct WallReport {
+    pub conductor: ConductorReport,
+    /// Lateness of deliveries against their due instants on the monotonic clock.
+    pub lateness: SchedulerStats,
+}
+
+/// Relays from the announced start instant until `end` plus the largest delay bound.
+pub async fn run_wall(
+    session: &Session,
+    keys: &Keys,
+    relay: Relay,
+    peers: &[PeerId],
+    run_id: u64,
+    opts: &ConductorOptions,
+    max_delay: SimTime,
+) -> Result<WallReport, DriverError> {
+    let (send, mut events) = unbounded_channel();
+    let s = send.clone();
+    let _tx = session
+        .declare_subscriber(keys.tx_all())
+        .callback(move |sample| {
+            let key = sample.key_expr().as_str();
+            let ev = match (Keys::second_last_peer(key), Keys::last_peer(key), decode_envelope_zbytes(sample.payload()))
+            {
+                (Some(src), Some(dst), Ok(env)) if env.src == src && env.run_id == run_id => Event::Tx(dst, env),
+                _ => Event::Rejected,
+            };
+            let _ = s.send(ev);
+        })
+        .await
+        .map_err(DriverError::zenoh)?;
+    let s = send;
+    let _alive = session
+        .liveliness()
+        .declare_subscriber(keys.alive_all())
+        .history(true)
+        .callback(move |sample| {
+            if let Some(peer) = Keys::last_peer(sample.key_expr().as_str()) {
+                let _ = s.send(Event::Alive(peer, sample.kind() == SampleKind::Put));
+            }
+        })
+        .await
+        .map_err(DriverError::zenoh)?;
+    let _token = session.liveliness().declare_token(keys.alive(PeerId::Netem)).await.map_err(DriverError::zenoh)?;
+
+    let mut present = BTreeSet::new();
+    let deadline = tokio::time::Instant::now() + opts.peer_timeout;
+    let mut awaited = peers.to_vec();
+    if opts.await_recorder {
+        awaited.push(PeerId::Netem);
+    }
+    while !awaited.iter().all(|p| present.contains(p)) {
+        match tokio::time::timeout_at(deadline, events.recv()).await {
+            Ok(Some(Event::Alive(p, true))) => {
+                present.insert(p);
+            }
+            Ok(Some(Event::Alive(p, false))) => {
+                present.remove(&p);
+            }
+            Ok(Some(_)) => {}
+            Ok(None) => return Err(DriverError::Protocol("event channel closed".into())),
+            Err(_) => return Err(DriverError::Timeout("peers never appeared".into())),
+        }
+    }
+
+    let mut rx = BTreeMap::new();
+    for &p in peers {
+        let publisher = session
+            .declare_publisher(keys.rx(p))
+            .congestion_control(CongestionControl::Drop)
+            .await
+            .map_err(DriverError::zenoh)?;
+        rx.insert(p, publisher);
+    }
+    let relay = Arc::new(Mutex::new(relay));
+    let deliver_relay = Arc::clone(&relay);
+    let mut batch = Vec::new();
+    let scheduler = DeliveryScheduler::new(
+        SchedulerConfig { thread_name: "netem-delivery".into(), ..SchedulerConfig::default() },
+        move |due: SimTime, _lateness| {
+            batch.clear();
+            deliver_relay.lock().expect("relay lock").deliver_due(due, &mut batch);
+            for (dst, env) in batch.drain(..) {
+                if let Some(p) = rx.get(&dst) {
+                    // On the delivery thread, off the async runtime: the blocking form is right here.
+                    let _ = p.put(encode_envelope_zbytes(&env)).wait();
+                }
+            }
+        },
+    )?;
+
+    // Simulated time 0 is announced half a second ahead, so every peer can arm its clock.
+    let lead = Duration::from_millis(500);
+    let start = Instant::now() + lead;
+    let start_unix =
+        SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0) + lead.as_nanos() as u64;
+    session.put(keys.start(), encode_start(start_unix)).await.map_err(DriverError::zenoh)?;
+
+    let mut report = WallReport::default();
+    let stop = start + Duration::from_nanos(opts.end.as_nanos() + max_delay.as_nanos()) + Duration::from_millis(50);
+    loop {
+        match tokio::time::timeout_at(stop.into(), events.recv()).await {
+            Err(_) | Ok(None) => break,
+            Ok(Some(Event::Tx(dst, env))) => {
+                let submitted = relay.lock().expect("relay lock").submit(dst, env);
+                match submitted {
+                    Submitted::Queued { due } => {
+                        let _ = scheduler.schedule(start + Duration::from_nanos(due.as_nanos()), due);
+                        report.conductor.relayed += 1;
+                    }
+                    Submitted::Lost => {}
+                    Submitted::Rejected => report.conductor.rejected += 1,
+                }
+            }
+            Ok(Some(Event::Rejected)) => report.conductor.rejected += 1,
+            Ok(Some(Event::Alive(p, false))) if peers.contains(&p) => {
+                return Err(DriverError::Protocol(format!("{p} left the run")));
+            }
+            Ok(Some(Event::Alive(..))) => {}
+        }
+    }
+    let stopped = scheduler.shutdown(ShutdownMode::Discard);
+    report.lateness = stopped.stats;
+    session.put(keys.end(), Vec::<u8>::new()).await.map_err(DriverError::zenoh)?;
+    // Let the end reach every peer before netem's liveliness token goes away with its session.
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    let relay = relay.lock().expect("relay lock");
+    report.conductor.rejected += relay.rejected();
+    report.conductor.links = relay.stats();
+    Ok(report)
+}

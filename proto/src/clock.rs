@@ -1,0 +1,153 @@
+//! Conductor messages of the virtual clock, and the ground-truth sample on `obs`, in the same
+//! zenoh-ext layout as envelopes (docs/wire.md): version byte first, little-endian fixed-width fields.
+
+use crate::wire::{self, WireError};
+use crate::{Observation, PROTOCOL_VERSION, PeerId, SimTime};
+use zenoh::bytes::ZBytes;
+use zenoh_ext::{ZDeserializer, ZSerializer};
+
+/// Netem -> peer: step to `t`; the deliveries of this tick, in the order to hand them to the peer,
+/// are the envelopes on `rx/<peer>` with these (source, sequence) keys.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Tick {
+    pub t: SimTime,
+    pub deliveries: Vec<(PeerId, u64)>,
+}
+
+/// Peer -> netem: stepped to `t` and published `sent` envelopes on `tx/<peer>/*` stamped `t`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Done {
+    pub t: SimTime,
+    pub sent: u32,
+}
+
+fn header(s: &mut ZSerializer, kind: u8) {
+    s.serialize(PROTOCOL_VERSION);
+    s.serialize(kind);
+}
+
+const KIND_TICK: u8 = 0x10;
+const KIND_DONE: u8 = 0x11;
+const KIND_START: u8 = 0x12;
+
+pub fn encode_tick(tick: &Tick) -> ZBytes {
+    let mut s = ZSerializer::new();
+    header(&mut s, KIND_TICK);
+    s.serialize(tick.t.as_nanos());
+    s.serialize(tick.deliveries.len() as u32);
+    for (src, seq) in &tick.deliveries {
+        let (tag, id) = wire::peer_tag(*src);
+        s.serialize(tag);
+        s.serialize(id);
+        s.serialize(*seq);
+    }
+    s.finish()
+}
+
+pub fn encode_done(done: &Done) -> ZBytes {
+    let mut s = ZSerializer::new();
+    header(&mut s, KIND_DONE);
+    s.serialize(done.t.as_nanos());
+    s.serialize(done.sent);
+    s.finish()
+}
+
+/// Wall time: the instant simulated time 0 corresponds to, in ns since the UNIX epoch.
+pub fn encode_start(unix_ns: u64) -> ZBytes {
+    let mut s = ZSerializer::new();
+    header(&mut s, KIND_START);
+    s.serialize(unix_ns);
+    s.finish()
+}
+
+/// A ground-truth sample on `obs/<peer>`: the observation's encoding (version byte first), then the
+/// simulated time it was taken at, u64 ns little-endian, as the last 8 bytes.
+pub fn encode_obs_sample(t: SimTime, obs: &Observation) -> ZBytes {
+    let mut bytes = wire::encode_observation(obs);
+    bytes.extend(t.as_nanos().to_le_bytes());
+    ZBytes::from(bytes)
+}
+
+pub fn decode_obs_sample(bytes: &ZBytes) -> Result<(SimTime, Observation), WireError> {
+    let raw = bytes.to_bytes();
+    if raw.first().is_some_and(|&v| v != PROTOCOL_VERSION) {
+        return Err(WireError::WrongVersion { found: raw[0], expected: PROTOCOL_VERSION });
+    }
+    let Some(split) = raw.len().checked_sub(8) else { return Err(WireError::Truncated { field: "obs t_ns" }) };
+    let t = u64::from_le_bytes(raw[split..].try_into().expect("8 bytes"));
+    Ok((SimTime::from_nanos(t), wire::decode_observation(&raw[..split])?))
+}
+
+fn read_header(d: &mut ZDeserializer<'_>, kind: u8) -> Result<(), WireError> {
+    let v: u8 = d.deserialize().map_err(|_| WireError::Truncated { field: "version" })?;
+    if v != PROTOCOL_VERSION {
+        return Err(WireError::WrongVersion { found: v, expected: PROTOCOL_VERSION });
+    }
+    let k: u8 = d.deserialize().map_err(|_| WireError::Truncated { field: "kind" })?;
+    if k != kind {
+        return Err(WireError::UnknownTag { what: "clock message", tag: k });
+    }
+    Ok(())
+}
+
+fn field<T: zenoh_ext::Deserialize>(d: &mut ZDeserializer<'_>, name: &'static str) -> Result<T, WireError> {
+    d.deserialize().map_err(|_| WireError::Truncated { field: name })
+}
+
+pub fn decode_tick(bytes: &ZBytes) -> Result<Tick, WireError> {
+    let mut d = ZDeserializer::new(bytes);
+    read_header(&mut d, KIND_TICK)?;
+    let t = SimTime::from_nanos(field(&mut d, "tick.t")?);
+    let n: u32 = field(&mut d, "tick.count")?;
+    let mut deliveries = Vec::with_capacity((n as usize).min(4096));
+    for _ in 0..n {
+        let tag: u8 = field(&mut d, "tick.src tag")?;
+        let id: u16 = field(&mut d, "tick.src id")?;
+        let seq: u64 = field(&mut d, "tick.seq")?;
+        deliveries.push((wire::peer_from_tag(tag, id)?, seq));
+    }
+    if !d.done() {
+        return Err(WireError::TrailingBytes { count: 1 });
+    }
+    Ok(Tick { t, deliveries })
+}
+
+pub fn decode_done(bytes: &ZBytes) -> Result<Done, WireError> {
+    let mut d = ZDeserializer::new(bytes);
+    read_header(&mut d, KIND_DONE)?;
+    let done = Done { t: SimTime::from_nanos(field(&mut d, "done.t")?), sent: field(&mut d, "done.sent")? };
+    if !d.done() {
+        return Err(WireError::TrailingBytes { count: 1 });
+    }
+    Ok(done)
+}
+
+pub fn decode_start(bytes: &ZBytes) -> Result<u64, WireError> {
+    let mut d = ZDeserializer::new(bytes);
+    read_header(&mut d, KIND_START)?;
+    field(&mut d, "start.unix_ns")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clock_messages_round_trip_and_reject_garbage() {
+        let tick = Tick { t: SimTime::from_millis(17), deliveries: vec![(PeerId::Uav(2), 5), (PeerId::Operator, 9)] };
+        assert_eq!(decode_tick(&encode_tick(&tick)).unwrap(), tick);
+        let done = Done { t: SimTime::from_millis(3), sent: 4 };
+        assert_eq!(decode_done(&encode_done(&done)).unwrap(), done);
+        assert_eq!(decode_start(&encode_start(123)).unwrap(), 123);
+        assert!(decode_tick(&encode_done(&done)).is_err());
+        assert!(decode_done(&ZBytes::from(vec![1u8])).is_err());
+        let obs = Observation::Uav {
+            id: 3,
+            position_m: [1.0, 2.0, 3.0],
+            velocity_m_s: [0.0; 3],
+            commanded_velocity_m_s: None,
+        };
+        let (t, back) = decode_obs_sample(&encode_obs_sample(SimTime::from_millis(5), &obs)).unwrap();
+        assert_eq!((t, back), (SimTime::from_millis(5), obs));
+    }
+}

@@ -1,0 +1,417 @@
+//! Runs one peer state machine behind Zenoh, in virtual time (conducted by netem) or wall time.
+//!
+//! Virtual time: netem publishes the tick's deliveries on `rx/<me>`, then `clock/tick/<me>` naming
+//! them (source, sequence) in delivery order. The runner waits until it holds all of them, steps the
+//! peer, publishes what it sends on `tx/<me>/<dst>`, then `clock/done/<me>` with the count. Samples
+//! and the tick may arrive in any order across keys; the counts make that harmless.
+//!
+//! Wall time: the runner steps the peer on the physics grid of a monotonic clock whose zero is the
+//! start instant netem announces, handing it everything that arrived since the last tick.
+
+use super::DriverError;
+use crate::clock::{Done, Tick, decode_start, decode_tick, encode_done, encode_obs_sample};
+use crate::keys::Keys;
+use crate::trace::TraceWriter;
+use crate::wire::{decode_envelope_zbytes, encode_envelope_zbytes};
+use crate::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerId, RateSchedule, SimTime};
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tokio::sync::mpsc::{UnboundedReceiver, unbounded_channel};
+use zenoh::Session;
+use zenoh::pubsub::Publisher;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::SampleKind;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClockMode {
+    Virtual,
+    Wall,
+}
+
+#[derive(Clone, Debug)]
+pub struct PeerRunOptions {
+    pub clock: ClockMode,
+    pub run_id: u64,
+    pub step: SimTime,
+    pub end: SimTime,
+    pub control_rate_hz: u32,
+    pub trace_rate_hz: u32,
+    pub trace_dir: PathBuf,
+    /// Give up when netem has not been seen for this long.
+    pub netem_timeout: Duration,
+}
+
+enum Event {
+    Rx(Envelope),
+    Tick(Tick),
+    Start(u64),
+    End,
+    NetemLost,
+    Malformed,
+}
+
+/// What a finished run reports.
+#[derive(Clone, Debug, Default)]
+pub struct PeerReport {
+    pub ticks: u64,
+    pub sent: u64,
+    pub received: u64,
+    pub malformed: u64,
+}
+
+struct Wiring {
+    events: UnboundedReceiver<Event>,
+    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    _liveliness: zenoh::pubsub::Subscriber<()>,
+    _token: zenoh::liveliness::LivelinessToken,
+    tx: HashMap<PeerId, Publisher<'static>>,
+    done: Publisher<'static>,
+    obs: Publisher<'static>,
+}
+
+async fn wire_up(session: &Session, keys: &Keys, me: PeerId, clock: ClockMode) -> Result<Wiring, DriverError> {
+    let (send, events) = unbounded_channel();
+    let mut subs = Vec::new();
+    let s = send.clone();
+    subs.push(
+        session
+            .declare_subscriber(keys.rx(me))
+            .callback(move |sample| {
+                let _ = s.send(match decode_envelope_zbytes(sample.payload()) {
+                    Ok(env) => Event::Rx(env),
+                    Err(_) => Event::Malformed,
+                });
+            })
+            .await
+            .map_err(DriverError::zenoh)?,
+    );
+    let s = send.clone();
+    subs.push(
+        session
+            .declare_subscriber(keys.tick(me))
+            .callback(move |sample| {
+                let _ = s.send(match decode_tick(sample.payload()) {
+                    Ok(t) => Event::Tick(t),
+                    Err(_) => Event::Malformed,
+                });
+            })
+            .await
+            .map_err(DriverError::zenoh)?,
+    );
+    let s = send.clone();
+    subs.push(
+        session
+            .declare_subscriber(keys.start())
+            .callback(move |sample| {
+                let _ = s.send(match decode_start(sample.payload()) {
+                    Ok(t) => Event::Start(t),
+                    Err(_) => Event::Malformed,
+                });
+            })
+            .await
+            .map_err(DriverError::zenoh)?,
+    );
+    let s = send.clone();
+    subs.push(
+        session
+            .declare_subscriber(keys.end())
+            .callback(move |_| {
+                let _ = s.send(Event::End);
+            })
+            .await
+            .map_err(DriverError::zenoh)?,
+    );
+    let s = send;
+    let liveliness = session
+        .liveliness()
+        .declare_subscriber(keys.alive(PeerId::Netem))
+        .callback(move |sample| {
+            if sample.kind() == SampleKind::Delete {
+                let _ = s.send(Event::NetemLost);
+            }
+        })
+        .await
+        .map_err(DriverError::zenoh)?;
+    let token = session.liveliness().declare_token(keys.alive(me)).await.map_err(DriverError::zenoh)?;
+    // State streams drop rather than block in wall time (a dead link must not stall a sender);
+    // in virtual time every message is part of the deterministic run and must get through.
+    let cc = match clock {
+        ClockMode::Virtual => CongestionControl::Block,
+        ClockMode::Wall => CongestionControl::Drop,
+    };
+    let tx = HashMap::new();
+    let done = session
+        .declare_publisher(keys.done(me))
+        .congestion_control(CongestionControl::Block)
+        .priority(Priority::RealTime)
+        .await
+        .map_err(DriverError::zenoh)?;
+    let obs = session.declare_publisher(keys.obs(me)).congestion_control(cc).await.map_err(DriverError::zenoh)?;
+    Ok(Wiring { events, _subscribers: subs, _liveliness: liveliness, _token: token, tx, done, obs })
+}
+
+async fn publisher_for<'a>(
+    tx: &'a mut HashMap<PeerId, Publisher<'static>>,
+    session: &Session,
+    keys: &Keys,
+    me: PeerId,
+    dst: PeerId,
+    clock: ClockMode,
+) -> Result<&'a Publisher<'static>, DriverError> {
+    use std::collections::hash_map::Entry;
+    match tx.entry(dst) {
+        Entry::Occupied(e) => Ok(e.into_mut()),
+        Entry::Vacant(e) => {
+            let cc = if clock == ClockMode::Virtual { CongestionControl::Block } else { CongestionControl::Drop };
+            let p =
+                session.declare_publisher(keys.tx(me, dst)).congestion_control(cc).await.map_err(DriverError::zenoh)?;
+            Ok(e.insert(p))
+        }
+    }
+}
+
+/// Runs `peer` until netem ends the run (or the end time in wall mode). Writes `<peer>.csv` into
+/// `trace_dir` and flushes it whatever happens.
+pub async fn run_peer(
+    session: &Session,
+    keys: &Keys,
+    mut peer: Box<dyn Peer + Send>,
+    opts: &PeerRunOptions,
+) -> Result<PeerReport, DriverError> {
+    let me = peer.id();
+    let mut w = wire_up(session, keys, me, opts.clock).await?;
+    let mut trace = TraceWriter::create(&opts.trace_dir, peer.as_ref())?;
+    let result = match opts.clock {
+        ClockMode::Virtual => run_virtual(session, keys, peer.as_mut(), opts, &mut w, &mut trace).await,
+        ClockMode::Wall => run_wall(session, keys, peer.as_mut(), opts, &mut w, &mut trace).await,
+    };
+    trace.flush()?;
+    result
+}
+
+struct Stamper {
+    src: PeerId,
+    run_id: u64,
+    seq: u64,
+}
+
+impl Stamper {
+    fn stamp(&mut self, now: SimTime, o: Outgoing) -> (PeerId, Envelope) {
+        let env = Envelope {
+            version: PROTOCOL_VERSION,
+            run_id: self.run_id,
+            src: self.src,
+            seq: self.seq,
+            sent_at: now,
+            body: o.body,
+        };
+        self.seq += 1;
+        (o.dst, env)
+    }
+}
+
+/// Steps the peer at `now`, publishes its sends, its observation and trace row when due.
+#[allow(clippy::too_many_arguments)]
+async fn step_and_publish(
+    session: &Session,
+    keys: &Keys,
+    peer: &mut (dyn Peer + Send),
+    opts: &PeerRunOptions,
+    w: &mut Wiring,
+    trace: &mut TraceWriter,
+    stamper: &mut Stamper,
+    schedules: &mut (RateSchedule, RateSchedule),
+    now: SimTime,
+    inbox: &[Envelope],
+    out: &mut Vec<Outgoing>,
+    report: &mut PeerReport,
+) -> Result<u32, DriverError> {
+    out.clear();
+    peer.step(now, inbox, out);
+    report.ticks += 1;
+    report.received += inbox.len() as u64;
+    let mut sent = 0u32;
+    for o in out.drain(..) {
+        let (dst, env) = stamper.stamp(now, o);
+        let p = publisher_for(&mut w.tx, session, keys, stamper.src, dst, opts.clock).await?;
+        p.put(encode_envelope_zbytes(&env)).await.map_err(DriverError::zenoh)?;
+        sent += 1;
+    }
+    report.sent += sent as u64;
+    if schedules.0.fire(now) {
+        w.obs.put(encode_obs_sample(now, &peer.observe())).await.map_err(DriverError::zenoh)?;
+    }
+    if schedules.1.fire(now) {
+        trace.write(now, peer)?;
+    }
+    Ok(sent)
+}
+
+async fn run_virtual(
+    session: &Session,
+    keys: &Keys,
+    peer: &mut (dyn Peer + Send),
+    opts: &PeerRunOptions,
+    w: &mut Wiring,
+    trace: &mut TraceWriter,
+) -> Result<PeerReport, DriverError> {
+    let me = peer.id();
+    let mut stamper = Stamper { src: me, run_id: opts.run_id, seq: 0 };
+    let mut schedules =
+        (RateSchedule::new(opts.control_rate_hz, opts.step), RateSchedule::new(opts.trace_rate_hz, opts.step));
+    let mut pending: BTreeMap<(PeerId, u64), Envelope> = BTreeMap::new();
+    let mut report = PeerReport::default();
+    let mut out = Vec::new();
+    let mut inbox = Vec::new();
+    let mut last_tick: Option<SimTime> = None;
+    loop {
+        let ev = tokio::time::timeout(opts.netem_timeout, w.events.recv())
+            .await
+            .map_err(|_| DriverError::Timeout(format!("{me}: no tick from netem for {:?}", opts.netem_timeout)))?;
+        match ev {
+            None | Some(Event::End) => return Ok(report),
+            // Netem leaving after the last tick is the end of the run, whichever news comes first.
+            Some(Event::NetemLost) if last_tick == Some(opts.end) => return Ok(report),
+            Some(Event::NetemLost) => {
+                return Err(DriverError::LostNetem(format!("{me} lost netem's liveliness token")));
+            }
+            Some(Event::Malformed) => report.malformed += 1,
+            Some(Event::Start(_)) => {}
+            Some(Event::Rx(env)) => {
+                pending.insert((env.src, env.seq), env);
+            }
+            Some(Event::Tick(tick)) => {
+                // Wait for the tick's deliveries; they may still be on their way on rx/<me>.
+                while !tick.deliveries.iter().all(|k| pending.contains_key(k)) {
+                    match tokio::time::timeout(opts.netem_timeout, w.events.recv()).await {
+                        Ok(Some(Event::Rx(env))) => {
+                            pending.insert((env.src, env.seq), env);
+                        }
+                        Ok(Some(Event::Malformed)) => report.malformed += 1,
+                        Ok(Some(Event::NetemLost)) => {
+                            return Err(DriverError::LostNetem(format!("{me} lost netem during tick {}", tick.t)));
+                        }
+                        Ok(Some(Event::End)) | Ok(None) => return Ok(report),
+                        Ok(Some(_)) => {}
+                        Err(_) => {
+                            return Err(DriverError::Timeout(format!(
+                                "{me}: deliveries of tick {} never came",
+                                tick.t
+                            )));
+                        }
+                    }
+                }
+                inbox.clear();
+                inbox.extend(tick.deliveries.iter().filter_map(|k| pending.remove(k)));
+                let sent = step_and_publish(
+                    session,
+                    keys,
+                    peer,
+                    opts,
+                    w,
+                    trace,
+                    &mut stamper,
+                    &mut schedules,
+                    tick.t,
+                    &inbox,
+                    &mut out,
+                    &mut report,
+                )
+                .await?;
+                w.done.put(encode_done(&Done { t: tick.t, sent })).await.map_err(DriverError::zenoh)?;
+                last_tick = Some(tick.t);
+            }
+        }
+    }
+}
+
+async fn run_wall(
+    session: &Session,
+    keys: &Keys,
+    peer: &mut (dyn Peer + Send),
+    opts: &PeerRunOptions,
+    w: &mut Wiring,
+    trace: &mut TraceWriter,
+) -> Result<PeerReport, DriverError> {
+    let me = peer.id();
+    let mut report = PeerReport::default();
+    // Wait for netem's start instant (simulated time 0), in ns since the UNIX epoch.
+    let start_unix = loop {
+        match tokio::time::timeout(opts.netem_timeout, w.events.recv()).await {
+            Ok(Some(Event::Start(t))) => break t,
+            Ok(Some(Event::NetemLost)) => return Err(DriverError::LostNetem(format!("{me} lost netem before start"))),
+            Ok(Some(Event::End)) | Ok(None) => return Ok(report),
+            Ok(Some(_)) => {}
+            Err(_) => return Err(DriverError::Timeout(format!("{me}: netem never announced the start"))),
+        }
+    };
+    let now_unix = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as i128).unwrap_or(0);
+    let offset = start_unix as i128 - now_unix;
+    let start = if offset >= 0 {
+        Instant::now() + Duration::from_nanos(offset as u64)
+    } else {
+        Instant::now().checked_sub(Duration::from_nanos((-offset) as u64)).unwrap_or_else(Instant::now)
+    };
+    let mut stamper = Stamper { src: me, run_id: opts.run_id, seq: 0 };
+    let mut schedules =
+        (RateSchedule::new(opts.control_rate_hz, opts.step), RateSchedule::new(opts.trace_rate_hz, opts.step));
+    let h = opts.step.as_nanos();
+    let steps = opts.end.as_nanos() / h;
+    let mut out = Vec::new();
+    let mut inbox = Vec::new();
+    let mut k = 0u64;
+    while k <= steps {
+        let due = start + Duration::from_nanos(k * h);
+        tokio::time::sleep_until(due.into()).await;
+        // Everything that arrived so far is handed at this tick; the rest waits for the next.
+        inbox.clear();
+        while let Ok(ev) = w.events.try_recv() {
+            match ev {
+                Event::Rx(env) => inbox.push(env),
+                Event::Malformed => report.malformed += 1,
+                Event::NetemLost => return Err(DriverError::LostNetem(format!("{me} lost netem at tick {k}"))),
+                Event::End => return Ok(report),
+                Event::Tick(_) | Event::Start(_) => {}
+            }
+        }
+        // Catch up on ticks the scheduler made us miss, then step this one.
+        let elapsed = Instant::now().saturating_duration_since(start).as_nanos() as u64;
+        let target = (elapsed / h).clamp(k, steps);
+        while k < target {
+            step_and_publish(
+                session,
+                keys,
+                peer,
+                opts,
+                w,
+                trace,
+                &mut stamper,
+                &mut schedules,
+                SimTime::from_nanos(k * h),
+                &[],
+                &mut out,
+                &mut report,
+            )
+            .await?;
+            k += 1;
+        }
+        step_and_publish(
+            session,
+            keys,
+            peer,
+            opts,
+            w,
+            trace,
+            &mut stamper,
+            &mut schedules,
+            SimTime::from_nanos(k * h),
+            &inbox,
+            &mut out,
+            &mut report,
+        )
+        .await?;
+        k += 1;
+    }
+    Ok(report)
+}

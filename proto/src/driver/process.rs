@@ -1,0 +1,126 @@
+//! What every peer process shares: its command-line arguments and its runtime.
+
+use super::{ClockMode, ZenohEndpoints};
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ClockArg {
+    Virtual,
+    Wall,
+}
+
+impl From<ClockArg> for ClockMode {
+    fn from(c: ClockArg) -> Self {
+        match c {
+            ClockArg::Virtual => ClockMode::Virtual,
+            ClockArg::Wall => ClockMode::Wall,
+        }
+    }
+}
+
+/// Arguments common to `teleswarm-agent`, `teleswarm-operator` and `teleswarm-netem` (and to the
+/// `teleswarm agent|operator|netem` subcommands).
+#[derive(Clone, Debug, clap::Args)]
+pub struct PeerProcessArgs {
+    /// The scenario (normally the resolved `scenario.toml` of a run directory).
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// Name of the run: the key prefix is `teleswarm/<run>/`; letters, digits, `-`, `_`.
+    #[arg(long, default_value = "teleswarm")]
+    pub run: String,
+    #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
+    pub clock: ClockArg,
+    /// Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// Zenoh endpoint to connect to, e.g. tcp/10.0.0.1:7447 (repeatable).
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// Let Zenoh find peers by multicast on the LAN (off: endpoints are explicit).
+    #[arg(long)]
+    pub multicast_scouting: bool,
+    /// Where this peer writes its trace, `<peer>.csv`.
+    #[arg(long, default_value = "trace")]
+    pub trace_dir: PathBuf,
+    /// Give up when the other side has been silent this long, in seconds.
+    #[arg(long, default_value_t = 30.0)]
+    pub timeout_s: f64,
+    /// netem only: also wait for the recorder's liveliness token before starting the clock.
+    #[arg(long)]
+    pub await_recorder: bool,
+    /// Write a JSON report of this peer's run here when it ends.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+impl PeerProcessArgs {
+    pub fn endpoints(&self) -> ZenohEndpoints {
+        ZenohEndpoints {
+            listen: self.listen.clone(),
+            connect: self.connect.clone(),
+            multicast_scouting: self.multicast_scouting,
+        }
+    }
+
+    pub fn timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.timeout_s.clamp(0.1, 86_400.0))
+    }
+
+    /// The envelope run id: a hash of the run name, so that strangers' runs are told apart.
+    pub fn run_id(&self) -> u64 {
+        crate::stream_seed(0, &self.run)
+    }
+}
+
+/// The multi-thread runtime every Zenoh session is opened in.
+pub fn runtime() -> std::io::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()
+}
+
+/// The timing a peer runner needs from the scenario.
+#[derive(Clone, Copy, Debug)]
+pub struct Timing {
+    pub step: crate::SimTime,
+    pub end: crate::SimTime,
+    pub control_rate_hz: u32,
+    pub trace_rate_hz: u32,
+}
+
+/// Runs one peer process to the end of the run: a multi-thread runtime, a session with the given
+/// endpoints, the peer behind [`super::run_peer`]. `build` loads the scenario and makes the peer.
+/// Returns a one-line error for the supervisor to show.
+pub fn run_peer_process(
+    args: &PeerProcessArgs,
+    build: impl FnOnce() -> Result<(Box<dyn crate::Peer + Send>, Timing), String>,
+) -> Result<super::PeerReport, String> {
+    let (peer, timing) = build()?;
+    let me = peer.id();
+    let keys = crate::Keys::new(&args.run)?;
+    std::fs::create_dir_all(&args.trace_dir).map_err(|e| format!("{}: {e}", args.trace_dir.display()))?;
+    let opts = super::PeerRunOptions {
+        clock: args.clock.into(),
+        run_id: args.run_id(),
+        step: timing.step,
+        end: timing.end,
+        control_rate_hz: timing.control_rate_hz,
+        trace_rate_hz: timing.trace_rate_hz,
+        trace_dir: args.trace_dir.clone(),
+        netem_timeout: args.timeout(),
+    };
+    let rt = runtime().map_err(|e| format!("cannot start the runtime: {e}"))?;
+    let report = rt.block_on(async {
+        let session = super::open_session(&args.endpoints()).await.map_err(|e| e.to_string())?;
+        let result = super::run_peer(&session, &keys, peer, &opts).await;
+        let _ = session.close().await;
+        result.map_err(|e| e.to_string())
+    })?;
+    if let Some(path) = &args.report {
+        let json = format!(
+            "{{\"peer\":\"{me}\",\"ticks\":{},\"sent\":{},\"received\":{},\"malformed\":{}}}\n",
+            report.ticks, report.sent, report.received, report.malformed
+        );
+        std::fs::write(path, json).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(report)
+}

@@ -1,0 +1,98 @@
+//! Key expressions of a run (DESIGN.md, "The network path"); docs/wire.md lists them for other
+//! languages. Peers publish only to netem and hear only from netem.
+
+use crate::PeerId;
+
+#[derive(Clone, Debug)]
+pub struct Keys {
+    prefix: String,
+}
+
+impl Keys {
+    /// `run` must be a single key chunk: letters, digits, `-` and `_`.
+    pub fn new(run: &str) -> Result<Self, String> {
+        if run.is_empty() || !run.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
+            return Err(format!("run name `{run}`: use letters, digits, `-` and `_` only"));
+        }
+        Ok(Keys { prefix: format!("teleswarm/{run}") })
+    }
+
+    /// Peer -> netem: an envelope `src` sends to `dst`.
+    pub fn tx(&self, src: PeerId, dst: PeerId) -> String {
+        format!("{}/tx/{src}/{dst}", self.prefix)
+    }
+    pub fn tx_all(&self) -> String {
+        format!("{}/tx/*/*", self.prefix)
+    }
+    /// Netem -> peer: envelopes delivered to `dst`.
+    pub fn rx(&self, dst: PeerId) -> String {
+        format!("{}/rx/{dst}", self.prefix)
+    }
+    /// Netem -> peer, virtual time: step to t.
+    pub fn tick(&self, dst: PeerId) -> String {
+        format!("{}/clock/tick/{dst}", self.prefix)
+    }
+    /// Peer -> netem, virtual time: stepped to t, sent n envelopes.
+    pub fn done(&self, src: PeerId) -> String {
+        format!("{}/clock/done/{src}", self.prefix)
+    }
+    pub fn done_all(&self) -> String {
+        format!("{}/clock/done/*", self.prefix)
+    }
+    /// Netem -> everyone: the run is over (virtual and wall time).
+    pub fn end(&self) -> String {
+        format!("{}/clock/end", self.prefix)
+    }
+    /// Wall time: netem announces the common start instant.
+    pub fn start(&self) -> String {
+        format!("{}/clock/start", self.prefix)
+    }
+    /// Liveliness token of a peer: `alive/<role>/<id>`, role one of operator, uav, netem.
+    pub fn alive(&self, peer: PeerId) -> String {
+        match peer {
+            PeerId::Operator => format!("{}/alive/operator/operator", self.prefix),
+            PeerId::Uav(_) => format!("{}/alive/uav/{peer}", self.prefix),
+            PeerId::Netem => format!("{}/alive/netem/netem", self.prefix),
+        }
+    }
+    /// Liveliness token of the recorder (`teleswarm run` itself), which netem can wait for so that
+    /// no ground truth is published before someone listens.
+    pub fn recorder_alive(&self) -> String {
+        format!("{}/alive/recorder/recorder", self.prefix)
+    }
+    pub fn alive_all(&self) -> String {
+        format!("{}/alive/**", self.prefix)
+    }
+    /// Ground truth of a peer, for recorders; never impaired.
+    pub fn obs(&self, peer: PeerId) -> String {
+        format!("{}/obs/{peer}", self.prefix)
+    }
+    pub fn obs_all(&self) -> String {
+        format!("{}/obs/*", self.prefix)
+    }
+
+    /// The peer named by the last chunk of a key (`.../tx/uav1/uav2` -> uav2, `.../done/uav3` -> uav3).
+    pub fn last_peer(key: &str) -> Option<PeerId> {
+        key.rsplit('/').next()?.parse().ok()
+    }
+    /// The peer named by the chunk before the last (`.../tx/uav1/uav2` -> uav1).
+    pub fn second_last_peer(key: &str) -> Option<PeerId> {
+        key.rsplit('/').nth(1)?.parse().ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_and_their_peers() {
+        let k = Keys::new("r1").unwrap();
+        let tx = k.tx(PeerId::Uav(1), PeerId::Operator);
+        assert_eq!(tx, "teleswarm/r1/tx/uav1/operator");
+        assert_eq!(Keys::second_last_peer(&tx), Some(PeerId::Uav(1)));
+        assert_eq!(Keys::last_peer(&tx), Some(PeerId::Operator));
+        assert_eq!(k.alive(PeerId::Uav(3)), "teleswarm/r1/alive/uav/uav3");
+        assert!(Keys::new("a/b").is_err() && Keys::new("").is_err() && Keys::new("x*").is_err());
+    }
+}

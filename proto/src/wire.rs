@@ -1,0 +1,304 @@
+//! The wire encoding of envelopes and observations: the only place that knows the layout.
+//!
+//! Every message is a flat sequence of fields written with zenoh-ext's serialization
+//! ([`ZSerializer`]), which is the same as serializing one zenoh-ext tuple: fixed-width
+//! little-endian integers and IEEE-754 floats, no padding, no length prefixes. A `[f64; 3]`
+//! is written as three plain `f64`s (a zenoh-ext tuple `(f64, f64, f64)`), not as a zenoh-ext
+//! array, which would add a LEB128 length byte: this keeps every message fixed-size per kind,
+//! so a reader in another language needs nothing but `struct.unpack("<...")`.
+//!
+//! The first byte is always the protocol version, so a reader rejects another version before
+//! parsing anything else. `docs/wire.md` describes the layout field by field, for readers in
+//! other languages; `proto/tests/wire.rs` checks it byte for byte.
+//!
+//! Decoding never panics: truncated, over-long, foreign or wrong-version input is a
+//! [`WireError`], which the caller counts and drops.
+
+use crate::{Body, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime, UavState};
+use zenoh::bytes::ZBytes;
+use zenoh_ext::{ZDeserializer, ZSerializer};
+
+/// Source tag of [`PeerId::Operator`] (its id field is 0).
+pub const PEER_OPERATOR: u8 = 0;
+/// Source tag of [`PeerId::Uav`] (its id field is the UAV's 1-based id).
+pub const PEER_UAV: u8 = 1;
+/// Source tag of [`PeerId::Netem`] (its id field is 0).
+pub const PEER_NETEM: u8 = 2;
+
+/// Body tag of [`Body::UavState`].
+pub const BODY_UAV_STATE: u8 = 0;
+/// Body tag of [`Body::MasterCommand`].
+pub const BODY_MASTER_COMMAND: u8 = 1;
+/// Body tag of [`Body::LeaderFeedback`].
+pub const BODY_LEADER_FEEDBACK: u8 = 2;
+
+/// Observation tag of [`Observation::Operator`]; equal to the operator's source tag.
+pub const OBS_OPERATOR: u8 = PEER_OPERATOR;
+/// Observation tag of [`Observation::Uav`]; equal to a UAV's source tag.
+pub const OBS_UAV: u8 = PEER_UAV;
+
+/// Bytes before the body: version, run id, source tag, source id, seq, sent_at, body tag.
+pub const ENVELOPE_HEADER_LEN: usize = 1 + 8 + 1 + 2 + 8 + 8 + 1;
+const VEC3_LEN: usize = 3 * 8;
+
+/// Why a byte string is not a valid message. Every variant names where it went wrong.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum WireError {
+    #[error("message truncated: it ends inside `{field}`")]
+    Truncated { field: &'static str },
+    #[error("{count} trailing byte(s) after a complete message")]
+    TrailingBytes { count: usize },
+    #[error("unknown {what} tag {tag}")]
+    UnknownTag { what: &'static str, tag: u8 },
+    #[error("protocol version {found}, expected {expected}")]
+    WrongVersion { found: u8, expected: u8 },
+    #[error("non-finite value in `{field}[{component}]`")]
+    NonFinite { field: &'static str, component: usize },
+    /// A UAV source with id 0, or an operator or netem source with a non-zero id: rejected so
+    /// that every accepted message has exactly one encoding.
+    #[error("invalid peer id {id} for source tag {tag}")]
+    InvalidPeerId { tag: u8, id: u16 },
+}
+
+// ----- envelopes -----
+
+/// Encodes an envelope as zenoh payload bytes, ready for `put`.
+pub fn encode_envelope_zbytes(envelope: &Envelope) -> ZBytes {
+    let mut s = ZSerializer::new();
+    s.serialize(envelope.version);
+    s.serialize(envelope.run_id);
+    let (tag, id) = peer_tag(envelope.src);
+    s.serialize(tag);
+    s.serialize(id);
+    s.serialize(envelope.seq);
+    s.serialize(envelope.sent_at.as_nanos());
+    match &envelope.body {
+        Body::UavState(b) => {
+            s.serialize(BODY_UAV_STATE);
+            s.serialize(b.id);
+            put_vec3(&mut s, &b.position_m);
+            put_vec3(&mut s, &b.velocity_m_s);
+            put_vec3(&mut s, &b.reference_velocity_m_s);
+        }
+        Body::MasterCommand(b) => {
+            s.serialize(BODY_MASTER_COMMAND);
+            put_vec3(&mut s, &b.stylus_position_m);
+        }
+        Body::LeaderFeedback(b) => {
+            s.serialize(BODY_LEADER_FEEDBACK);
+            put_vec3(&mut s, &b.velocity_m_s);
+        }
+    }
+    s.finish()
+}
+
+/// Encodes an envelope as plain bytes (the same bytes as [`encode_envelope_zbytes`]).
+pub fn encode_envelope(envelope: &Envelope) -> Vec<u8> {
+    encode_envelope_zbytes(envelope).to_bytes().into_owned()
+}
+
+/// The encoded size of an envelope in bytes, without encoding it (for the energy ledger).
+pub fn envelope_encoded_len(envelope: &Envelope) -> usize {
+    ENVELOPE_HEADER_LEN
+        + match envelope.body {
+            Body::UavState(_) => 2 + 3 * VEC3_LEN,
+            Body::MasterCommand(_) | Body::LeaderFeedback(_) => VEC3_LEN,
+        }
+}
+
+/// Decodes an envelope from plain bytes.
+pub fn decode_envelope(bytes: &[u8]) -> Result<Envelope, WireError> {
+    decode_envelope_zbytes(&ZBytes::from(bytes))
+}
+
+/// Decodes an envelope from a zenoh payload (`sample.payload()`), fragmented or not.
+pub fn decode_envelope_zbytes(bytes: &ZBytes) -> Result<Envelope, WireError> {
+    let mut r = Reader::new(bytes);
+    let version = r.version()?;
+    let run_id = r.u64("run_id")?;
+    let src = r.peer()?;
+    let seq = r.u64("seq")?;
+    let sent_at = SimTime::from_nanos(r.u64("sent_at")?);
+    let body = match r.u8("body tag")? {
+        BODY_UAV_STATE => Body::UavState(UavState {
+            id: r.u16("UavState.id")?,
+            position_m: r.vec3("UavState.position_m")?,
+            velocity_m_s: r.vec3("UavState.velocity_m_s")?,
+            reference_velocity_m_s: r.vec3("UavState.reference_velocity_m_s")?,
+        }),
+        BODY_MASTER_COMMAND => {
+            Body::MasterCommand(MasterCommand { stylus_position_m: r.vec3("MasterCommand.stylus_position_m")? })
+        }
+        BODY_LEADER_FEEDBACK => {
+            Body::LeaderFeedback(LeaderFeedback { velocity_m_s: r.vec3("LeaderFeedback.velocity_m_s")? })
+        }
+        tag => return Err(WireError::UnknownTag { what: "body", tag }),
+    };
+    let envelope = Envelope { version, run_id, src, seq, sent_at, body };
+    r.finish(bytes.len(), envelope_encoded_len(&envelope))?;
+    Ok(envelope)
+}
+
+// ----- observations -----
+
+/// Encodes an observation (the `obs/<id>` stream) as zenoh payload bytes.
+pub fn encode_observation_zbytes(observation: &Observation) -> ZBytes {
+    let mut s = ZSerializer::new();
+    s.serialize(PROTOCOL_VERSION);
+    match observation {
+        Observation::Uav { id, position_m, velocity_m_s, commanded_velocity_m_s } => {
+            s.serialize(OBS_UAV);
+            s.serialize(*id);
+            put_vec3(&mut s, position_m);
+            put_vec3(&mut s, velocity_m_s);
+            match commanded_velocity_m_s {
+                // The presence byte is a zenoh-ext bool: 0 or 1.
+                None => s.serialize(false),
+                Some(v) => {
+                    s.serialize(true);
+                    put_vec3(&mut s, v);
+                }
+            }
+        }
+        Observation::Operator { stylus_position_m, feedback_force_n, hand_force_n } => {
+            s.serialize(OBS_OPERATOR);
+            put_vec3(&mut s, stylus_position_m);
+            put_vec3(&mut s, feedback_force_n);
+            put_vec3(&mut s, hand_force_n);
+        }
+    }
+    s.finish()
+}
+
+/// Encodes an observation as plain bytes (the same bytes as [`encode_observation_zbytes`]).
+pub fn encode_observation(observation: &Observation) -> Vec<u8> {
+    encode_observation_zbytes(observation).to_bytes().into_owned()
+}
+
+/// The encoded size of an observation in bytes, without encoding it.
+pub fn observation_encoded_len(observation: &Observation) -> usize {
+    2 + match observation {
+        Observation::Uav { commanded_velocity_m_s, .. } => {
+            2 + 2 * VEC3_LEN + 1 + if commanded_velocity_m_s.is_some() { VEC3_LEN } else { 0 }
+        }
+        Observation::Operator { .. } => 3 * VEC3_LEN,
+    }
+}
+
+/// Decodes an observation from plain bytes.
+pub fn decode_observation(bytes: &[u8]) -> Result<Observation, WireError> {
+    decode_observation_zbytes(&ZBytes::from(bytes))
+}
+
+/// Decodes an observation from a zenoh payload.
+pub fn decode_observation_zbytes(bytes: &ZBytes) -> Result<Observation, WireError> {
+    let mut r = Reader::new(bytes);
+    r.version()?;
+    let observation = match r.u8("observation tag")? {
+        OBS_UAV => {
+            let id = r.u16("Uav.id")?;
+            let position_m = r.vec3("Uav.position_m")?;
+            let velocity_m_s = r.vec3("Uav.velocity_m_s")?;
+            // Read as u8, not bool, so that a bad presence byte is reported as a tag.
+            let commanded_velocity_m_s = match r.u8("Uav.commanded_velocity_m_s presence")? {
+                0 => None,
+                1 => Some(r.vec3("Uav.commanded_velocity_m_s")?),
+                tag => return Err(WireError::UnknownTag { what: "commanded_velocity_m_s presence", tag }),
+            };
+            Observation::Uav { id, position_m, velocity_m_s, commanded_velocity_m_s }
+        }
+        OBS_OPERATOR => Observation::Operator {
+            stylus_position_m: r.vec3("Operator.stylus_position_m")?,
+            feedback_force_n: r.vec3("Operator.feedback_force_n")?,
+            hand_force_n: r.vec3("Operator.hand_force_n")?,
+        },
+        tag => return Err(WireError::UnknownTag { what: "observation", tag }),
+    };
+    r.finish(bytes.len(), observation_encoded_len(&observation))?;
+    Ok(observation)
+}
+
+// ----- helpers -----
+
+pub(crate) fn peer_tag(peer: PeerId) -> (u8, u16) {
+    match peer {
+        PeerId::Operator => (PEER_OPERATOR, 0),
+        PeerId::Uav(i) => (PEER_UAV, i),
+        PeerId::Netem => (PEER_NETEM, 0),
+    }
+}
+
+/// The peer a (tag, id) pair names; the inverse of [`peer_tag`].
+pub(crate) fn peer_from_tag(tag: u8, id: u16) -> Result<PeerId, WireError> {
+    match (tag, id) {
+        (PEER_OPERATOR, 0) => Ok(PeerId::Operator),
+        (PEER_NETEM, 0) => Ok(PeerId::Netem),
+        (PEER_UAV, 1..) => Ok(PeerId::Uav(id)),
+        (PEER_OPERATOR | PEER_UAV | PEER_NETEM, _) => Err(WireError::InvalidPeerId { tag, id }),
+        _ => Err(WireError::UnknownTag { what: "source", tag }),
+    }
+}
+
+fn put_vec3(s: &mut ZSerializer, v: &[f64; 3]) {
+    // Three f64s one after the other: a zenoh-ext tuple, not an array (no length prefix).
+    for x in v {
+        s.serialize(*x);
+    }
+}
+
+/// A zenoh-ext deserializer that turns its one opaque error into a [`WireError`]. Reading a
+/// fixed-width primitive fails only when the input runs out, so that error means truncation.
+struct Reader<'a> {
+    de: ZDeserializer<'a>,
+}
+
+impl<'a> Reader<'a> {
+    fn new(bytes: &'a ZBytes) -> Self {
+        Reader { de: ZDeserializer::new(bytes) }
+    }
+
+    fn u8(&mut self, field: &'static str) -> Result<u8, WireError> {
+        self.de.deserialize::<u8>().map_err(|_| WireError::Truncated { field })
+    }
+
+    fn u16(&mut self, field: &'static str) -> Result<u16, WireError> {
+        self.de.deserialize::<u16>().map_err(|_| WireError::Truncated { field })
+    }
+
+    fn u64(&mut self, field: &'static str) -> Result<u64, WireError> {
+        self.de.deserialize::<u64>().map_err(|_| WireError::Truncated { field })
+    }
+
+    fn version(&mut self) -> Result<u8, WireError> {
+        match self.u8("version")? {
+            PROTOCOL_VERSION => Ok(PROTOCOL_VERSION),
+            found => Err(WireError::WrongVersion { found, expected: PROTOCOL_VERSION }),
+        }
+    }
+
+    fn peer(&mut self) -> Result<PeerId, WireError> {
+        let tag = self.u8("source tag")?;
+        // Check the tag before reading the id: an unknown tag is the more useful diagnosis.
+        if !matches!(tag, PEER_OPERATOR | PEER_UAV | PEER_NETEM) {
+            return Err(WireError::UnknownTag { what: "source", tag });
+        }
+        let id = self.u16("source id")?;
+        peer_from_tag(tag, id)
+    }
+
+    fn vec3(&mut self, field: &'static str) -> Result<[f64; 3], WireError> {
+        let mut v = [0.0; 3];
+        for (component, x) in v.iter_mut().enumerate() {
+            *x = self.de.deserialize::<f64>().map_err(|_| WireError::Truncated { field })?;
+            if !x.is_finite() {
+                return Err(WireError::NonFinite { field, component });
+            }
+        }
+        Ok(v)
+    }
+
+    /// `total` is the input's length, `used` the encoded length of what was decoded.
+    fn finish(self, total: usize, used: usize) -> Result<(), WireError> {
+        if self.de.done() { Ok(()) } else { Err(WireError::TrailingBytes { count: total.saturating_sub(used) }) }
+    }
+}

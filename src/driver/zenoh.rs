@@ -1,0 +1,223 @@
+//! `teleswarm run --transport zenoh`: every peer as its own OS process on loopback.
+//!
+//! The supervisor starts netem (listening on a free loopback port), the operator and every agent
+//! (connecting to it) as child processes of this same executable (`teleswarm netem|operator|agent`),
+//! follows the run on the `obs` stream (the same ground truth the in-process driver records), and
+//! watches the children: a peer that dies is reported with its exit status and the tail of its
+//! stderr, the others are stopped, and no process is left behind.
+
+use crate::driver::inproc::RunResult;
+use crate::metrics::MetricsRecorder;
+use anyhow::{Context, Result, bail};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use teleswarm_config::Scenario;
+use teleswarm_netem::process::NetemReport;
+use teleswarm_proto::clock::decode_obs_sample;
+use teleswarm_proto::driver::{ClockMode, ZenohEndpoints, open_session, runtime};
+use teleswarm_proto::{Keys, Observation, PeerId, SimTime};
+
+pub struct ZenohRun {
+    pub clock: ClockMode,
+    /// The scenario file the children load (the staged, resolved `scenario.toml`).
+    pub scenario_file: PathBuf,
+    pub trace_dir: PathBuf,
+    pub log_dir: PathBuf,
+    pub netem_report: PathBuf,
+}
+
+struct Supervised {
+    peer: PeerId,
+    child: Child,
+    log: PathBuf,
+}
+
+impl Drop for Supervised {
+    fn drop(&mut self) {
+        if matches!(self.child.try_wait(), Ok(None)) {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+fn free_loopback_port() -> Result<u16> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
+    Ok(l.local_addr()?.port())
+}
+
+fn tail(path: &Path, lines: usize) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let all: Vec<&str> = text.lines().collect();
+    all[all.len().saturating_sub(lines)..].join("\n")
+}
+
+fn spawn(exe: &Path, role: &str, extra: &[String], common: &[String], log: &Path) -> Result<Child> {
+    let err = std::fs::File::create(log).with_context(|| format!("cannot create {}", log.display()))?;
+    Command::new(exe)
+        .arg(role)
+        .args(extra)
+        .args(common)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(err)
+        .spawn()
+        .with_context(|| format!("cannot start `{} {role}`", exe.display()))
+}
+
+/// Runs the scenario with one process per peer; `progress` gets the fraction of simulated time done.
+pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<RunResult> {
+    let exe = std::env::current_exe().context("cannot find the teleswarm executable")?;
+    let port = free_loopback_port()?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    // The recorder listens too, and every peer connects to it: ground truth goes straight to it
+    // instead of relying on netem to broker between peers.
+    let recorder_endpoint = format!("tcp/127.0.0.1:{}", free_loopback_port()?);
+    let run_name = format!("run{}x{port}", std::process::id());
+    let clock = match z.clock {
+        ClockMode::Virtual => "virtual",
+        ClockMode::Wall => "wall",
+    };
+    std::fs::create_dir_all(&z.log_dir)?;
+    let common: Vec<String> = vec![
+        "--scenario".into(),
+        z.scenario_file.display().to_string(),
+        "--run".into(),
+        run_name.clone(),
+        "--clock".into(),
+        clock.into(),
+        "--trace-dir".into(),
+        z.trace_dir.display().to_string(),
+    ];
+    let mut children = Vec::new();
+    let netem_log = z.log_dir.join("netem.log");
+    let netem_args = vec![
+        "--listen".into(),
+        endpoint.clone(),
+        "--report".into(),
+        z.netem_report.display().to_string(),
+        "--await-recorder".into(),
+        "--connect".into(),
+        recorder_endpoint.clone(),
+    ];
+    children.push(Supervised {
+        peer: PeerId::Netem,
+        child: spawn(&exe, "netem", &netem_args, &common, &netem_log)?,
+        log: netem_log,
+    });
+    let connect = vec!["--connect".to_string(), endpoint.clone(), "--connect".to_string(), recorder_endpoint.clone()];
+    let op_log = z.log_dir.join("operator.log");
+    children.push(Supervised {
+        peer: PeerId::Operator,
+        child: spawn(&exe, "operator", &connect, &common, &op_log)?,
+        log: op_log,
+    });
+    for id in s.uav_ids() {
+        let log = z.log_dir.join(format!("uav{id}.log"));
+        let mut args = vec!["--id".to_string(), id.to_string()];
+        args.extend(connect.iter().cloned());
+        children.push(Supervised { peer: PeerId::Uav(id), child: spawn(&exe, "agent", &args, &common, &log)?, log });
+    }
+
+    let peers: Vec<PeerId> =
+        std::iter::once(PeerId::Operator).chain(s.uav_ids().into_iter().map(PeerId::Uav)).collect();
+    let keys = Keys::new(&run_name).map_err(anyhow::Error::msg)?;
+    let rt = runtime()?;
+    let metrics = rt.block_on(async {
+        let session = open_session(&ZenohEndpoints {
+            listen: vec![recorder_endpoint.clone()],
+            connect: vec![endpoint.clone()],
+            ..Default::default()
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("the supervisor cannot join the run: {e}"))?;
+        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+        let _obs = session
+            .declare_subscriber(keys.obs_all())
+            .callback(move |sample| {
+                if let (Some(peer), Ok(obs)) =
+                    (Keys::last_peer(sample.key_expr().as_str()), decode_obs_sample(sample.payload()))
+                {
+                    let _ = tx.send((peer, obs));
+                }
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot subscribe to obs: {e}"))?;
+        // Netem starts the clock only once this token is seen: no sample is published unheard.
+        let _token = session
+            .liveliness()
+            .declare_token(keys.recorder_alive())
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot declare the recorder: {e}"))?;
+        let mut recorder = MetricsRecorder::new(s)?;
+        // Samples of one instant from every peer, recorded in peer order as the in-process driver does.
+        let mut pending: BTreeMap<SimTime, BTreeMap<PeerId, Observation>> = BTreeMap::new();
+        let end = s.end_time().as_secs_f64().max(1e-9);
+        let started = Instant::now();
+        loop {
+            while let Ok((peer, (t, obs))) = rx.try_recv() {
+                pending.entry(t).or_default().insert(peer, obs);
+            }
+            while let Some(entry) = pending.first_entry() {
+                if entry.get().len() < peers.len() {
+                    break;
+                }
+                let (t, by_peer) = entry.remove_entry();
+                recorder.record(t, peers.iter().filter_map(|p| by_peer.get(p).cloned()));
+                progress(t.as_secs_f64() / end);
+            }
+            // Children: all done, or one failed.
+            let mut all_done = true;
+            for c in children.iter_mut() {
+                match c.child.try_wait()? {
+                    None => all_done = false,
+                    Some(status) if status.success() => {}
+                    Some(status) => {
+                        let who = c.peer;
+                        let log = c.log.clone();
+                        drop(children);
+                        bail!("peer {who} exited with {status}; the last lines of its stderr:\n{}", tail(&log, 12));
+                    }
+                }
+            }
+            if all_done {
+                break;
+            }
+            if started.elapsed() > Duration::from_secs(24 * 3600) {
+                bail!("the run did not end within a day");
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        // Samples still in flight when the last peer exited.
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        while let Ok((peer, (t, obs))) = rx.try_recv() {
+            pending.entry(t).or_default().insert(peer, obs);
+        }
+        for (t, by_peer) in pending {
+            recorder.record(t, peers.iter().filter_map(|p| by_peer.get(p).cloned()));
+        }
+        let _ = session.close().await;
+        anyhow::Ok(recorder)
+    })?;
+    let report: NetemReport = serde_json::from_str(
+        &std::fs::read_to_string(&z.netem_report)
+            .with_context(|| format!("netem wrote no report ({})", z.netem_report.display()))?,
+    )?;
+    let mut metrics = metrics;
+    let events = metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)).collect();
+    Ok(RunResult {
+        metrics,
+        link_stats: report
+            .links
+            .into_iter()
+            .filter_map(|(k, v)| {
+                let (a, b) = k.split_once("->")?;
+                Some((a.parse().ok()?, b.parse().ok()?, v))
+            })
+            .collect(),
+        events,
+        sim_time: s.end_time(),
+    })
+}
