@@ -45,6 +45,9 @@ enum Command {
         /// virtual: reproducible, as fast as the machine allows; wall: real time (zenoh only).
         #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
         clock: ClockArg,
+        /// zenoh: every peer also connects to this endpoint, where an observer listens (repeatable).
+        #[arg(long = "observer", value_name = "ENDPOINT")]
+        observers: Vec<String>,
     },
     /// Run one UAV as a Zenoh peer (what `teleswarm-agent` runs).
     Agent {
@@ -88,8 +91,8 @@ fn load(args: &ScenarioArgs, seed: Option<u64>) -> Result<(Scenario, String)> {
 fn main() {
     let cli = Cli::parse();
     let code = match cli.command {
-        Command::Run { scenario, out, seed, transport, clock } => {
-            run(&scenario, out, seed, RunMode { transport, clock: clock.into() }).map(|()| 0)
+        Command::Run { scenario, out, seed, transport, clock, observers } => {
+            run(&scenario, out, seed, RunMode { transport, clock: clock.into(), observers }).map(|()| 0)
         }
         Command::Agent { id, peer } => peer_exit(teleswarm_agents::process::run(&peer, id).map(|_| ())),
         Command::Operator { peer } => peer_exit(teleswarm_operator::process::run(&peer).map(|_| ())),

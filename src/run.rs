@@ -13,14 +13,21 @@ use teleswarm_config::Scenario;
 use teleswarm_proto::driver::ClockMode;
 
 /// How to run: which transport and which clock.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct RunMode {
     pub transport: Transport,
     pub clock: ClockMode,
+    /// Zenoh only: endpoints every peer also connects to (external observers).
+    pub observers: Vec<String>,
 }
 
 impl RunMode {
-    pub const INPROC: RunMode = RunMode { transport: Transport::Inproc, clock: ClockMode::Virtual };
+    pub const INPROC: RunMode =
+        RunMode { transport: Transport::Inproc, clock: ClockMode::Virtual, observers: Vec::new() };
+
+    pub fn zenoh(clock: ClockMode) -> Self {
+        RunMode { transport: Transport::Zenoh, clock, observers: Vec::new() }
+    }
 }
 
 /// Runs `scenario` and writes `out/` all or nothing. `progress` gets the fraction done.
@@ -48,6 +55,7 @@ pub fn run_scenario(
                 trace_dir: staged.trace_dir(),
                 log_dir: staged.path().join("logs"),
                 netem_report: staged.path().join("netem.json"),
+                observers: mode.observers.clone(),
             };
             crate::driver::zenoh::run(scenario, &z, progress)?
         }

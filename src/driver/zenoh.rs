@@ -26,6 +26,9 @@ pub struct ZenohRun {
     pub trace_dir: PathBuf,
     pub log_dir: PathBuf,
     pub netem_report: PathBuf,
+    /// Extra endpoints every peer connects to: observers (recorders, viewers, tests) listening there
+    /// get every peer's publications directly.
+    pub observers: Vec<String>,
 }
 
 struct Supervised {
@@ -102,12 +105,20 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         "--connect".into(),
         recorder_endpoint.clone(),
     ];
+    let mut netem_args = netem_args;
+    for o in &z.observers {
+        netem_args.extend(["--connect".to_string(), o.clone()]);
+    }
     children.push(Supervised {
         peer: PeerId::Netem,
         child: spawn(&exe, "netem", &netem_args, &common, &netem_log)?,
         log: netem_log,
     });
-    let connect = vec!["--connect".to_string(), endpoint.clone(), "--connect".to_string(), recorder_endpoint.clone()];
+    let mut connect =
+        vec!["--connect".to_string(), endpoint.clone(), "--connect".to_string(), recorder_endpoint.clone()];
+    for o in &z.observers {
+        connect.extend(["--connect".to_string(), o.clone()]);
+    }
     let op_log = z.log_dir.join("operator.log");
     children.push(Supervised {
         peer: PeerId::Operator,

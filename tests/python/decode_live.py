@@ -1,0 +1,293 @@
+#!/usr/bin/env python3
+"""Listens to a live teleswarm run over Zenoh and decodes it with nothing but docs/wire.md.
+
+    python3 decode_live.py --listen tcp/127.0.0.1:7450 [--run-prefix 'teleswarm/*'] [--seconds 120]
+
+Opens a peer-mode session listening on the endpoint (multicast scouting off), subscribes to the
+observation samples (`obs/*`), the sent envelopes (`tx/*/*`) and the end of the run
+(`clock/end`), prints `ready` once subscribed, then decodes every sample with `struct` alone.
+The run is over on `clock/end` (plus a short grace for samples still on their way), or when no
+sample came for --idle seconds after at least one, or after --seconds in all. Then one JSON line:
+the counts per key kind, each peer's last observation, a few envelopes per source, and the errors.
+Exit status: 0 when every sample decoded, 1 on any decode error, 2 when nothing was heard.
+
+Deliberately imports nothing of teleswarm: it is a check that the page is enough.
+"""
+
+import argparse
+import json
+import math
+import queue
+import struct
+import sys
+import time
+
+import zenoh
+
+VERSION = 1
+VEC3 = struct.Struct("<3d")
+HEADER = struct.Struct("<BQBHQQB")  # version, run_id, src_tag, src_id, seq, sent_at_ns, body_tag
+SOURCES = {0: "operator", 1: "uav", 2: "netem"}
+BODIES = {0: "UavState", 1: "MasterCommand", 2: "LeaderFeedback"}
+
+
+class DecodeError(ValueError):
+    pass
+
+
+def vec3(b, off, name):
+    v = VEC3.unpack_from(b, off)
+    if not all(math.isfinite(x) for x in v):
+        raise DecodeError(f"non-finite {name}: {v}")
+    return list(v)
+
+
+def peer_name(tag, pid):
+    if tag not in SOURCES:
+        raise DecodeError(f"unknown source tag {tag}")
+    if tag == 1:
+        if pid == 0:
+            raise DecodeError("uav source with id 0")
+        return f"uav{pid}"
+    if pid != 0:
+        raise DecodeError(f"{SOURCES[tag]} source with id {pid}")
+    return SOURCES[tag]
+
+
+def decode_envelope(b):
+    """docs/wire.md, "Envelope": a 29-byte header, then the body its tag names."""
+    if len(b) < 1 or b[0] != VERSION:
+        raise DecodeError(f"not a version-{VERSION} envelope: first byte {b[:1].hex() or 'missing'}")
+    if len(b) < HEADER.size:
+        raise DecodeError(f"envelope of {len(b)} bytes, shorter than the header")
+    _version, run_id, src_tag, src_id, seq, sent_at_ns, body_tag = HEADER.unpack_from(b, 0)
+    off = HEADER.size
+    env = dict(run_id=run_id, src=peer_name(src_tag, src_id), seq=seq, sent_at_ns=sent_at_ns)
+    if body_tag == 0:
+        size = 74
+        if len(b) != off + size:
+            raise DecodeError(f"UavState envelope of {len(b)} bytes, expected {off + size}")
+        (env["id"],) = struct.unpack_from("<H", b, off)
+        env["position_m"] = vec3(b, off + 2, "position_m")
+        env["velocity_m_s"] = vec3(b, off + 26, "velocity_m_s")
+        env["reference_velocity_m_s"] = vec3(b, off + 50, "reference_velocity_m_s")
+    elif body_tag in (1, 2):
+        size = 24
+        if len(b) != off + size:
+            raise DecodeError(f"{BODIES[body_tag]} envelope of {len(b)} bytes, expected {off + size}")
+        name = "stylus_position_m" if body_tag == 1 else "velocity_m_s"
+        env[name] = vec3(b, off, name)
+    else:
+        raise DecodeError(f"unknown body tag {body_tag}")
+    env["body"] = BODIES[body_tag]
+    return env
+
+
+def decode_obs_sample(b):
+    """docs/wire.md, "Observation sample": the observation, then t_ns u64 LE as the last 8 bytes."""
+    if len(b) < 1 or b[0] != VERSION:
+        raise DecodeError(f"not a version-{VERSION} observation sample: first byte {b[:1].hex() or 'missing'}")
+    if len(b) < 2 + 8:
+        raise DecodeError(f"observation sample of {len(b)} bytes")
+    (t_ns,) = struct.unpack_from("<Q", b, len(b) - 8)
+    obs, kind = b[:-8], b[1]
+    out = dict(t_ns=t_ns)
+    if kind == 1:
+        if len(obs) < 53:
+            raise DecodeError(f"uav observation of {len(obs)} bytes, expected 53 or 77")
+        (out["id"],) = struct.unpack_from("<H", obs, 2)
+        out["position_m"] = vec3(obs, 4, "position_m")
+        out["velocity_m_s"] = vec3(obs, 28, "velocity_m_s")
+        has_commanded = obs[52]
+        if has_commanded not in (0, 1):
+            raise DecodeError(f"has_commanded byte {has_commanded}")
+        size = 77 if has_commanded else 53
+        if len(obs) != size:
+            raise DecodeError(f"uav observation of {len(obs)} bytes, expected {size}")
+        if has_commanded:
+            out["commanded_velocity_m_s"] = vec3(obs, 53, "commanded_velocity_m_s")
+        out["peer"] = peer_name(1, out["id"])
+    elif kind == 0:
+        if len(obs) != 74:
+            raise DecodeError(f"operator observation of {len(obs)} bytes, expected 74")
+        out["stylus_position_m"] = vec3(obs, 2, "stylus_position_m")
+        out["feedback_force_n"] = vec3(obs, 26, "feedback_force_n")
+        out["hand_force_n"] = vec3(obs, 50, "hand_force_n")
+        out["peer"] = "operator"
+    else:
+        raise DecodeError(f"unknown observation kind {kind}")
+    return out
+
+
+def split_key(key, prefix_chunks):
+    """`teleswarm/<run>/<kind>/...` -> (run, kind, rest)."""
+    chunks = key.split("/")
+    run = chunks[prefix_chunks - 1] if prefix_chunks >= 1 else ""
+    return run, chunks[prefix_chunks], chunks[prefix_chunks + 1 :]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--listen", required=True, help="endpoint to listen on, e.g. tcp/127.0.0.1:7450")
+    ap.add_argument("--run-prefix", default="teleswarm/*", help="key prefix of the run (default teleswarm/*)")
+    ap.add_argument("--seconds", type=float, default=120.0, help="give up after this long in all")
+    ap.add_argument("--idle", type=float, default=3.0, help="the run is over after this long without a sample")
+    ap.add_argument("--grace", type=float, default=0.5, help="keep listening this long after clock/end")
+    ap.add_argument("--keep", type=int, default=3, help="envelopes to report per source")
+    ap.add_argument("--align-ns", type=int, default=20_000_000, help="also report the last obs at a multiple of this")
+    args = ap.parse_args()
+    prefix = args.run_prefix.rstrip("/")
+    prefix_chunks = len(prefix.split("/"))
+
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    config.insert_json5("listen/endpoints", json.dumps([args.listen]))
+    config.insert_json5("connect/endpoints", "[]")
+    config.insert_json5("scouting/multicast/enabled", "false")
+
+    inbox = queue.Queue()
+
+    def on_sample(sample):
+        # On a zenoh thread: copy out and hand over; decoding happens on the main thread.
+        inbox.put((str(sample.key_expr), sample.payload.to_bytes()))
+
+    counts = {"obs": 0, "tx": 0, "end": 0, "other": 0}
+    last_obs = {}  # peer -> the last decoded observation (largest t_ns)
+    last_aligned = {}  # peer -> the last decoded observation at a multiple of --align-ns
+    obs_per_peer = {}
+    envelopes = {}  # src -> the first few decoded envelopes
+    tx_per_src = {}
+    runs, run_ids = set(), set()
+    errors = []
+
+    def error(key, msg):
+        if len(errors) < 20:
+            errors.append(f"{key}: {msg}")
+        else:
+            errors[-1] = f"... and more ({key}: {msg})"
+
+    def handle(key, payload):
+        try:
+            run, kind, rest = split_key(key, prefix_chunks)
+        except IndexError:
+            counts["other"] += 1
+            error(key, "unexpected key")
+            return
+        runs.add(run)
+        if kind == "obs" and len(rest) == 1:
+            counts["obs"] += 1
+            o = decode_obs_sample(payload)
+            if o["peer"] != rest[0]:
+                raise DecodeError(f"the observation of {o['peer']} on the key of {rest[0]}")
+            p = o["peer"]
+            obs_per_peer[p] = obs_per_peer.get(p, 0) + 1
+            if p not in last_obs or o["t_ns"] >= last_obs[p]["t_ns"]:
+                last_obs[p] = o
+            if o["t_ns"] % args.align_ns == 0 and (p not in last_aligned or o["t_ns"] >= last_aligned[p]["t_ns"]):
+                last_aligned[p] = o
+        elif kind == "tx" and len(rest) == 2:
+            counts["tx"] += 1
+            e = decode_envelope(payload)
+            if e["src"] != rest[0]:
+                raise DecodeError(f"an envelope from {e['src']} on the key of {rest[0]}")
+            e["dst"] = rest[1]
+            run_ids.add(e["run_id"])
+            s = e["src"]
+            tx_per_src[s] = tx_per_src.get(s, 0) + 1
+            kept = envelopes.setdefault(s, [])
+            if len(kept) < args.keep:
+                kept.append(e)
+        elif kind == "clock" and rest == ["end"]:
+            counts["end"] += 1
+            if len(payload) != 0:
+                raise DecodeError(f"clock/end with {len(payload)} bytes, expected none")
+        else:
+            counts["other"] += 1
+            raise DecodeError("a key this script did not subscribe to")
+
+    started = time.monotonic()
+    with zenoh.open(config) as session:
+        subs = [
+            session.declare_subscriber(f"{prefix}/obs/*", on_sample),
+            session.declare_subscriber(f"{prefix}/tx/*/*", on_sample),
+            session.declare_subscriber(f"{prefix}/clock/end", on_sample),
+        ]
+        print("ready", flush=True)
+        heard_any = False
+        last_heard = time.monotonic()
+        end_at = None  # wall instant to stop at, once clock/end came
+        why = "timeout"
+        while True:
+            now = time.monotonic()
+            if now - started > args.seconds:
+                why = "timeout"
+                break
+            if end_at is not None and now >= end_at:
+                why = "clock/end"
+                break
+            if heard_any and end_at is None and now - last_heard > args.idle:
+                why = "idle"
+                break
+            try:
+                key, payload = inbox.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            heard_any = True
+            last_heard = time.monotonic()
+            try:
+                handle(key, payload)
+            except (DecodeError, struct.error, IndexError) as e:
+                error(key, f"{type(e).__name__}: {e} (payload {payload[:32].hex()}{'...' if len(payload) > 32 else ''})")
+            if key.endswith("/clock/end") and end_at is None:
+                end_at = time.monotonic() + args.grace
+        for s in subs:
+            s.undeclare()
+    # Whatever was queued when we stopped listening.
+    while True:
+        try:
+            key, payload = inbox.get_nowait()
+        except queue.Empty:
+            break
+        try:
+            handle(key, payload)
+        except (DecodeError, struct.error, IndexError) as e:
+            error(key, f"{type(e).__name__}: {e}")
+
+    def pos(o):
+        return {"t_ns": o["t_ns"], "position_m": o.get("position_m", o.get("stylus_position_m"))}
+
+    report = {
+        "ended_by": why,
+        "runs": sorted(runs),
+        "run_ids": sorted(run_ids),
+        "counts": counts,
+        "obs_per_peer": obs_per_peer,
+        "tx_per_src": tx_per_src,
+        "last_obs": {p: pos(o) for p, o in sorted(last_obs.items())},
+        "last_obs_aligned": {p: pos(o) for p, o in sorted(last_aligned.items())},
+        "envelopes": {
+            s: [
+                {
+                    "src": e["src"],
+                    "dst": e["dst"],
+                    "seq": e["seq"],
+                    "sent_at_ns": e["sent_at_ns"],
+                    "body": e["body"],
+                    "position_m": e.get("position_m"),
+                }
+                for e in kept
+            ]
+            for s, kept in sorted(envelopes.items())
+        },
+        "errors": errors,
+    }
+    print(json.dumps(report), flush=True)
+    if errors:
+        return 1
+    if counts["obs"] + counts["tx"] == 0:
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

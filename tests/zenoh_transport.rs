@@ -1,0 +1,84 @@
+//! One OS process per peer over Zenoh on loopback: the same traces as the in-process driver, and a
+//! supervisor that notices a dead peer, names it and leaves nothing behind.
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use teleswarm::run::{RunMode, run_scenario};
+use teleswarm_config::default_scenario;
+use teleswarm_proto::driver::ClockMode;
+
+#[test]
+fn zenoh_virtual_time_gives_the_in_process_traces_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = default_scenario();
+    let (inproc, _) = run_scenario(&s, &tmp.path().join("inproc"), RunMode::INPROC, |_| {}).unwrap();
+    let (zenoh, dir) = run_scenario(&s, &tmp.path().join("zenoh"), RunMode::zenoh(ClockMode::Virtual), |_| {}).unwrap();
+    assert_eq!(zenoh.transport, "zenoh");
+    assert_eq!(inproc.trace_sha256, zenoh.trace_sha256, "the drivers disagree");
+    // The figures come from the obs stream in one case and from the peers in memory in the other.
+    assert_eq!(inproc.formation_rms_error_m, zenoh.formation_rms_error_m);
+    assert_eq!(inproc.min_obstacle_clearance_m, zenoh.min_obstacle_clearance_m);
+    assert_eq!(inproc.leader_velocity_tracking_corr, zenoh.leader_velocity_tracking_corr);
+    assert_eq!(inproc.links, zenoh.links, "netem's counters equal the in-process relay's");
+    assert!(dir.join("logs/netem.log").exists());
+}
+
+/// Processes whose parent is `pid`, with their command lines.
+fn children_of(pid: u32) -> Vec<(u32, String)> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else { continue };
+        // Field 4 (after the parenthesised command) is the parent pid.
+        let after = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or("");
+        let ppid: u32 = after.split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
+        if ppid == pid {
+            let cmd = std::fs::read(format!("/proc/{child}/cmdline")).unwrap_or_default();
+            out.push((child, String::from_utf8_lossy(&cmd).replace('\0', " ")));
+        }
+    }
+    out
+}
+
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| !s.rsplit_once(')').is_some_and(|(_, r)| r.trim_start().starts_with('Z')))
+        .unwrap_or(false)
+}
+
+#[test]
+fn a_peer_killed_mid_run_ends_the_run_naming_it_and_no_process_is_left() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out_dir = tmp.path().join("run");
+    let mut run = Command::new(env!("CARGO_BIN_EXE_teleswarm"))
+        .args(["run", "--transport", "zenoh", "--set", "duration_s=120", "--out"])
+        .arg(&out_dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until all seven children (netem, operator, five agents) are up, then a little more.
+    let started = Instant::now();
+    let kids = loop {
+        let kids = children_of(run.id());
+        if kids.len() == 7 || started.elapsed() > Duration::from_secs(60) {
+            break kids;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert_eq!(kids.len(), 7, "children: {kids:?}");
+    std::thread::sleep(Duration::from_secs(2));
+    let (victim, _) =
+        kids.iter().find(|(_, cmd)| cmd.contains("agent") && cmd.contains("--id 3")).expect("uav3's process");
+    Command::new("kill").args(["-9", &victim.to_string()]).status().unwrap();
+
+    let status = run.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(run.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(!status.success(), "the run must fail when a peer dies");
+    assert!(err.contains("uav3"), "the message names the dead peer: {err}");
+    for (pid, cmd) in &kids {
+        assert!(!alive(*pid), "left behind: {pid} {cmd}");
+    }
+    assert!(!out_dir.exists(), "a failed run writes no results");
+}
