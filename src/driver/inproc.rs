@@ -4,12 +4,12 @@
 
 use crate::metrics::MetricsRecorder;
 use anyhow::{Context, Result};
-use std::io::Write;
 use std::path::Path;
 use teleswarm_agents::AgentPeer;
 use teleswarm_config::Scenario;
 use teleswarm_netem::{LinkStats, Relay};
 use teleswarm_operator::OperatorPeer;
+use teleswarm_proto::trace::TraceWriter;
 use teleswarm_proto::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule, SimTime};
 
 pub struct RunResult {
@@ -54,12 +54,10 @@ impl InProcessDriver {
         let end = SimTime::from_secs_f64(s.duration_s);
         let mut traces = Vec::new();
         for p in &self.peers {
-            let path = trace_dir.join(format!("{}.csv", p.id()));
-            let mut w = std::io::BufWriter::new(
-                std::fs::File::create(&path).with_context(|| format!("cannot create {}", path.display()))?,
+            traces.push(
+                TraceWriter::create(trace_dir, p.as_ref())
+                    .with_context(|| format!("cannot create the trace of {} in {}", p.id(), trace_dir.display()))?,
             );
-            writeln!(w, "t_s,{}", p.trace_columns().join(","))?;
-            traces.push(w);
         }
         let mut metrics = MetricsRecorder::new(s)?;
         let mut trace_sched = RateSchedule::new(s.time.trace_rate_hz, h);
@@ -73,7 +71,6 @@ impl InProcessDriver {
         let mut due = Vec::new();
         let mut out: Vec<Outgoing> = Vec::new();
         let mut events = Vec::new();
-        let mut row = Vec::new();
         let steps = end.as_nanos() / h.as_nanos();
         let report_every = (steps / 100).max(1);
         for k in 0..=steps {
@@ -110,20 +107,14 @@ impl InProcessDriver {
             }
             if trace_sched.fire(now) {
                 for (p, w) in self.peers.iter().zip(traces.iter_mut()) {
-                    row.clear();
-                    p.trace_row(&mut row);
-                    write!(w, "{}", now)?;
-                    for x in &row {
-                        write!(w, ",{x}")?;
-                    }
-                    writeln!(w)?;
+                    w.write(now, p.as_ref())?;
                 }
             }
             if k % report_every == 0 {
                 progress(k as f64 / steps.max(1) as f64);
             }
         }
-        for mut w in traces {
+        for w in traces.iter_mut() {
             w.flush()?;
         }
         events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
