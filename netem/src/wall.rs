@@ -125,7 +125,8 @@ pub async fn run_wall(
     session.put(keys.start(), encode_start(start_unix)).await.map_err(DriverError::zenoh)?;
 
     let mut report = WallReport::default();
-    let stop = start + Duration::from_nanos(opts.end.as_nanos() + max_delay.as_nanos()) + Duration::from_millis(50);
+    let end_instant = start + Duration::from_nanos(opts.end.as_nanos());
+    let stop = end_instant + Duration::from_nanos(max_delay.as_nanos()) + Duration::from_millis(50);
     loop {
         match tokio::time::timeout_at(stop.into(), events.recv()).await {
             Err(_) | Ok(None) => break,
@@ -141,7 +142,8 @@ pub async fn run_wall(
                 }
             }
             Ok(Some(Event::Rejected)) => report.conductor.rejected += 1,
-            Ok(Some(Event::Alive(p, false))) if peers.contains(&p) => {
+            // Peers stop on their own after their last tick; only a departure before that is a loss.
+            Ok(Some(Event::Alive(p, false))) if peers.contains(&p) && Instant::now() < end_instant => {
                 return Err(DriverError::Protocol(format!("{p} left the run")));
             }
             Ok(Some(Event::Alive(..))) => {}
