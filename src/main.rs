@@ -92,7 +92,7 @@ fn main() {
     let cli = Cli::parse();
     let code = match cli.command {
         Command::Run { scenario, out, seed, transport, clock, observers } => {
-            run(&scenario, out, seed, RunMode { transport, clock: clock.into(), observers }).map(|()| 0)
+            run(&scenario, out, seed, RunMode { transport, clock: clock.into(), observers, peer_exe: None }).map(|()| 0)
         }
         Command::Agent { id, peer } => peer_exit(teleswarm_agents::process::run(&peer, id).map(|_| ())),
         Command::Operator { peer } => peer_exit(teleswarm_operator::process::run(&peer).map(|_| ())),

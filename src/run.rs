@@ -19,14 +19,17 @@ pub struct RunMode {
     pub clock: ClockMode,
     /// Zenoh only: endpoints every peer also connects to (external observers).
     pub observers: Vec<String>,
+    /// Zenoh only: the executable whose `netem|operator|agent` subcommands run the peers
+    /// [default: this process's own executable, i.e. the `teleswarm` CLI].
+    pub peer_exe: Option<PathBuf>,
 }
 
 impl RunMode {
     pub const INPROC: RunMode =
-        RunMode { transport: Transport::Inproc, clock: ClockMode::Virtual, observers: Vec::new() };
+        RunMode { transport: Transport::Inproc, clock: ClockMode::Virtual, observers: Vec::new(), peer_exe: None };
 
     pub fn zenoh(clock: ClockMode) -> Self {
-        RunMode { transport: Transport::Zenoh, clock, observers: Vec::new() }
+        RunMode { transport: Transport::Zenoh, clock, observers: Vec::new(), peer_exe: None }
     }
 }
 
@@ -56,6 +59,7 @@ pub fn run_scenario(
                 log_dir: staged.path().join("logs"),
                 netem_report: staged.path().join("netem.json"),
                 observers: mode.observers.clone(),
+                peer_exe: mode.peer_exe.clone(),
             };
             crate::driver::zenoh::run(scenario, &z, progress)?
         }

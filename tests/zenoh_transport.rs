@@ -12,7 +12,9 @@ fn zenoh_virtual_time_gives_the_in_process_traces_bit_for_bit() {
     let tmp = tempfile::tempdir().unwrap();
     let s = default_scenario();
     let (inproc, _) = run_scenario(&s, &tmp.path().join("inproc"), RunMode::INPROC, |_| {}).unwrap();
-    let (zenoh, dir) = run_scenario(&s, &tmp.path().join("zenoh"), RunMode::zenoh(ClockMode::Virtual), |_| {}).unwrap();
+    // The peers are the CLI's subcommands (this test binary has none).
+    let mode = RunMode { peer_exe: Some(env!("CARGO_BIN_EXE_teleswarm").into()), ..RunMode::zenoh(ClockMode::Virtual) };
+    let (zenoh, dir) = run_scenario(&s, &tmp.path().join("zenoh"), mode, |_| {}).unwrap();
     assert_eq!(zenoh.transport, "zenoh");
     assert_eq!(inproc.trace_sha256, zenoh.trace_sha256, "the drivers disagree");
     // The figures come from the obs stream in one case and from the peers in memory in the other.

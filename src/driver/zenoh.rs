@@ -29,6 +29,8 @@ pub struct ZenohRun {
     /// Extra endpoints every peer connects to: observers (recorders, viewers, tests) listening there
     /// get every peer's publications directly.
     pub observers: Vec<String>,
+    /// The executable with the `netem|operator|agent` subcommands; `None`: this one.
+    pub peer_exe: Option<PathBuf>,
 }
 
 struct Supervised {
@@ -72,7 +74,10 @@ fn spawn(exe: &Path, role: &str, extra: &[String], common: &[String], log: &Path
 
 /// Runs the scenario with one process per peer; `progress` gets the fraction of simulated time done.
 pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<RunResult> {
-    let exe = std::env::current_exe().context("cannot find the teleswarm executable")?;
+    let exe = match &z.peer_exe {
+        Some(exe) => exe.clone(),
+        None => std::env::current_exe().context("cannot find the teleswarm executable")?,
+    };
     let port = free_loopback_port()?;
     let endpoint = format!("tcp/127.0.0.1:{port}");
     // The recorder listens too, and every peer connects to it: ground truth goes straight to it

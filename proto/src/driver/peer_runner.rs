@@ -12,13 +12,15 @@ use super::DriverError;
 use crate::clock::{Done, Tick, decode_start, decode_tick, encode_done, encode_obs_sample};
 use crate::keys::Keys;
 use crate::trace::TraceWriter;
+use crate::wire::WireError;
 use crate::wire::{decode_envelope_zbytes, encode_envelope_zbytes};
 use crate::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerId, RateSchedule, SimTime};
 use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
-use tokio::sync::mpsc::{UnboundedReceiver, unbounded_channel};
+use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
 use zenoh::Session;
+use zenoh::bytes::ZBytes;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
@@ -70,58 +72,31 @@ struct Wiring {
     obs: Publisher<'static>,
 }
 
+async fn subscribe(
+    session: &Session,
+    key: String,
+    send: &UnboundedSender<Event>,
+    decode: impl Fn(&ZBytes) -> Result<Event, WireError> + Send + Sync + 'static,
+) -> Result<zenoh::pubsub::Subscriber<()>, DriverError> {
+    let s = send.clone();
+    session
+        .declare_subscriber(key)
+        .callback(move |sample| {
+            let _ = s.send(decode(sample.payload()).unwrap_or(Event::Malformed));
+        })
+        .await
+        .map_err(DriverError::zenoh)
+}
+
 async fn wire_up(session: &Session, keys: &Keys, me: PeerId, clock: ClockMode) -> Result<Wiring, DriverError> {
     let (send, events) = unbounded_channel();
-    let mut subs = Vec::new();
-    let s = send.clone();
-    subs.push(
-        session
-            .declare_subscriber(keys.rx(me))
-            .callback(move |sample| {
-                let _ = s.send(match decode_envelope_zbytes(sample.payload()) {
-                    Ok(env) => Event::Rx(env),
-                    Err(_) => Event::Malformed,
-                });
-            })
-            .await
-            .map_err(DriverError::zenoh)?,
-    );
-    let s = send.clone();
-    subs.push(
-        session
-            .declare_subscriber(keys.tick(me))
-            .callback(move |sample| {
-                let _ = s.send(match decode_tick(sample.payload()) {
-                    Ok(t) => Event::Tick(t),
-                    Err(_) => Event::Malformed,
-                });
-            })
-            .await
-            .map_err(DriverError::zenoh)?,
-    );
-    let s = send.clone();
-    subs.push(
-        session
-            .declare_subscriber(keys.start())
-            .callback(move |sample| {
-                let _ = s.send(match decode_start(sample.payload()) {
-                    Ok(t) => Event::Start(t),
-                    Err(_) => Event::Malformed,
-                });
-            })
-            .await
-            .map_err(DriverError::zenoh)?,
-    );
-    let s = send.clone();
-    subs.push(
-        session
-            .declare_subscriber(keys.end())
-            .callback(move |_| {
-                let _ = s.send(Event::End);
-            })
-            .await
-            .map_err(DriverError::zenoh)?,
-    );
+    // Each subscription only decodes and pushes into the channel: callbacks never block.
+    let subs = vec![
+        subscribe(session, keys.rx(me), &send, |p| decode_envelope_zbytes(p).map(Event::Rx)).await?,
+        subscribe(session, keys.tick(me), &send, |p| decode_tick(p).map(Event::Tick)).await?,
+        subscribe(session, keys.start(), &send, |p| decode_start(p).map(Event::Start)).await?,
+        subscribe(session, keys.end(), &send, |_| Ok(Event::End)).await?,
+    ];
     let s = send;
     let liveliness = session
         .liveliness()
