@@ -350,10 +350,12 @@ async fn run_wall(
                 Event::Tick(_) | Event::Start(_) => {}
             }
         }
-        // Catch up on ticks the scheduler made us miss, then step this one.
+        // Catch up on ticks the scheduler made us miss (with nothing delivered), then step the
+        // current one with everything that arrived.
         let elapsed = Instant::now().saturating_duration_since(start).as_nanos() as u64;
         let target = (elapsed / h).clamp(k, steps);
-        while k < target {
+        while k <= target {
+            let delivered: &[Envelope] = if k == target { &inbox } else { &[] };
             step_and_publish(
                 session,
                 keys,
@@ -364,29 +366,13 @@ async fn run_wall(
                 &mut stamper,
                 &mut schedules,
                 SimTime::from_nanos(k * h),
-                &[],
+                delivered,
                 &mut out,
                 &mut report,
             )
             .await?;
             k += 1;
         }
-        step_and_publish(
-            session,
-            keys,
-            peer,
-            opts,
-            w,
-            trace,
-            &mut stamper,
-            &mut schedules,
-            SimTime::from_nanos(k * h),
-            &inbox,
-            &mut out,
-            &mut report,
-        )
-        .await?;
-        k += 1;
     }
     Ok(report)
 }
