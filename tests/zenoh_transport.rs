@@ -78,7 +78,7 @@ fn a_peer_killed_mid_run_ends_the_run_naming_it_and_no_process_is_left() {
     let mut err = String::new();
     std::io::Read::read_to_string(run.stderr.as_mut().unwrap(), &mut err).unwrap();
     assert!(!status.success(), "the run must fail when a peer dies");
-    assert!(err.contains("uav3"), "the message names the dead peer: {err}");
+    assert!(err.contains("peer uav3 was killed by signal 9"), "the message names the dead peer first: {err}");
     for (pid, cmd) in &kids {
         assert!(!alive(*pid), "left behind: {pid} {cmd}");
     }

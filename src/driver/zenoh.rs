@@ -72,6 +72,54 @@ fn spawn(exe: &Path, role: &str, extra: &[String], common: &[String], log: &Path
         .with_context(|| format!("cannot start `{} {role}`", exe.display()))
 }
 
+/// How long the supervisor waits, after the first failed exit, for the others that fall with it.
+const FAILURE_GRACE: Duration = Duration::from_millis(1500);
+
+/// Names the peer that failed first and what followed. One death brings down others within
+/// milliseconds (netem sees the peer go and stops, then the peers see netem go), faster than the
+/// poll, so the cause is chosen by evidence, not by poll order: a peer killed by a signal was hit
+/// from outside and is the cause; otherwise the first failed exit seen.
+async fn failure_report(children: &mut [Supervised]) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    let mut failed: Vec<(usize, std::process::ExitStatus)> = Vec::new();
+    let since = Instant::now();
+    loop {
+        for (i, c) in children.iter_mut().enumerate() {
+            if failed.iter().any(|(j, _)| *j == i) {
+                continue;
+            }
+            if let Ok(Some(status)) = c.child.try_wait()
+                && !status.success()
+            {
+                failed.push((i, status));
+            }
+        }
+        let all_exited = children.iter_mut().all(|c| !matches!(c.child.try_wait(), Ok(None)));
+        if all_exited || since.elapsed() > FAILURE_GRACE {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    // Stable: among equals the first seen stays first.
+    failed.sort_by_key(|(_, status)| status.signal().is_none());
+    let describe = |status: &std::process::ExitStatus| match status.signal() {
+        Some(9) => "was killed by signal 9 (SIGKILL)".to_string(),
+        Some(sig) => format!("was killed by signal {sig}"),
+        None => format!("exited with {status}"),
+    };
+    let Some((cause, status)) = failed.first() else {
+        return "a peer failed but its exit status could not be read".to_string();
+    };
+    let c = &children[*cause];
+    let mut msg = format!("peer {} {}; the last lines of its stderr:\n{}", c.peer, describe(status), tail(&c.log, 12));
+    if failed.len() > 1 {
+        let then: Vec<String> =
+            failed[1..].iter().map(|(i, st)| format!("{} {}", children[*i].peer, describe(st))).collect();
+        msg.push_str(&format!("\nthen: {}", then.join(", ")));
+    }
+    msg
+}
+
 /// Runs the scenario with one process per peer; `progress` gets the fraction of simulated time done.
 pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<RunResult> {
     let exe = match &z.peer_exe {
@@ -186,17 +234,18 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             }
             // Children: all done, or one failed.
             let mut all_done = true;
+            let mut failed = false;
             for c in children.iter_mut() {
                 match c.child.try_wait()? {
                     None => all_done = false,
                     Some(status) if status.success() => {}
-                    Some(status) => {
-                        let who = c.peer;
-                        let log = c.log.clone();
-                        drop(children);
-                        bail!("peer {who} exited with {status}; the last lines of its stderr:\n{}", tail(&log, 12));
-                    }
+                    Some(_) => failed = true,
                 }
+            }
+            if failed {
+                let report = failure_report(&mut children).await;
+                drop(children);
+                bail!("{report}");
             }
             if all_done {
                 break;
