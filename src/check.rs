@@ -1,8 +1,11 @@
 //! `teleswarm check`: the scenario is valid, and Theorem 1 holds (or fails) with these margins.
 
+use std::collections::BTreeSet;
 use std::fmt::Write;
-use teleswarm_config::Scenario;
+use teleswarm_agents::obstacles::ObstacleWorld;
+use teleswarm_agents::topology::{Screen, Topology};
 use teleswarm_config::stability::{StabilityReport, full_graph, theorem1};
+use teleswarm_config::{Scenario, TopologyMode};
 
 pub struct CheckOutcome {
     pub report: StabilityReport,
@@ -12,11 +15,55 @@ pub struct CheckOutcome {
     pub exit_code: i32,
 }
 
+/// The graph the formation starts with: for each UAV, the UAVs it hears. `full`: everyone; the
+/// negotiated modes: the coordinator's first graph, computed from the planned initial positions
+/// screened by the obstacles, as the leader computes it at t = 0.
+pub fn initial_graph(s: &Scenario) -> Result<Vec<(u16, Vec<u16>)>, String> {
+    if s.formation.topology == TopologyMode::Full {
+        return Ok(full_graph(s));
+    }
+    let world = ObstacleWorld::new(&s.obstacles).map_err(|e| e.to_string())?;
+    let positions: Vec<_> = s.uavs.iter().map(|u| (u.id, nalgebra::Vector3::from(u.initial_position_m))).collect();
+    let (none, nobody) = (BTreeSet::new(), BTreeSet::new());
+    let screen = Screen { world: &world, range_m: None, silent_pairs: &none, down: &nobody };
+    let at = |id: u16| positions.iter().find(|p| p.0 == id).map(|p| p.1).expect("an id of the scenario");
+    let t = Topology::compute(&positions, s.formation.leader, |a, b| screen.check(a, &at(a), b, &at(b)).is_none())
+        .map_err(|e| format!("no initial {} graph: {e}", s.formation.topology.name()))?;
+    let hears = |i: u16| -> Vec<u16> {
+        let mut v: Vec<u16> = t
+            .edges
+            .iter()
+            .filter_map(|e| match s.formation.topology {
+                TopologyMode::Persistent => (e.listener == i).then_some(e.source),
+                _ if e.listener == i => Some(e.source),
+                _ if e.source == i => Some(e.listener),
+                _ => None,
+            })
+            .collect();
+        v.sort_unstable();
+        v
+    };
+    Ok(s.uav_ids().into_iter().map(|i| (i, hears(i))).collect())
+}
+
 pub fn check(s: &Scenario, source: &str) -> CheckOutcome {
-    let graph = full_graph(s);
-    let report = theorem1(s, &graph);
     let mut t = String::new();
-    let _ = writeln!(t, "{source}: valid scenario `{}` ({} UAVs, topology full)", s.name, s.uavs.len());
+    let graph = match initial_graph(s) {
+        Ok(g) => g,
+        Err(e) => {
+            let _ = writeln!(t, "{source}: {e}");
+            return CheckOutcome { report: theorem1(s, &full_graph(s)), text: t, exit_code: 1 };
+        }
+    };
+    let report = theorem1(s, &graph);
+    let _ = writeln!(
+        t,
+        "{source}: valid scenario `{}` ({} UAVs, topology {}, {} directed links at t = 0)",
+        s.name,
+        s.uavs.len(),
+        s.formation.topology.name(),
+        graph.iter().map(|(_, h)| h.len()).sum::<usize>()
+    );
     let _ = writeln!(
         t,
         "Theorem 1 with P = {} I, Q = {} I, delta = {}, epsilon = {}:",

@@ -2,7 +2,9 @@
 //! and writes its outputs. The peers themselves live in their own crates and know nothing of this.
 
 pub mod check;
+pub mod compare;
 pub mod driver;
+pub mod link_usage;
 pub mod metrics;
 pub mod run;
 pub mod run_dir;

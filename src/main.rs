@@ -67,6 +67,17 @@ enum Command {
         #[command(flatten)]
         peer: PeerProcessArgs,
     },
+    /// Run the scenario under each topology (full, min-weighted, persistent) with the same seed, in
+    /// process, and write the comparison table (DIR/compare.md) and each run (DIR/<topology>/).
+    Compare {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Output directory [default: runs/<scenario name>-compare].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        seed: Option<u64>,
+    },
     /// Validate a scenario and check the conditions of Theorem 1 for its gains and delay bounds.
     Check {
         #[command(flatten)]
@@ -97,6 +108,7 @@ fn main() {
         Command::Agent { id, peer } => peer_exit(teleswarm_agents::process::run(&peer, id).map(|_| ())),
         Command::Operator { peer } => peer_exit(teleswarm_operator::process::run(&peer).map(|_| ())),
         Command::Netem { peer } => peer_exit(teleswarm_netem::process::run(&peer).map(|_| ())),
+        Command::Compare { scenario, out, seed } => compare(&scenario, out, seed).map(|()| 0),
         Command::Check { scenario } => load(&scenario, None).map(|(s, source)| {
             let outcome = check::check(&s, &source);
             print!("{}", outcome.text);
@@ -142,6 +154,35 @@ fn run(args: &ScenarioArgs, out: Option<PathBuf>, seed: Option<u64>, mode: RunMo
     bar.finish_and_clear();
     print_table(&summary);
     println!("results in {}", dir.display());
+    Ok(())
+}
+
+fn compare(args: &ScenarioArgs, out: Option<PathBuf>, seed: Option<u64>) -> Result<()> {
+    let (scenario, source) = load(args, seed)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-compare", scenario.name)));
+    if out.exists() && std::fs::read_dir(&out).map(|mut d| d.next().is_some()).unwrap_or(true) {
+        anyhow::bail!("--out {}: exists and is not empty; nothing was run", out.display());
+    }
+    let base_dir = args.scenario.as_ref().and_then(|p| p.parent()).map_or(PathBuf::from("."), Path::to_path_buf);
+    eprintln!("comparing the topologies of `{}` from {source} (seed {})", scenario.name, scenario.seed);
+    let bar = ProgressBar::new(3000);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} elapsed {elapsed_precise}").expect("static"),
+    );
+    let runs = teleswarm::compare::compare(&scenario, &source, &base_dir, &out, |mode, f| {
+        let k = teleswarm::compare::MODES.iter().position(|m| *m == mode).unwrap_or(0) as f64;
+        bar.set_position(((k + f) * 1000.0) as u64);
+        bar.set_message(mode.name());
+    })?;
+    bar.finish_and_clear();
+    let table = teleswarm::compare::table(&runs);
+    let doc = format!(
+        "# Topologies compared: `{}`, seed {}\n\nMade by `teleswarm compare` ({source}).\n\n{table}",
+        scenario.name, scenario.seed
+    );
+    std::fs::write(out.join("compare.md"), &doc)?;
+    print!("{table}");
+    println!("results in {}", out.display());
     Ok(())
 }
 

@@ -86,7 +86,7 @@ impl MetricsRecorder {
                             self.passed_at[i][k] = Some(now);
                             self.events.push(PeerEvent {
                                 time: now,
-                                kind: "passed_obstacle",
+                                kind: "passed_obstacle".to_string(),
                                 detail: format!("uav{id} beyond {}", self.obstacle_names[k]),
                             });
                         }

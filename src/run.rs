@@ -72,7 +72,7 @@ pub fn run_scenario(
     writeln!(events, "t_s,source,kind,detail")?;
     writeln!(
         events,
-        "0.000000000,driver,run_start,scenario {} seed {} transport inproc clock virtual",
+        "0.000000000,driver,run_start,scenario {} seed {} transport {transport} clock {clock}",
         scenario.name, scenario.seed
     )?;
     for (src, e) in &result.events {
@@ -81,7 +81,8 @@ pub fn run_scenario(
     writeln!(events, "{},driver,run_end,", result.sim_time)?;
     events.flush()?;
 
-    let summary = Summary::new(scenario, &result, transport, clock, wall, hash);
+    let usage = crate::link_usage::link_usage(&staged.trace_dir(), &scenario.uav_ids())?;
+    let summary = Summary::new(scenario, &result, transport, clock, wall, hash, usage);
     std::fs::write(staged.path().join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")?;
     let dir = staged.commit()?;
     Ok((summary, dir))

@@ -31,6 +31,8 @@ pub struct Summary {
     /// When the last UAV got beyond the last obstacle; `null` if some never did.
     pub all_passed_at_s: Option<f64>,
     pub final_positions_m: BTreeMap<String, [f64; 3]>,
+    /// Directed UAV -> UAV links in use over the run (from the traces' `links_out`).
+    pub uav_links_in_use: crate::link_usage::LinkUsage,
     /// Per directed link `src->dst`.
     pub links: BTreeMap<String, LinkStats>,
     pub trace_sha256: String,
@@ -44,6 +46,7 @@ impl Summary {
         clock: &'static str,
         wall_time_s: f64,
         trace_sha256: String,
+        uav_links_in_use: crate::link_usage::LinkUsage,
     ) -> Self {
         let m = &r.metrics;
         Summary {
@@ -65,6 +68,7 @@ impl Summary {
             passed_obstacles: m.passed_obstacles(),
             all_passed_at_s: m.time_all_passed().map(|t| t.as_secs_f64()),
             final_positions_m: m.final_positions().map(|(id, p)| (format!("uav{id}"), [p.x, p.y, p.z])).collect(),
+            uav_links_in_use,
             links: r.link_stats.iter().map(|(a, b, st)| (format!("{a}->{b}"), st.clone())).collect(),
             trace_sha256,
         }

@@ -81,11 +81,15 @@ fn the_run_directory_holds_everything_the_docs_promise() {
     assert_eq!(teleswarm::run_dir::trace_sha256(&dir.join("trace")).unwrap(), summary.trace_sha256);
     // 30 s is too short to reach the corner: the metric must say so.
     assert!(!summary.passed_obstacles);
-    // Every UAV -> UAV link carried the 200 Hz state stream (6001 instants at 200 Hz over [0, 30] s).
-    let link = &json["links"]["uav2->uav3"];
-    assert_eq!(link["sent"], 6001);
+    // uav2 hears uav1 in the persistent graph: that link carries the whole 200 Hz state stream (6001
+    // instants over [0, 30] s) plus the leader's prepare and commit.
+    let link = &json["links"]["uav1->uav2"];
+    assert!(link["sent"].as_u64().unwrap() >= 6001, "{link}");
     assert_eq!(link["lost"], 0);
     assert!(link["delay_max_s"].as_f64().unwrap() <= 0.8);
+    // uav2-uav3 is the one edge the graph leaves out: states flow on it only in the bootstrap graph,
+    // over [0, 3.8) s until the switch: 760 instants.
+    assert_eq!(json["links"]["uav2->uav3"]["sent"], 760);
     // A second run into the same directory replaces it whole.
     let again = run(&s, &dir);
     assert_eq!(again.trace_sha256, summary.trace_sha256);
@@ -107,4 +111,48 @@ fn corner_trap_holds_the_potential_field_and_the_flux_field_escapes() {
     assert!(f.min_obstacle_clearance_m.unwrap() > 0.2, "escaping without touching the walls");
     // Trapped means stopped in front of the wall (x = 20), not wandering elsewhere.
     assert!(p.final_positions_m.values().all(|q| q[0] < 20.0 && q[0] > 15.0), "{:?}", p.final_positions_m);
+}
+
+/// The links in use at the last trace row: each UAV's `links_out` (how many UAVs it sends its
+/// state to), summed.
+fn links_in_use_at_end(dir: &Path, n: u16) -> usize {
+    (1..=n)
+        .map(|id| {
+            let text = std::fs::read_to_string(dir.join(format!("trace/uav{id}.csv"))).unwrap();
+            let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+            let col = header.iter().position(|c| *c == "links_out").expect("a links_out column");
+            let last = text.lines().last().unwrap();
+            last.split(',').nth(col).unwrap().parse::<f64>().unwrap() as usize
+        })
+        .sum()
+}
+
+#[test]
+fn every_topology_mode_meets_the_acceptance_figures_with_its_link_count() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (mode, links) in [("full", 20), ("min-weighted", 18), ("persistent", 9)] {
+        let s = teleswarm_config::load_str_with(
+            teleswarm_config::DEFAULT_SCENARIO_TOML,
+            "paper.toml",
+            Path::new("config/scenarios"),
+            &[format!("formation.topology={mode}")],
+        )
+        .unwrap();
+        let dir = tmp.path().join(mode);
+        let a = run(&s, &dir);
+        assert!(a.formation_rms_error_m < 0.10, "{mode}: formation error {}", a.formation_rms_error_m);
+        assert!(a.min_inter_uav_distance_m > 0.6, "{mode}: min inter-UAV distance {}", a.min_inter_uav_distance_m);
+        assert!(a.min_obstacle_clearance_m.unwrap() > 0.2, "{mode}: clearance {:?}", a.min_obstacle_clearance_m);
+        assert!(a.leader_velocity_tracking_corr > 0.9, "{mode}: tracking {}", a.leader_velocity_tracking_corr);
+        assert!(a.passed_obstacles, "{mode}: {:?}", a.final_positions_m);
+        assert_eq!(links_in_use_at_end(&dir, 5), links, "{mode}: directed UAV links in use at the end");
+        let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+        let epochs = events.lines().filter(|l| l.contains(",topology_epoch,")).count();
+        if mode == "full" {
+            assert_eq!(epochs, 0, "nothing is negotiated in full mode");
+        } else {
+            let first = events.lines().find(|l| l.contains(",topology_epoch,")).expect("an initial epoch");
+            assert!(first.contains("epoch=1 reason=initial"), "{first}");
+        }
+    }
 }

@@ -10,6 +10,7 @@ pub mod attitude;
 pub mod formation;
 pub mod mixer;
 pub mod motor;
+pub mod negotiation;
 pub mod obstacles;
 pub mod peer;
 pub mod process;

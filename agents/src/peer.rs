@@ -8,13 +8,15 @@
 
 use crate::attitude::AttitudeController;
 use crate::formation::{ControlInput, FormationController, NeighbourSample};
-use crate::obstacles::AvoidanceField;
+use crate::negotiation::{Coordinator, Member};
+use crate::obstacles::{AvoidanceField, ObstacleWorld};
 use crate::quadrotor::Quadrotor;
 use nalgebra::Vector3;
-use std::collections::BTreeMap;
-use teleswarm_config::Scenario;
+use std::collections::{BTreeMap, BTreeSet};
+use teleswarm_config::{Scenario, TopologyMode};
 use teleswarm_proto::{
-    Body, Envelope, LeaderFeedback, Observation, Outgoing, Peer, PeerId, RateSchedule, SimTime, UavState,
+    Arc, Body, Envelope, LeaderFeedback, Observation, Outgoing, Peer, PeerEvent, PeerId, RateSchedule, SimTime,
+    UavState,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -36,8 +38,16 @@ pub struct AgentPeer {
     k_n: f64,
     /// Who hears this UAV (its state goes to each of them).
     listeners: Vec<PeerId>,
-    /// Who this UAV hears: with topology `full`, every other UAV.
+    /// Who this UAV hears: with topology `full`, every other UAV; otherwise its epoch's sources.
     hears: Vec<u16>,
+    /// The negotiated topologies only: this UAV's side of the negotiation.
+    member: Option<Member>,
+    /// The leader in the negotiated topologies only.
+    coordinator: Option<Coordinator>,
+    leader: u16,
+    report_period: SimTime,
+    next_report: SimTime,
+    events: Vec<PeerEvent>,
     neighbours: BTreeMap<u16, NeighbourSample>,
     /// Leader only: the newest stylus position (by send time) and its send time.
     command: Option<(SimTime, Vector3<f64>)>,
@@ -56,9 +66,26 @@ impl AgentPeer {
         let field =
             AvoidanceField::from_config(&scenario.obstacles).map_err(|e| AgentError::Obstacles(e.to_string()))?;
         let h = teleswarm_proto::SimTime::from_millis(scenario.time.physics_step_ms as u64);
-        let others: Vec<u16> = scenario.uav_ids().into_iter().filter(|&j| j != id).collect();
+        let ids = scenario.uav_ids();
+        let others: Vec<u16> = ids.iter().copied().filter(|&j| j != id).collect();
         let mut listeners: Vec<PeerId> = others.iter().map(|&j| PeerId::Uav(j)).collect();
         listeners.sort();
+        let leader = scenario.formation.leader;
+        let negotiated = scenario.formation.topology != TopologyMode::Full;
+        // Epoch 0, flown until the first commit: every UAV hears every other.
+        let bootstrap: BTreeSet<Arc> = ids
+            .iter()
+            .flat_map(|&l| ids.iter().filter(move |&&s| s != l).map(move |&s| Arc { listener: l, source: s }))
+            .collect();
+        let n = &scenario.negotiation;
+        let member = negotiated.then(|| Member::new(id, bootstrap, SimTime::from_secs_f64(n.silent_link_timeout_s)));
+        let coordinator = if negotiated && id == leader {
+            let world = ObstacleWorld::new(&scenario.obstacles).map_err(|e| AgentError::Obstacles(e.to_string()))?;
+            let planned: Vec<_> = scenario.uavs.iter().map(|u| (u.id, Vector3::from(u.initial_position_m))).collect();
+            Some(Coordinator::new(leader, scenario.formation.topology, world, None, n, &planned))
+        } else {
+            None
+        };
         Ok(AgentPeer {
             id,
             quad: Quadrotor::new(&scenario.airframe, Vector3::from(spec.initial_position_m)),
@@ -70,6 +97,12 @@ impl AgentPeer {
             k_n: scenario.gains.k_n,
             listeners,
             hears: others,
+            member,
+            coordinator,
+            leader,
+            report_period: SimTime::from_secs_f64(n.report_period_s),
+            next_report: SimTime::ZERO,
+            events: Vec::new(),
             neighbours: BTreeMap::new(),
             command: None,
             control: RateSchedule::new(scenario.time.control_rate_hz, h),
@@ -91,12 +124,15 @@ impl AgentPeer {
         self.command.map(|(_, q_m)| self.k_n * q_m)
     }
 
-    fn take(&mut self, env: &Envelope) {
+    fn take(&mut self, env: &Envelope, now: SimTime, out: &mut Vec<Outgoing>) {
         match &env.body {
-            Body::UavState(s) if s.id != self.id && self.hears.contains(&s.id) => {
+            Body::UavState(s) if s.id != self.id && (self.hears.contains(&s.id) || self.pending_source(s.id)) => {
                 // Keep the newest sample by send time: a reordered, older arrival is dropped.
                 if self.neighbours.get(&s.id).is_some_and(|old| old.sent_at >= env.sent_at) {
                     return;
+                }
+                if let Some(m) = self.member.as_mut() {
+                    m.heard(s.id, now);
                 }
                 self.neighbours.insert(
                     s.id,
@@ -114,7 +150,69 @@ impl AgentPeer {
                 }
                 self.command = Some((env.sent_at, Vector3::from(c.stylus_position_m)));
             }
+            Body::TopologyPrepare(p) if self.member.is_some() && env.src == PeerId::Uav(self.leader) => {
+                let vote = self.member.as_mut().expect("checked").on_prepare(p, now);
+                out.push(Outgoing { dst: PeerId::Uav(self.leader), body: Body::TopologyVote(vote) });
+            }
+            Body::TopologyCommit(c) if self.member.is_some() && env.src == PeerId::Uav(self.leader) => {
+                self.member.as_mut().expect("checked").on_commit(c);
+            }
+            Body::TopologyReport(r) if self.coordinator.is_some() && env.src == PeerId::Uav(r.id) => {
+                self.coordinator.as_mut().expect("checked").on_report(r, now);
+            }
+            Body::TopologyVote(v) if self.coordinator.is_some() && env.src == PeerId::Uav(v.id) => {
+                let mut sent = Vec::new();
+                self.coordinator.as_mut().expect("checked").on_vote(v, now, &mut sent);
+                self.route(sent, out);
+            }
             _ => self.rejected += 1,
+        }
+    }
+
+    fn pending_source(&self, id: u16) -> bool {
+        self.member.as_ref().is_some_and(|m| m.pending_sources().contains(&id))
+    }
+
+    /// Sends the coordinator's messages, except a commit to the leader itself, which it takes here.
+    fn route(&mut self, sent: Vec<Outgoing>, out: &mut Vec<Outgoing>) {
+        for o in sent {
+            match (&o.body, &mut self.member) {
+                (Body::TopologyCommit(c), Some(m)) if o.dst == PeerId::Uav(self.id) => m.on_commit(c),
+                _ => out.push(o),
+            }
+        }
+    }
+
+    /// Runs this UAV's side of the negotiation at `now`: the coordinator's decision (leader), the
+    /// switch to a committed epoch, the periodic report. Messages the leader addresses to itself
+    /// (its own commit, its own report) are taken here instead of being sent.
+    fn negotiate(&mut self, now: SimTime, out: &mut Vec<Outgoing>) {
+        if self.member.is_none() {
+            return;
+        }
+        let position = self.quad.position();
+        let mut sent = Vec::new();
+        if let Some(c) = self.coordinator.as_mut() {
+            c.step(now, position, &mut sent);
+        }
+        self.route(sent, out);
+        if let Some(c) = self.coordinator.as_mut() {
+            c.drain_events(&mut self.events);
+        }
+        let member = self.member.as_mut().expect("checked above");
+        if member.advance(now) {
+            self.hears = member.sources();
+            self.listeners = member.listeners().into_iter().map(PeerId::Uav).collect();
+            // Samples of UAVs no longer heard must not steer the controller.
+            let hears = &self.hears;
+            self.neighbours.retain(|j, _| hears.contains(j));
+        }
+        if now >= self.next_report {
+            self.next_report = now + self.report_period;
+            if self.id != self.leader {
+                let report = member.report(now, position.into());
+                out.push(Outgoing { dst: PeerId::Uav(self.leader), body: Body::TopologyReport(report) });
+            }
         }
     }
 }
@@ -134,16 +232,20 @@ impl Peer for AgentPeer {
         }
         self.last_tick = Some(now);
         for env in inbox {
-            self.take(env);
+            self.take(env, now, out);
         }
+        self.negotiate(now, out);
         if self.control.fire(now) {
             let position = self.quad.position();
             self.obstacle_force = self.field.force(&position);
             let commanded = self.commanded_velocity();
+            // Only the current epoch's sources steer; samples of pending sources wait for the switch.
+            let heard: BTreeMap<u16, NeighbourSample> =
+                self.neighbours.iter().filter(|(j, _)| self.hears.contains(j)).map(|(&j, s)| (j, s.clone())).collect();
             let output = self.controller.control(&ControlInput {
                 position,
                 velocity: self.quad.velocity(),
-                neighbours: &self.neighbours,
+                neighbours: &heard,
                 commanded_velocity: commanded,
                 obstacle_force: self.obstacle_force,
             });
@@ -157,6 +259,13 @@ impl Peer for AgentPeer {
             };
             for &dst in &self.listeners {
                 out.push(Outgoing { dst, body: Body::UavState(state.clone()) });
+            }
+            if let Some(m) = &self.member {
+                for dst in m.pending_listeners().into_iter().map(PeerId::Uav) {
+                    if !self.listeners.contains(&dst) {
+                        out.push(Outgoing { dst, body: Body::UavState(state.clone()) });
+                    }
+                }
             }
         }
         if self.is_leader() && self.feedback.fire(now) {
@@ -180,10 +289,36 @@ impl Peer for AgentPeer {
         }
     }
 
+    fn drain_events(&mut self, events: &mut Vec<PeerEvent>) {
+        events.append(&mut self.events);
+    }
+
     fn trace_columns(&self) -> Vec<String> {
         [
-            "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "fx", "fy", "fz", "fobs_x", "fobs_y", "fobs_z",
-            "rref_x", "rref_y", "rref_z", "w1", "w2", "w3", "w4",
+            "x",
+            "y",
+            "z",
+            "vx",
+            "vy",
+            "vz",
+            "roll",
+            "pitch",
+            "yaw",
+            "fx",
+            "fy",
+            "fz",
+            "fobs_x",
+            "fobs_y",
+            "fobs_z",
+            "rref_x",
+            "rref_y",
+            "rref_z",
+            "w1",
+            "w2",
+            "w3",
+            "w4",
+            "epoch",
+            "links_out",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -199,5 +334,8 @@ impl Peer for AgentPeer {
         row.extend(self.obstacle_force.iter());
         row.extend(self.reference_velocity.iter());
         row.extend(self.quad.rotor_speeds());
+        // The topology in force: its epoch and how many UAVs this one sends its state to.
+        row.push(self.member.as_ref().map_or(0, |m| m.epoch().number) as f64);
+        row.push(self.listeners.iter().filter(|l| matches!(l, PeerId::Uav(_))).count() as f64);
     }
 }

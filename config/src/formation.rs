@@ -22,11 +22,26 @@ pub enum ControllerVariant {
     Default,
 }
 
-/// Who hears whom. Only `full` exists until the topology work lands.
+/// Who hears whom (section 4; DESIGN.md "Topology").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TopologyMode {
+    /// Every UAV hears every other UAV; nothing is negotiated.
     Full,
+    /// The minimum-weight minimally rigid graph, each edge heard both ways.
+    MinWeighted,
+    /// Its minimally persistent orientation: a follower hears only its out-neighbours.
+    Persistent,
+}
+
+impl TopologyMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            TopologyMode::Full => "full",
+            TopologyMode::MinWeighted => "min-weighted",
+            TopologyMode::Persistent => "persistent",
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

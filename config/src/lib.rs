@@ -10,6 +10,7 @@ mod delay_trace;
 mod error;
 mod formation;
 mod load;
+mod negotiation;
 mod network;
 mod obstacles;
 mod operator;
@@ -25,6 +26,7 @@ pub use formation::{ControllerVariant, Formation, FormationLaw, Gains, Stability
 pub use load::{
     DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, default_scenario, load_file, load_file_with, load_str, load_str_with,
 };
+pub use negotiation::Negotiation;
 pub use network::{DelayProcess, LinkOverride, LinkSpec, LossModel, Network};
 pub use obstacles::{FieldKind, FluxField, ObstacleSpec, Obstacles, PotentialField, ShapeSpec};
 pub use operator::{HandParams, Interpolation, OmniParams, OperatorConfig, StylusScript, Waypoint};

@@ -1,6 +1,8 @@
 //! The scenario file: the top-level schema.
 
-use crate::{Airframe, AttitudeLoop, Formation, Gains, Network, Obstacles, OperatorConfig, StabilityParams};
+use crate::{
+    Airframe, AttitudeLoop, Formation, Gains, Negotiation, Network, Obstacles, OperatorConfig, StabilityParams,
+};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -20,6 +22,8 @@ pub struct Scenario {
     pub attitude: AttitudeLoop,
     pub uavs: Vec<UavSpec>,
     pub formation: Formation,
+    #[serde(default)]
+    pub negotiation: Negotiation,
     pub gains: Gains,
     #[serde(default)]
     pub stability: StabilityParams,

@@ -33,6 +33,7 @@ pub fn validate(s: &Scenario) -> Check {
     obstacles(s)?;
     operator(s)?;
     network(s)?;
+    negotiation(s)?;
     let m = &s.metrics;
     if m.pass_axis.iter().all(|&x| x == 0.0) {
         return fail("metrics.pass_axis", "must be a non-zero direction");
@@ -277,6 +278,67 @@ fn network(s: &Scenario) -> Check {
         }
         link(&key, &LinkSpec { delay: l.delay.clone(), delay_bound_s: l.delay_bound_s, loss: l.loss.clone() })?;
     }
+    Ok(())
+}
+
+/// Every timeout of the negotiation against the delay bounds of the coordinator's links: a
+/// timeout shorter than a bound would declare healthy members failed.
+fn negotiation(s: &Scenario) -> Check {
+    let n = &s.negotiation;
+    for (key, v) in [
+        ("negotiation.report_period_s", n.report_period_s),
+        ("negotiation.member_timeout_s", n.member_timeout_s),
+        ("negotiation.vote_timeout_s", n.vote_timeout_s),
+        ("negotiation.switch_delay_s", n.switch_delay_s),
+        ("negotiation.silent_link_timeout_s", n.silent_link_timeout_s),
+    ] {
+        positive(key, v)?;
+    }
+    if !(0.0..1.0).contains(&n.hysteresis) {
+        return fail("negotiation.hysteresis", format!("must be in [0, 1) (got {})", n.hysteresis));
+    }
+    if s.formation.topology == crate::TopologyMode::Full {
+        return Ok(());
+    }
+    use teleswarm_proto::PeerId;
+    let leader = PeerId::Uav(s.formation.leader);
+    let ids = s.uav_ids();
+    let bound = |a: PeerId, b: PeerId| s.link_spec(a, b).delay_bound_s;
+    let members = ids.iter().map(|&i| PeerId::Uav(i)).filter(|&p| p != leader);
+    let up = members.clone().map(|m| bound(m, leader)).fold(0.0, f64::max);
+    let down = members.map(|m| bound(leader, m)).fold(0.0, f64::max);
+    let any_uav_link = ids
+        .iter()
+        .flat_map(|&a| ids.iter().filter(move |&&b| b != a).map(move |&b| (a, b)))
+        .map(|(a, b)| bound(PeerId::Uav(a), PeerId::Uav(b)))
+        .fold(0.0, f64::max);
+    let need = |key: &str, v: f64, min: f64, why: &str| {
+        if v > min { Ok(()) } else { fail(key, format!("must be > {min:.3} s ({why}; got {v})")) }
+    };
+    need(
+        "negotiation.member_timeout_s",
+        n.member_timeout_s,
+        n.report_period_s + up,
+        "the report period plus the members' delay bound to the coordinator",
+    )?;
+    need(
+        "negotiation.vote_timeout_s",
+        n.vote_timeout_s,
+        up + down,
+        "the round-trip delay bound coordinator -> member -> coordinator",
+    )?;
+    need(
+        "negotiation.switch_delay_s",
+        n.switch_delay_s,
+        n.vote_timeout_s + down,
+        "the vote timeout plus the coordinator's delay bound to the members, so that the commit arrives before the switch",
+    )?;
+    need(
+        "negotiation.silent_link_timeout_s",
+        n.silent_link_timeout_s,
+        any_uav_link,
+        "the largest UAV link delay bound",
+    )?;
     Ok(())
 }
 

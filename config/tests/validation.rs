@@ -162,3 +162,34 @@ fn syntax_error_names_the_file() {
     let m = load_str("name = \n", "bad.toml", Path::new(".")).unwrap_err().to_string();
     assert!(m.starts_with("bad.toml: "), "{m}");
 }
+
+#[test]
+fn negotiation_timeouts_are_checked_against_the_delay_bounds() {
+    // The round trip to a member and back may take 1.2 + 1.2 s: a 2 s vote timeout would declare
+    // healthy members failed.
+    let msg = error_after("vote_timeout_s = 2.5", "vote_timeout_s = 2.0");
+    assert_mentions(&msg, &["negotiation.vote_timeout_s", "must be > 2.400 s", "round-trip"]);
+    let msg = error_after("switch_delay_s = 3.8", "switch_delay_s = 3.0");
+    assert_mentions(&msg, &["negotiation.switch_delay_s", "must be > 3.700 s"]);
+    let msg = error_after("member_timeout_s = 2.5", "member_timeout_s = 2.0");
+    assert_mentions(&msg, &["negotiation.member_timeout_s", "must be > 2.200 s"]);
+    let msg = error_after("silent_link_timeout_s = 1.5", "silent_link_timeout_s = 1.0");
+    assert_mentions(&msg, &["negotiation.silent_link_timeout_s", "must be > 1.200 s"]);
+    let msg = error_after("hysteresis = 0.1", "hysteresis = 1.0");
+    assert_mentions(&msg, &["negotiation.hysteresis", "[0, 1)"]);
+    let msg = error_after("report_period_s = 1.0", "report_period_s = 0.0");
+    assert_mentions(&msg, &["negotiation.report_period_s", "must be > 0"]);
+    // `full` negotiates nothing: its timeouts need not fit the delays.
+    let text = DEFAULT_SCENARIO_TOML.replacen("vote_timeout_s = 2.5", "vote_timeout_s = 2.0", 1).replacen(
+        "topology = \"persistent\"",
+        "topology = \"full\"",
+        1,
+    );
+    assert!(load_str(&text, "full.toml", Path::new(".")).is_ok());
+}
+
+#[test]
+fn unknown_topology_mode() {
+    let msg = error_after("topology = \"persistent\"", "topology = \"ring\"");
+    assert_mentions(&msg, &["formation.topology", "full", "min-weighted", "persistent"]);
+}

@@ -143,7 +143,7 @@ impl OperatorPeer {
                 let _ = self.omni.set_state(theta, Vector3::zeros());
                 self.events.push(PeerEvent {
                     time: SimTime::from_nanos(t + dt),
-                    kind: "omni-fault",
+                    kind: "omni-fault".to_string(),
                     detail: e.to_string(),
                 });
             }

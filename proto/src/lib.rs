@@ -21,7 +21,10 @@ pub mod wire;
 
 pub use ids::PeerId;
 pub use keys::Keys;
-pub use message::{Body, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, UavState};
+pub use message::{
+    Arc, Body, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, TopologyCommit, TopologyPrepare,
+    TopologyReport, TopologyVote, UavState,
+};
 pub use peer::{Outgoing, Peer, PeerEvent};
 pub use schedule::RateSchedule;
 pub use seed::stream_seed;

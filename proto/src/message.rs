@@ -23,6 +23,58 @@ pub enum Body {
     UavState(UavState),
     MasterCommand(MasterCommand),
     LeaderFeedback(LeaderFeedback),
+    TopologyReport(TopologyReport),
+    TopologyPrepare(TopologyPrepare),
+    TopologyVote(TopologyVote),
+    TopologyCommit(TopologyCommit),
+}
+
+/// A directed link of the formation graph: `listener` hears `source` (the source transmits its
+/// state to the listener; in the persistent graph the arc listener -> source counts in the
+/// listener's out-degree).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct Arc {
+    pub listener: u16,
+    pub source: u16,
+}
+
+/// Member -> coordinator, every report period: where the member is and what it hears. The
+/// coordinator computes the graph from these; a member whose reports stop is treated as lost.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TopologyReport {
+    pub id: u16,
+    /// The epoch the member is flying in (0: the bootstrap graph).
+    pub epoch: u64,
+    pub position_m: [f64; 3],
+    /// Sources the member should hear in its epoch but has not heard from within the silent-link
+    /// timeout, in increasing order.
+    pub silent: Vec<u16>,
+}
+
+/// Coordinator -> member: the proposed graph of `epoch`, to take effect at `switch_at`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TopologyPrepare {
+    pub epoch: u64,
+    pub switch_at: SimTime,
+    /// In increasing (listener, source) order.
+    pub arcs: Vec<Arc>,
+}
+
+/// Member -> coordinator: the vote on a prepare.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TopologyVote {
+    pub epoch: u64,
+    pub id: u16,
+    pub accept: bool,
+}
+
+/// Coordinator -> member: every member voted yes; switch at `switch_at`. The arcs are repeated
+/// so that a member whose prepare was lost can still switch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TopologyCommit {
+    pub epoch: u64,
+    pub switch_at: SimTime,
+    pub arcs: Vec<Arc>,
 }
 
 /// A UAV's broadcast state, sampled at the control instant it was sent.

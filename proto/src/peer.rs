@@ -10,10 +10,10 @@ pub struct Outgoing {
 }
 
 /// Something a peer wants recorded in `events.csv`.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PeerEvent {
     pub time: SimTime,
-    pub kind: &'static str,
+    pub kind: String,
     pub detail: String,
 }
 

@@ -14,7 +14,10 @@
 //! Decoding never panics: truncated, over-long, foreign or wrong-version input is a
 //! [`WireError`], which the caller counts and drops.
 
-use crate::{Body, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime, UavState};
+use crate::{
+    Arc, Body, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime, TopologyCommit,
+    TopologyPrepare, TopologyReport, TopologyVote, UavState,
+};
 use zenoh::bytes::ZBytes;
 use zenoh_ext::{ZDeserializer, ZSerializer};
 
@@ -31,6 +34,17 @@ pub const BODY_UAV_STATE: u8 = 0;
 pub const BODY_MASTER_COMMAND: u8 = 1;
 /// Body tag of [`Body::LeaderFeedback`].
 pub const BODY_LEADER_FEEDBACK: u8 = 2;
+/// Body tag of [`Body::TopologyReport`].
+pub const BODY_TOPOLOGY_REPORT: u8 = 3;
+/// Body tag of [`Body::TopologyPrepare`].
+pub const BODY_TOPOLOGY_PREPARE: u8 = 4;
+/// Body tag of [`Body::TopologyVote`].
+pub const BODY_TOPOLOGY_VOTE: u8 = 5;
+/// Body tag of [`Body::TopologyCommit`].
+pub const BODY_TOPOLOGY_COMMIT: u8 = 6;
+/// The most entries a list field (arcs, silent sources) may hold: a u16 count, and no more
+/// arcs than a complete directed graph of the largest formation has.
+pub const MAX_LIST_LEN: usize = u16::MAX as usize;
 
 /// Observation tag of [`Observation::Operator`]; equal to the operator's source tag.
 pub const OBS_OPERATOR: u8 = PEER_OPERATOR;
@@ -88,6 +102,34 @@ pub fn encode_envelope_zbytes(envelope: &Envelope) -> ZBytes {
             s.serialize(BODY_LEADER_FEEDBACK);
             put_vec3(&mut s, &b.velocity_m_s);
         }
+        Body::TopologyReport(b) => {
+            s.serialize(BODY_TOPOLOGY_REPORT);
+            s.serialize(b.id);
+            s.serialize(b.epoch);
+            put_vec3(&mut s, &b.position_m);
+            s.serialize(list_len(b.silent.len()));
+            for id in &b.silent {
+                s.serialize(*id);
+            }
+        }
+        Body::TopologyPrepare(b) => {
+            s.serialize(BODY_TOPOLOGY_PREPARE);
+            s.serialize(b.epoch);
+            s.serialize(b.switch_at.as_nanos());
+            put_arcs(&mut s, &b.arcs);
+        }
+        Body::TopologyVote(b) => {
+            s.serialize(BODY_TOPOLOGY_VOTE);
+            s.serialize(b.epoch);
+            s.serialize(b.id);
+            s.serialize(u8::from(b.accept));
+        }
+        Body::TopologyCommit(b) => {
+            s.serialize(BODY_TOPOLOGY_COMMIT);
+            s.serialize(b.epoch);
+            s.serialize(b.switch_at.as_nanos());
+            put_arcs(&mut s, &b.arcs);
+        }
     }
     s.finish()
 }
@@ -103,6 +145,10 @@ pub fn envelope_encoded_len(envelope: &Envelope) -> usize {
         + match envelope.body {
             Body::UavState(_) => 2 + 3 * VEC3_LEN,
             Body::MasterCommand(_) | Body::LeaderFeedback(_) => VEC3_LEN,
+            Body::TopologyReport(ref b) => 2 + 8 + VEC3_LEN + 2 + 2 * b.silent.len(),
+            Body::TopologyPrepare(ref b) => 8 + 8 + 2 + 4 * b.arcs.len(),
+            Body::TopologyVote(_) => 8 + 2 + 1,
+            Body::TopologyCommit(ref b) => 8 + 8 + 2 + 4 * b.arcs.len(),
         }
 }
 
@@ -132,6 +178,34 @@ pub fn decode_envelope_zbytes(bytes: &ZBytes) -> Result<Envelope, WireError> {
         BODY_LEADER_FEEDBACK => {
             Body::LeaderFeedback(LeaderFeedback { velocity_m_s: r.vec3("LeaderFeedback.velocity_m_s")? })
         }
+        BODY_TOPOLOGY_REPORT => Body::TopologyReport(TopologyReport {
+            id: r.u16("TopologyReport.id")?,
+            epoch: r.u64("TopologyReport.epoch")?,
+            position_m: r.vec3("TopologyReport.position_m")?,
+            silent: {
+                let n = r.u16("TopologyReport.silent count")?;
+                (0..n).map(|_| r.u16("TopologyReport.silent")).collect::<Result<_, _>>()?
+            },
+        }),
+        BODY_TOPOLOGY_PREPARE => Body::TopologyPrepare(TopologyPrepare {
+            epoch: r.u64("TopologyPrepare.epoch")?,
+            switch_at: SimTime::from_nanos(r.u64("TopologyPrepare.switch_at")?),
+            arcs: r.arcs("TopologyPrepare.arcs")?,
+        }),
+        BODY_TOPOLOGY_VOTE => Body::TopologyVote(TopologyVote {
+            epoch: r.u64("TopologyVote.epoch")?,
+            id: r.u16("TopologyVote.id")?,
+            accept: match r.u8("TopologyVote.accept")? {
+                0 => false,
+                1 => true,
+                tag => return Err(WireError::UnknownTag { what: "TopologyVote.accept", tag }),
+            },
+        }),
+        BODY_TOPOLOGY_COMMIT => Body::TopologyCommit(TopologyCommit {
+            epoch: r.u64("TopologyCommit.epoch")?,
+            switch_at: SimTime::from_nanos(r.u64("TopologyCommit.switch_at")?),
+            arcs: r.arcs("TopologyCommit.arcs")?,
+        }),
         tag => return Err(WireError::UnknownTag { what: "body", tag }),
     };
     let envelope = Envelope { version, run_id, src, seq, sent_at, body };
@@ -239,6 +313,20 @@ pub(crate) fn peer_from_tag(tag: u8, id: u16) -> Result<PeerId, WireError> {
     }
 }
 
+/// A list's u16 count. Lists longer than [`MAX_LIST_LEN`] cannot be built by a peer (a formation
+/// has at most u16::MAX UAVs and far fewer arcs); saturating keeps the encoder total.
+fn list_len(n: usize) -> u16 {
+    u16::try_from(n).unwrap_or(u16::MAX)
+}
+
+fn put_arcs(s: &mut ZSerializer, arcs: &[Arc]) {
+    s.serialize(list_len(arcs.len()));
+    for a in arcs.iter().take(MAX_LIST_LEN) {
+        s.serialize(a.listener);
+        s.serialize(a.source);
+    }
+}
+
 fn put_vec3(s: &mut ZSerializer, v: &[f64; 3]) {
     // Three f64s one after the other: a zenoh-ext tuple, not an array (no length prefix).
     for x in v {
@@ -295,6 +383,11 @@ impl<'a> Reader<'a> {
             }
         }
         Ok(v)
+    }
+
+    fn arcs(&mut self, field: &'static str) -> Result<Vec<Arc>, WireError> {
+        let n = self.u16(field)?;
+        (0..n).map(|_| Ok(Arc { listener: self.u16(field)?, source: self.u16(field)? })).collect()
     }
 
     /// `total` is the input's length, `used` the encoded length of what was decoded.

@@ -10,7 +10,8 @@ use teleswarm_proto::wire::{
     observation_encoded_len,
 };
 use teleswarm_proto::{
-    Body, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime, UavState, WireError,
+    Arc, Body, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime, TopologyCommit,
+    TopologyPrepare, TopologyReport, TopologyVote, UavState, WireError,
 };
 use zenoh::bytes::ZBytes;
 
@@ -49,6 +50,32 @@ fn sample_envelopes() -> Vec<Envelope> {
         envelope(PeerId::Operator, Body::MasterCommand(MasterCommand { stylus_position_m: [0.01, -0.02, 0.03] })),
         envelope(PeerId::Uav(1), Body::LeaderFeedback(LeaderFeedback { velocity_m_s: [0.4, 0.5, -0.6] })),
         envelope(PeerId::Netem, Body::MasterCommand(MasterCommand { stylus_position_m: [0.0; 3] })),
+        envelope(
+            PeerId::Uav(3),
+            Body::TopologyReport(TopologyReport { id: 3, epoch: 7, position_m: [1.5, -2.0, 0.25], silent: vec![1, 4] }),
+        ),
+        envelope(
+            PeerId::Uav(2),
+            Body::TopologyReport(TopologyReport { id: 2, epoch: 0, position_m: [0.0; 3], silent: vec![] }),
+        ),
+        envelope(
+            PeerId::Uav(1),
+            Body::TopologyPrepare(TopologyPrepare {
+                epoch: u64::MAX,
+                switch_at: SimTime::from_nanos(3_800_000_000),
+                arcs: arcs(9),
+            }),
+        ),
+        envelope(
+            PeerId::Uav(1),
+            Body::TopologyPrepare(TopologyPrepare { epoch: 1, switch_at: SimTime::ZERO, arcs: vec![] }),
+        ),
+        envelope(PeerId::Uav(4), Body::TopologyVote(TopologyVote { epoch: 2, id: 4, accept: true })),
+        envelope(PeerId::Uav(5), Body::TopologyVote(TopologyVote { epoch: 2, id: 5, accept: false })),
+        envelope(
+            PeerId::Uav(1),
+            Body::TopologyCommit(TopologyCommit { epoch: 2, switch_at: SimTime::from_nanos(u64::MAX), arcs: arcs(20) }),
+        ),
     ];
     for i in 0..12 {
         let body = match i % 3 {
@@ -67,6 +94,10 @@ fn sample_envelopes() -> Vec<Envelope> {
         });
     }
     out
+}
+
+fn arcs(n: u16) -> Vec<Arc> {
+    (0..n).map(|k| Arc { listener: k % 5 + 1, source: u16::MAX - k }).collect()
 }
 
 fn sample_observations() -> Vec<Observation> {
@@ -115,6 +146,8 @@ fn body_floats(b: &Body) -> Vec<f64> {
         Body::UavState(s) => [s.position_m, s.velocity_m_s, s.reference_velocity_m_s].concat(),
         Body::MasterCommand(c) => c.stylus_position_m.to_vec(),
         Body::LeaderFeedback(f) => f.velocity_m_s.to_vec(),
+        Body::TopologyReport(r) => r.position_m.to_vec(),
+        Body::TopologyPrepare(_) | Body::TopologyVote(_) | Body::TopologyCommit(_) => vec![],
     }
 }
 
@@ -511,4 +544,36 @@ fn fuzz_random_bytes_never_panic() {
         };
         let _ = decode_anything(&bytes);
     }
+}
+
+#[test]
+fn topology_bodies_have_the_documented_sizes_and_reject_bad_counts_and_flags() {
+    let report = envelope(
+        PeerId::Uav(3),
+        Body::TopologyReport(TopologyReport { id: 3, epoch: 1, position_m: [0.0; 3], silent: vec![1, 2] }),
+    );
+    assert_eq!(encode_envelope(&report).len(), 65 + 2 * 2, "docs/wire.md: 65 + 2n");
+    let prepare = envelope(
+        PeerId::Uav(1),
+        Body::TopologyPrepare(TopologyPrepare { epoch: 1, switch_at: SimTime::ZERO, arcs: arcs(9) }),
+    );
+    let bytes = encode_envelope(&prepare);
+    assert_eq!(bytes.len(), 47 + 4 * 9, "docs/wire.md: 47 + 4n");
+    // The count (u16 at offset 29 + 16) promises one arc more than follows: truncated, not a panic.
+    let mut more = bytes.clone();
+    more[45] = 10;
+    assert!(matches!(decode_envelope(&more), Err(WireError::Truncated { .. })), "{:?}", decode_envelope(&more));
+    // One arc fewer than follows: trailing bytes.
+    let mut fewer = bytes.clone();
+    fewer[45] = 8;
+    assert!(
+        matches!(decode_envelope(&fewer), Err(WireError::TrailingBytes { count: 4 })),
+        "{:?}",
+        decode_envelope(&fewer)
+    );
+    let vote = envelope(PeerId::Uav(4), Body::TopologyVote(TopologyVote { epoch: 2, id: 4, accept: true }));
+    let mut bytes = encode_envelope(&vote);
+    assert_eq!(bytes.len(), 40);
+    *bytes.last_mut().unwrap() = 2;
+    assert!(matches!(decode_envelope(&bytes), Err(WireError::UnknownTag { tag: 2, .. })));
 }

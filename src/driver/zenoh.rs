@@ -33,6 +33,12 @@ pub struct ZenohRun {
     pub peer_exe: Option<PathBuf>,
 }
 
+/// The part of a peer's `--report` JSON the supervisor reads.
+#[derive(serde::Deserialize)]
+struct PeerProcessReport {
+    events: Vec<teleswarm_proto::PeerEvent>,
+}
+
 struct Supervised {
     peer: PeerId,
     child: Child,
@@ -172,16 +178,21 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     for o in &z.observers {
         connect.extend(["--connect".to_string(), o.clone()]);
     }
+    // Each peer reports its counters and events (for events.csv) here when it ends.
+    let report_of = |p: PeerId| z.log_dir.join(format!("{p}.json"));
     let op_log = z.log_dir.join("operator.log");
+    let mut op_args = connect.clone();
+    op_args.extend(["--report".to_string(), report_of(PeerId::Operator).display().to_string()]);
     children.push(Supervised {
         peer: PeerId::Operator,
-        child: spawn(&exe, "operator", &connect, &common, &op_log)?,
+        child: spawn(&exe, "operator", &op_args, &common, &op_log)?,
         log: op_log,
     });
     for id in s.uav_ids() {
         let log = z.log_dir.join(format!("uav{id}.log"));
         let mut args = vec!["--id".to_string(), id.to_string()];
         args.extend(connect.iter().cloned());
+        args.extend(["--report".to_string(), report_of(PeerId::Uav(id)).display().to_string()]);
         children.push(Supervised { peer: PeerId::Uav(id), child: spawn(&exe, "agent", &args, &common, &log)?, log });
     }
 
@@ -271,7 +282,18 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             .with_context(|| format!("netem wrote no report ({})", z.netem_report.display()))?,
     )?;
     let mut metrics = metrics;
-    let events = metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)).collect();
+    // As the in-process driver orders them: by time, and within one instant by peer, then the recorder.
+    let mut events = Vec::new();
+    for &p in &peers {
+        let path = report_of(p);
+        let text =
+            std::fs::read_to_string(&path).with_context(|| format!("{p} wrote no report ({})", path.display()))?;
+        let report: PeerProcessReport =
+            serde_json::from_str(&text).with_context(|| format!("{p}'s report {} is not valid", path.display()))?;
+        events.extend(report.events.into_iter().map(|e| (p.to_string(), e)));
+    }
+    events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
+    events.sort_by_key(|(_, e)| e.time);
     Ok(RunResult {
         metrics,
         link_stats: report

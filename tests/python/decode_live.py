@@ -28,7 +28,15 @@ VERSION = 1
 VEC3 = struct.Struct("<3d")
 HEADER = struct.Struct("<BQBHQQB")  # version, run_id, src_tag, src_id, seq, sent_at_ns, body_tag
 SOURCES = {0: "operator", 1: "uav", 2: "netem"}
-BODIES = {0: "UavState", 1: "MasterCommand", 2: "LeaderFeedback"}
+BODIES = {
+    0: "UavState",
+    1: "MasterCommand",
+    2: "LeaderFeedback",
+    3: "TopologyReport",
+    4: "TopologyPrepare",
+    5: "TopologyVote",
+    6: "TopologyCommit",
+}
 
 
 class DecodeError(ValueError):
@@ -77,8 +85,27 @@ def decode_envelope(b):
             raise DecodeError(f"{BODIES[body_tag]} envelope of {len(b)} bytes, expected {off + size}")
         name = "stylus_position_m" if body_tag == 1 else "velocity_m_s"
         env[name] = vec3(b, off, name)
+    elif body_tag == 3:
+        env["id"], env["epoch"] = struct.unpack_from("<HQ", b, off)
+        env["position_m"] = vec3(b, off + 10, "position_m")
+        (n,) = struct.unpack_from("<H", b, off + 34)
+        env["silent"] = list(struct.unpack_from(f"<{n}H", b, off + 36))
+        size = 36 + 2 * n
+    elif body_tag in (4, 6):
+        env["epoch"], env["switch_at_ns"], n = struct.unpack_from("<QQH", b, off)
+        flat = struct.unpack_from(f"<{2 * n}H", b, off + 18)
+        env["arcs"] = [{"listener": flat[2 * k], "source": flat[2 * k + 1]} for k in range(n)]
+        size = 18 + 4 * n
+    elif body_tag == 5:
+        env["epoch"], env["id"], accept = struct.unpack_from("<QHB", b, off)
+        if accept not in (0, 1):
+            raise DecodeError(f"TopologyVote.accept byte {accept}")
+        env["accept"] = accept == 1
+        size = 11
     else:
         raise DecodeError(f"unknown body tag {body_tag}")
+    if len(b) != off + size:
+        raise DecodeError(f"{BODIES[body_tag]} envelope of {len(b)} bytes, expected {off + size}")
     env["body"] = BODIES[body_tag]
     return env
 

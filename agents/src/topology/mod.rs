@@ -17,6 +17,7 @@ pub mod error;
 pub mod persistence;
 pub mod rigid_graph;
 pub mod rigidity;
+pub mod screening;
 
 pub use error::{Degeneracy, TopologyError};
 pub use persistence::{PersistentGraph, hakimi_orientation, orient};
@@ -24,6 +25,7 @@ pub use rigid_graph::{GEOMETRY_TOLERANCE, RigidGraph, degeneracy, min_weight_rig
 pub use rigidity::{
     IncrementalRank, NOISE_FACTOR, RANK_TOLERANCE, RigidityRow, RowTest, required_rank, rigidity_matrix,
 };
+pub use screening::{Screen, Unusable};
 
 use nalgebra::Vector3;
 use std::collections::BTreeMap;

@@ -60,6 +60,8 @@ pub struct PeerReport {
     pub sent: u64,
     pub received: u64,
     pub malformed: u64,
+    /// What the peer raised for `events.csv`, in order.
+    pub events: Vec<crate::PeerEvent>,
 }
 
 struct Wiring {
@@ -204,6 +206,7 @@ async fn step_and_publish(
 ) -> Result<u32, DriverError> {
     out.clear();
     peer.step(now, inbox, out);
+    peer.drain_events(&mut report.events);
     report.ticks += 1;
     report.received += inbox.len() as u64;
     let mut sent = 0u32;

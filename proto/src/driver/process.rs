@@ -116,10 +116,15 @@ pub fn run_peer_process(
         result.map_err(|e| e.to_string())
     })?;
     if let Some(path) = &args.report {
-        let json = format!(
-            "{{\"peer\":\"{me}\",\"ticks\":{},\"sent\":{},\"received\":{},\"malformed\":{}}}\n",
-            report.ticks, report.sent, report.received, report.malformed
-        );
+        let json = serde_json::json!({
+            "peer": me.to_string(),
+            "ticks": report.ticks,
+            "sent": report.sent,
+            "received": report.received,
+            "malformed": report.malformed,
+            "events": report.events,
+        })
+        .to_string();
         std::fs::write(path, json).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(report)

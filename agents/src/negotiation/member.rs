@@ -1,0 +1,125 @@
+//! The member side of the negotiation, run by every UAV (the coordinator too): it reports, votes,
+//! and switches to a committed graph at the agreed instant.
+
+use std::collections::{BTreeMap, BTreeSet};
+use teleswarm_proto::{Arc, SimTime, TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote};
+
+/// The graph a UAV flies in: who it hears and who hears it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Epoch {
+    /// 0 is the bootstrap graph (every UAV hears every other) flown until the first commit.
+    pub number: u64,
+    pub arcs: BTreeSet<Arc>,
+    /// When this UAV switched to it.
+    pub since: SimTime,
+}
+
+pub struct Member {
+    id: u16,
+    current: Epoch,
+    /// A committed epoch waiting for its switch time.
+    pending: Option<(u64, SimTime, BTreeSet<Arc>)>,
+    /// The highest epoch this member voted on: a late or repeated prepare of an older epoch is refused.
+    voted: u64,
+    /// When the newest sample of each source arrived (kept by the caller: only newer samples count).
+    last_heard: BTreeMap<u16, SimTime>,
+    silent_timeout: SimTime,
+}
+
+impl Member {
+    /// `bootstrap`: the arcs of epoch 0.
+    pub fn new(id: u16, bootstrap: BTreeSet<Arc>, silent_timeout: SimTime) -> Self {
+        Member {
+            id,
+            current: Epoch { number: 0, arcs: bootstrap, since: SimTime::ZERO },
+            pending: None,
+            voted: 0,
+            last_heard: BTreeMap::new(),
+            silent_timeout,
+        }
+    }
+
+    pub fn epoch(&self) -> &Epoch {
+        &self.current
+    }
+
+    /// The UAVs this one hears in its current epoch, ascending.
+    pub fn sources(&self) -> Vec<u16> {
+        self.current.arcs.iter().filter(|a| a.listener == self.id).map(|a| a.source).collect()
+    }
+
+    /// The UAVs that hear this one (it transmits its state to each), ascending.
+    pub fn listeners(&self) -> Vec<u16> {
+        self.current.arcs.iter().filter(|a| a.source == self.id).map(|a| a.listener).collect()
+    }
+
+    /// Make-before-break: the listeners and sources of a committed epoch not yet in force. A member
+    /// transmits to its pending listeners from the commit on, so that at the switch every listener
+    /// already holds a fresh sample of each new source instead of flying blind for a link delay.
+    pub fn pending_listeners(&self) -> Vec<u16> {
+        self.pending
+            .iter()
+            .flat_map(|(_, _, arcs)| arcs.iter().filter(|a| a.source == self.id).map(|a| a.listener))
+            .collect()
+    }
+
+    pub fn pending_sources(&self) -> Vec<u16> {
+        self.pending
+            .iter()
+            .flat_map(|(_, _, arcs)| arcs.iter().filter(|a| a.listener == self.id).map(|a| a.source))
+            .collect()
+    }
+
+    /// A newer sample of `source` arrived at `now`.
+    pub fn heard(&mut self, source: u16, now: SimTime) {
+        self.last_heard.insert(source, now);
+    }
+
+    /// Sources of the current epoch with no newer sample for longer than the silent-link timeout
+    /// (counted from the switch for a source never heard since).
+    pub fn silent(&self, now: SimTime) -> Vec<u16> {
+        self.sources()
+            .into_iter()
+            .filter(|s| {
+                let last = self.last_heard.get(s).copied().unwrap_or(SimTime::ZERO).max(self.current.since);
+                now.saturating_sub(last) > self.silent_timeout
+            })
+            .collect()
+    }
+
+    pub fn report(&self, now: SimTime, position_m: [f64; 3]) -> TopologyReport {
+        TopologyReport { id: self.id, epoch: self.current.number, position_m, silent: self.silent(now) }
+    }
+
+    /// Votes yes on a newer epoch unless it makes this UAV listen to a source it finds silent.
+    pub fn on_prepare(&mut self, p: &TopologyPrepare, now: SimTime) -> TopologyVote {
+        let silent = self.silent(now);
+        let newer = p.epoch > self.current.number && p.epoch > self.voted;
+        let hears_silent = p.arcs.iter().any(|a| a.listener == self.id && silent.contains(&a.source));
+        let accept = newer && !hears_silent;
+        if newer {
+            self.voted = p.epoch;
+        }
+        TopologyVote { epoch: p.epoch, id: self.id, accept }
+    }
+
+    /// Keeps a commit of a newer epoch until its switch time.
+    pub fn on_commit(&mut self, c: &TopologyCommit) {
+        let newest_pending = self.pending.as_ref().map_or(self.current.number, |p| p.0);
+        if c.epoch > self.current.number && c.epoch > newest_pending {
+            self.pending = Some((c.epoch, c.switch_at, c.arcs.iter().copied().collect()));
+        }
+    }
+
+    /// Switches to the pending epoch once its time has come; returns whether it did.
+    pub fn advance(&mut self, now: SimTime) -> bool {
+        match &self.pending {
+            Some((_, at, _)) if *at <= now => {
+                let (number, _, arcs) = self.pending.take().expect("checked above");
+                self.current = Epoch { number, arcs, since: now };
+                true
+            }
+            _ => false,
+        }
+    }
+}

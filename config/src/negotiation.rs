@@ -1,0 +1,67 @@
+//! Timing of the topology negotiation (DESIGN.md "Topology"): reports, votes, switch times.
+
+use serde::{Deserialize, Serialize};
+
+/// How the coordinator (the leader) keeps the graph current. Used by the `min-weighted` and
+/// `persistent` topologies; `full` has nothing to negotiate. The defaults fit the paper's delay
+/// bounds (1.2 s on UAV links); validation checks every timeout against the scenario's bounds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Negotiation {
+    /// Every member reports its position and silent links to the coordinator this often, s; the
+    /// coordinator decides on the graph at the same period.
+    #[serde(default = "default_report_period")]
+    pub report_period_s: f64,
+    /// A member whose newest report is older than this is lost, s. Must exceed the report period
+    /// plus the delay bound of the member's link to the coordinator.
+    #[serde(default = "default_member_timeout")]
+    pub member_timeout_s: f64,
+    /// A member that has not voted within this time after a prepare is treated as failed and the
+    /// graph is recomputed without it, s. Must exceed the round-trip delay bound.
+    #[serde(default = "default_vote_timeout")]
+    pub vote_timeout_s: f64,
+    /// A committed graph takes effect this long after its prepare was sent, s: the votes and the
+    /// commit must have crossed their links by then (vote timeout plus one delay bound).
+    #[serde(default = "default_switch_delay")]
+    pub switch_delay_s: f64,
+    /// Re-optimization switches only when the new graph is lighter than the current one by more
+    /// than this fraction of the current weight (hysteresis against flapping), in [0, 1).
+    #[serde(default = "default_hysteresis")]
+    pub hysteresis: f64,
+    /// A member reports a source it should hear as silent after this long without a newer sample,
+    /// s. Must exceed the delay bound of that link (a delay jump looks like silence otherwise).
+    #[serde(default = "default_silent_link_timeout")]
+    pub silent_link_timeout_s: f64,
+}
+
+impl Default for Negotiation {
+    fn default() -> Self {
+        Negotiation {
+            report_period_s: default_report_period(),
+            member_timeout_s: default_member_timeout(),
+            vote_timeout_s: default_vote_timeout(),
+            switch_delay_s: default_switch_delay(),
+            hysteresis: default_hysteresis(),
+            silent_link_timeout_s: default_silent_link_timeout(),
+        }
+    }
+}
+
+fn default_report_period() -> f64 {
+    1.0
+}
+fn default_member_timeout() -> f64 {
+    2.5
+}
+fn default_vote_timeout() -> f64 {
+    2.5
+}
+fn default_switch_delay() -> f64 {
+    3.8
+}
+fn default_hysteresis() -> f64 {
+    0.1
+}
+fn default_silent_link_timeout() -> f64 {
+    1.5
+}
