@@ -1,14 +1,16 @@
 //! The `teleswarm` command line.
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use teleswarm::check;
 use teleswarm::driver::Transport;
 use teleswarm::run::{RunMode, run_scenario};
 use teleswarm::summary::Summary;
 use teleswarm_config::{DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, Scenario, load_file_with, load_str_with};
+use teleswarm_proto::PeerId;
 use teleswarm_proto::driver::{ClockArg, PeerProcessArgs};
 
 #[derive(Parser)]
@@ -48,6 +50,14 @@ enum Command {
         /// zenoh: every peer also connects to this endpoint, where an observer listens (repeatable).
         #[arg(long = "observer", value_name = "ENDPOINT")]
         observers: Vec<String>,
+        /// zenoh: start PEER through this command prefix, e.g. --peer-exec 'uav2=ip netns exec h3'
+        /// (the prefix must exec the peer); for runs across hosts with `network.endpoints` (repeatable).
+        #[arg(long = "peer-exec", value_name = "PEER=COMMAND")]
+        peer_exec: Vec<String>,
+        /// zenoh: where the recorder (this process) listens [default: loopback, or with
+        /// `network.endpoints` a free port on netem's address].
+        #[arg(long, value_name = "ENDPOINT")]
+        recorder_listen: Option<String>,
     },
     /// Run one UAV as a Zenoh peer (what `teleswarm-agent` runs).
     Agent {
@@ -91,8 +101,12 @@ fn load(args: &ScenarioArgs, seed: Option<u64>) -> Result<(Scenario, String)> {
 fn main() {
     let cli = Cli::parse();
     let code = match cli.command {
-        Command::Run { scenario, out, seed, transport, clock, observers } => {
-            run(&scenario, out, seed, RunMode { transport, clock: clock.into(), observers, peer_exe: None }).map(|()| 0)
+        Command::Run { scenario, out, seed, transport, clock, observers, peer_exec, recorder_listen } => {
+            launchers(&peer_exec).and_then(|launchers| {
+                let mode =
+                    RunMode { transport, clock: clock.into(), observers, peer_exe: None, launchers, recorder_listen };
+                run(&scenario, out, seed, mode).map(|()| 0)
+            })
         }
         Command::Agent { id, peer } => peer_exit(teleswarm_agents::process::run(&peer, id).map(|_| ())),
         Command::Operator { peer } => peer_exit(teleswarm_operator::process::run(&peer).map(|_| ())),
@@ -110,6 +124,28 @@ fn main() {
             std::process::exit(2);
         }
     }
+}
+
+/// `--peer-exec PEER=COMMAND` options: the command split on whitespace.
+fn launchers(specs: &[String]) -> Result<BTreeMap<PeerId, Vec<String>>> {
+    let mut out = BTreeMap::new();
+    for spec in specs {
+        let (peer, cmd) = spec.split_once('=').ok_or_else(|| {
+            anyhow::anyhow!("--peer-exec {spec}: expected PEER=COMMAND, e.g. uav2='ip netns exec h3'")
+        })?;
+        let peer: PeerId = peer
+            .trim()
+            .parse()
+            .map_err(|_| anyhow::anyhow!("--peer-exec {spec}: `{peer}` is not a peer (netem, operator, uav<N>)"))?;
+        let words: Vec<String> = cmd.split_whitespace().map(String::from).collect();
+        if words.is_empty() {
+            bail!("--peer-exec {spec}: empty command");
+        }
+        if out.insert(peer, words).is_some() {
+            bail!("--peer-exec: `{peer}` is given twice");
+        }
+    }
+    Ok(out)
 }
 
 /// A peer process's exit: its one-line error on stderr (the supervisor shows its tail).

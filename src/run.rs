@@ -6,10 +6,12 @@ use crate::driver::zenoh::ZenohRun;
 use crate::run_dir::{StagedRunDir, trace_sha256};
 use crate::summary::Summary;
 use anyhow::{Context, Result, bail};
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use teleswarm_config::Scenario;
+use teleswarm_proto::PeerId;
 use teleswarm_proto::driver::ClockMode;
 
 /// How to run: which transport and which clock.
@@ -22,14 +24,24 @@ pub struct RunMode {
     /// Zenoh only: the executable whose `netem|operator|agent` subcommands run the peers
     /// [default: this process's own executable, i.e. the `teleswarm` CLI].
     pub peer_exe: Option<PathBuf>,
+    /// Zenoh only: a command prefix per peer (`ip netns exec h2`), see [`ZenohRun::launchers`].
+    pub launchers: BTreeMap<PeerId, Vec<String>>,
+    /// Zenoh only: where the recorder listens, see [`ZenohRun::recorder_listen`].
+    pub recorder_listen: Option<String>,
 }
 
 impl RunMode {
-    pub const INPROC: RunMode =
-        RunMode { transport: Transport::Inproc, clock: ClockMode::Virtual, observers: Vec::new(), peer_exe: None };
+    pub const INPROC: RunMode = RunMode {
+        transport: Transport::Inproc,
+        clock: ClockMode::Virtual,
+        observers: Vec::new(),
+        peer_exe: None,
+        launchers: BTreeMap::new(),
+        recorder_listen: None,
+    };
 
     pub fn zenoh(clock: ClockMode) -> Self {
-        RunMode { transport: Transport::Zenoh, clock, observers: Vec::new(), peer_exe: None }
+        RunMode { transport: Transport::Zenoh, clock, ..RunMode::INPROC }
     }
 }
 
@@ -60,6 +72,8 @@ pub fn run_scenario(
                 netem_report: staged.path().join("netem.json"),
                 observers: mode.observers.clone(),
                 peer_exe: mode.peer_exe.clone(),
+                launchers: mode.launchers.clone(),
+                recorder_listen: mode.recorder_listen.clone(),
             };
             crate::driver::zenoh::run(scenario, &z, progress)?
         }

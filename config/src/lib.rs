@@ -7,6 +7,7 @@
 
 mod airframe;
 mod delay_trace;
+mod endpoints;
 mod error;
 mod formation;
 mod load;
@@ -20,6 +21,7 @@ mod validate;
 
 pub use airframe::{Airframe, AttitudeLoop};
 pub use delay_trace::{DelayTrace, load_delay_trace};
+pub use endpoints::PeerEndpoints;
 pub use error::ConfigError;
 pub use formation::{ControllerVariant, Formation, FormationLaw, Gains, StabilityParams, TopologyMode};
 pub use load::{

@@ -1,6 +1,8 @@
 //! Per-link network impairments: bounded time-varying delay and loss.
 
+use crate::PeerEndpoints;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 /// A bounded, time-varying delay process, a function of the send time. The random processes
@@ -91,4 +93,7 @@ pub struct Network {
     pub uav_to_uav: LinkSpec,
     #[serde(default)]
     pub links: Vec<LinkOverride>,
+    /// Optional: each peer's Zenoh endpoints, keyed `netem`, `operator`, `uav<N>` (config/src/endpoints.rs).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub endpoints: BTreeMap<String, PeerEndpoints>,
 }

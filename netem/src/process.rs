@@ -40,7 +40,8 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
     };
     let rt = runtime().map_err(|e| format!("cannot start the runtime: {e}"))?;
     let report = rt.block_on(async {
-        let session = open_session(&args.endpoints()).await.map_err(|e| e.to_string())?;
+        let session =
+            open_session(&args.endpoints_over(scenario.zenoh_endpoints("netem"))).await.map_err(|e| e.to_string())?;
         let result = match ClockMode::from(args.clock) {
             ClockMode::Virtual => {
                 conductor::run_virtual(&session, &keys, relay, &peers, args.run_id(), &opts).await.map(|c| (c, None))

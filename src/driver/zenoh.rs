@@ -5,6 +5,11 @@
 //! follows the run on the `obs` stream (the same ground truth the in-process driver records), and
 //! watches the children: a peer that dies is reported with its exit status and the tail of its
 //! stderr, the others are stopped, and no process is left behind.
+//!
+//! With `network.endpoints` in the scenario the peers use those endpoints instead of loopback, and
+//! a launcher per peer (`--peer-exec uav2='ip netns exec h3'`, or `ssh h3`) starts each one where it
+//! belongs: the supervisor still owns every peer as its child process, so a dead peer is still
+//! named and nothing is left behind (as long as the launcher execs the peer or passes its fate on).
 
 use crate::driver::inproc::RunResult;
 use crate::metrics::MetricsRecorder;
@@ -16,7 +21,7 @@ use std::time::{Duration, Instant};
 use teleswarm_config::Scenario;
 use teleswarm_netem::process::NetemReport;
 use teleswarm_proto::clock::decode_obs_sample;
-use teleswarm_proto::driver::{ClockMode, ZenohEndpoints, open_session, runtime};
+use teleswarm_proto::driver::{ClockMode, ZenohEndpoints, open_session, parse_endpoint, runtime};
 use teleswarm_proto::{Keys, Observation, PeerId, SimTime};
 
 pub struct ZenohRun {
@@ -31,6 +36,13 @@ pub struct ZenohRun {
     pub observers: Vec<String>,
     /// The executable with the `netem|operator|agent` subcommands; `None`: this one.
     pub peer_exe: Option<PathBuf>,
+    /// A command prefix per peer, e.g. `ip netns exec h2` or `ssh h2`: the peer runs as
+    /// `PREFIX... EXE ROLE ARGS...`. The prefix must end in the peer's process (exec, not fork)
+    /// or pass its exit status and signals through, so that the supervisor still sees it.
+    pub launchers: BTreeMap<PeerId, Vec<String>>,
+    /// Where the recorder (this supervisor) listens [default: a free loopback port; with
+    /// `network.endpoints`, a free port on netem's address].
+    pub recorder_listen: Option<String>,
 }
 
 struct Supervised {
@@ -59,10 +71,32 @@ fn tail(path: &Path, lines: usize) -> String {
     all[all.len().saturating_sub(lines)..].join("\n")
 }
 
-fn spawn(exe: &Path, role: &str, extra: &[String], common: &[String], log: &Path) -> Result<Child> {
+/// A free TCP port on `host` (an address of this machine), as an endpoint.
+fn free_endpoint_on(host: &str) -> Result<String> {
+    let ip: std::net::IpAddr = host.parse().with_context(|| format!("`{host}` is not an IP address"))?;
+    let l = std::net::TcpListener::bind((ip, 0)).with_context(|| format!("no free port on {host}"))?;
+    let port = l.local_addr()?.port();
+    Ok(if ip.is_ipv6() { format!("tcp/[{ip}]:{port}") } else { format!("tcp/{ip}:{port}") })
+}
+
+fn spawn(
+    launcher: Option<&Vec<String>>,
+    exe: &Path,
+    role: &str,
+    extra: &[String],
+    common: &[String],
+    log: &Path,
+) -> Result<Child> {
     let err = std::fs::File::create(log).with_context(|| format!("cannot create {}", log.display()))?;
-    Command::new(exe)
-        .arg(role)
+    let mut cmd = match launcher.and_then(|l| l.split_first()) {
+        Some((first, rest)) => {
+            let mut c = Command::new(first);
+            c.args(rest).arg(exe);
+            c
+        }
+        None => Command::new(exe),
+    };
+    cmd.arg(role)
         .args(extra)
         .args(common)
         .stdin(Stdio::null())
@@ -70,6 +104,10 @@ fn spawn(exe: &Path, role: &str, extra: &[String], common: &[String], log: &Path
         .stderr(err)
         .spawn()
         .with_context(|| format!("cannot start `{} {role}`", exe.display()))
+}
+
+fn flags(flag: &str, values: &[String]) -> Vec<String> {
+    values.iter().flat_map(|v| [flag.to_string(), v.clone()]).collect()
 }
 
 /// How long the supervisor waits, after the first failed exit, for the others that fall with it.
@@ -126,12 +164,38 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         Some(exe) => exe.clone(),
         None => std::env::current_exe().context("cannot find the teleswarm executable")?,
     };
-    let port = free_loopback_port()?;
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let peers: Vec<PeerId> =
+        std::iter::once(PeerId::Operator).chain(s.uav_ids().into_iter().map(PeerId::Uav)).collect();
+    for p in z.launchers.keys() {
+        if *p != PeerId::Netem && !peers.contains(p) {
+            bail!("a launcher names `{p}`, which is not a peer of scenario `{}`", s.name);
+        }
+    }
+    // Endpoints: the scenario's (`network.endpoints`, several hosts), or free loopback ports.
+    let on_hosts = !s.network.endpoints.is_empty();
+    let (netem_listen, netem_at) = if on_hosts {
+        (s.peer_endpoints("netem").listen, s.netem_connect_endpoints())
+    } else {
+        let ep = format!("tcp/127.0.0.1:{}", free_loopback_port()?);
+        (vec![ep.clone()], vec![ep])
+    };
     // The recorder listens too, and every peer connects to it: ground truth goes straight to it
     // instead of relying on netem to broker between peers.
-    let recorder_endpoint = format!("tcp/127.0.0.1:{}", free_loopback_port()?);
-    let run_name = format!("run{}x{port}", std::process::id());
+    let recorder_endpoint = match &z.recorder_listen {
+        Some(ep) => {
+            parse_endpoint(ep).map_err(|e| anyhow::anyhow!("the recorder's endpoint: {e}"))?;
+            ep.clone()
+        }
+        None if on_hosts => {
+            let (host, _) = parse_endpoint(&netem_at[0]).map_err(anyhow::Error::msg)?;
+            free_endpoint_on(&host).with_context(|| {
+                format!("the recorder listens on netem's address {host} unless told where (--recorder-listen)")
+            })?
+        }
+        None => format!("tcp/127.0.0.1:{}", free_loopback_port()?),
+    };
+    let (_, recorder_port) = parse_endpoint(&recorder_endpoint).map_err(anyhow::Error::msg)?;
+    let run_name = format!("run{}x{recorder_port}", std::process::id());
     let clock = match z.clock {
         ClockMode::Virtual => "virtual",
         ClockMode::Wall => "wall",
@@ -147,52 +211,62 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         "--trace-dir".into(),
         z.trace_dir.display().to_string(),
     ];
+    // Every peer's endpoints are passed explicitly (they override the scenario's): its own, then
+    // the recorder and the observers.
+    let endpoint_args = |listen: &[String], connect: &[String]| {
+        let mut connect = connect.to_vec();
+        connect.push(recorder_endpoint.clone());
+        connect.extend(z.observers.iter().cloned());
+        let mut a = flags("--listen", listen);
+        a.extend(flags("--connect", &connect));
+        a
+    };
     let mut children = Vec::new();
     let netem_log = z.log_dir.join("netem.log");
-    let netem_args = vec![
-        "--listen".into(),
-        endpoint.clone(),
-        "--report".into(),
-        z.netem_report.display().to_string(),
-        "--await-recorder".into(),
-        "--connect".into(),
-        recorder_endpoint.clone(),
-    ];
-    let mut netem_args = netem_args;
-    for o in &z.observers {
-        netem_args.extend(["--connect".to_string(), o.clone()]);
-    }
+    let mut netem_args = vec!["--report".into(), z.netem_report.display().to_string(), "--await-recorder".into()];
+    let netem_own = if on_hosts { s.peer_endpoints("netem").connect } else { Vec::new() };
+    netem_args.extend(endpoint_args(&netem_listen, &netem_own));
     children.push(Supervised {
         peer: PeerId::Netem,
-        child: spawn(&exe, "netem", &netem_args, &common, &netem_log)?,
+        child: spawn(z.launchers.get(&PeerId::Netem), &exe, "netem", &netem_args, &common, &netem_log)?,
         log: netem_log,
     });
-    let mut connect =
-        vec!["--connect".to_string(), endpoint.clone(), "--connect".to_string(), recorder_endpoint.clone()];
-    for o in &z.observers {
-        connect.extend(["--connect".to_string(), o.clone()]);
-    }
+    let peer_args = |peer: PeerId| {
+        if on_hosts {
+            let e = s.peer_endpoints(&peer.to_string());
+            endpoint_args(&e.listen, &e.connect)
+        } else {
+            endpoint_args(&[], &netem_at)
+        }
+    };
     let op_log = z.log_dir.join("operator.log");
     children.push(Supervised {
         peer: PeerId::Operator,
-        child: spawn(&exe, "operator", &connect, &common, &op_log)?,
+        child: spawn(
+            z.launchers.get(&PeerId::Operator),
+            &exe,
+            "operator",
+            &peer_args(PeerId::Operator),
+            &common,
+            &op_log,
+        )?,
         log: op_log,
     });
     for id in s.uav_ids() {
+        let peer = PeerId::Uav(id);
         let log = z.log_dir.join(format!("uav{id}.log"));
         let mut args = vec!["--id".to_string(), id.to_string()];
-        args.extend(connect.iter().cloned());
-        children.push(Supervised { peer: PeerId::Uav(id), child: spawn(&exe, "agent", &args, &common, &log)?, log });
+        args.extend(peer_args(peer));
+        let child = spawn(z.launchers.get(&peer), &exe, "agent", &args, &common, &log)?;
+        children.push(Supervised { peer, child, log });
     }
 
-    let peers: Vec<PeerId> =
-        std::iter::once(PeerId::Operator).chain(s.uav_ids().into_iter().map(PeerId::Uav)).collect();
     let keys = Keys::new(&run_name).map_err(anyhow::Error::msg)?;
     let rt = runtime()?;
     let metrics = rt.block_on(async {
         let session = open_session(&ZenohEndpoints {
             listen: vec![recorder_endpoint.clone()],
-            connect: vec![endpoint.clone()],
+            connect: netem_at.clone(),
             ..Default::default()
         })
         .await

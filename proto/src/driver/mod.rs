@@ -11,7 +11,7 @@ mod session;
 
 pub use peer_runner::{ClockMode, PeerReport, PeerRunOptions, run_peer};
 pub use process::{ClockArg, PeerProcessArgs, Timing, run_peer_process, runtime};
-pub use session::{ZenohEndpoints, open_session};
+pub use session::{ZenohEndpoints, open_session, parse_endpoint};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DriverError {

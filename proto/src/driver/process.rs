@@ -31,10 +31,12 @@ pub struct PeerProcessArgs {
     pub run: String,
     #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
     pub clock: ClockArg,
-    /// Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+    /// Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable) [default: the scenario's
+    /// `network.endpoints.<peer>.listen`].
     #[arg(long)]
     pub listen: Vec<String>,
-    /// Zenoh endpoint to connect to, e.g. tcp/10.0.0.1:7447 (repeatable).
+    /// Zenoh endpoint to connect to, e.g. tcp/10.0.0.1:7447 (repeatable) [default: the scenario's
+    /// `network.endpoints.<peer>.connect`, else netem's listen endpoints].
     #[arg(long)]
     pub connect: Vec<String>,
     /// Let Zenoh find peers by multicast on the LAN (off: endpoints are explicit).
@@ -55,11 +57,19 @@ pub struct PeerProcessArgs {
 }
 
 impl PeerProcessArgs {
+    /// The endpoints from the command line alone.
     pub fn endpoints(&self) -> ZenohEndpoints {
+        self.endpoints_over(ZenohEndpoints::default())
+    }
+
+    /// The scenario's endpoints for this peer, each list replaced by `--listen`/`--connect` when
+    /// those are given.
+    pub fn endpoints_over(&self, scenario: ZenohEndpoints) -> ZenohEndpoints {
+        let pick = |cli: &Vec<String>, file: Vec<String>| if cli.is_empty() { file } else { cli.clone() };
         ZenohEndpoints {
-            listen: self.listen.clone(),
-            connect: self.connect.clone(),
-            multicast_scouting: self.multicast_scouting,
+            listen: pick(&self.listen, scenario.listen),
+            connect: pick(&self.connect, scenario.connect),
+            multicast_scouting: self.multicast_scouting || scenario.multicast_scouting,
         }
     }
 
@@ -88,13 +98,15 @@ pub struct Timing {
 }
 
 /// Runs one peer process to the end of the run: a multi-thread runtime, a session with the given
-/// endpoints, the peer behind [`super::run_peer`]. `build` loads the scenario and makes the peer.
+/// endpoints, the peer behind [`super::run_peer`]. `build` loads the scenario and makes the peer;
+/// it also returns the scenario's endpoints for it, which `--listen`/`--connect` override.
 /// Returns a one-line error for the supervisor to show.
 pub fn run_peer_process(
     args: &PeerProcessArgs,
-    build: impl FnOnce() -> Result<(Box<dyn crate::Peer + Send>, Timing), String>,
+    build: impl FnOnce() -> Result<(Box<dyn crate::Peer + Send>, Timing, ZenohEndpoints), String>,
 ) -> Result<super::PeerReport, String> {
-    let (peer, timing) = build()?;
+    let (peer, timing, from_scenario) = build()?;
+    let endpoints = args.endpoints_over(from_scenario);
     let me = peer.id();
     let keys = crate::Keys::new(&args.run)?;
     std::fs::create_dir_all(&args.trace_dir).map_err(|e| format!("{}: {e}", args.trace_dir.display()))?;
@@ -110,7 +122,7 @@ pub fn run_peer_process(
     };
     let rt = runtime().map_err(|e| format!("cannot start the runtime: {e}"))?;
     let report = rt.block_on(async {
-        let session = super::open_session(&args.endpoints()).await.map_err(|e| e.to_string())?;
+        let session = super::open_session(&endpoints).await.map_err(|e| e.to_string())?;
         let result = super::run_peer(&session, &keys, peer, &opts).await;
         let _ = session.close().await;
         result.map_err(|e| e.to_string())

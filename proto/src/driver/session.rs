@@ -32,3 +32,37 @@ pub fn config(endpoints: &ZenohEndpoints) -> Result<Config, DriverError> {
 pub async fn open_session(endpoints: &ZenohEndpoints) -> Result<Session, DriverError> {
     zenoh::open(config(endpoints)?).await.map_err(DriverError::zenoh)
 }
+
+/// Checks that `s` is a Zenoh endpoint this build can use: `tcp/<host>:<port>` (TCP is the only
+/// transport compiled in), e.g. `tcp/10.0.0.1:7447`, `tcp/[::1]:7447`, `tcp/0.0.0.0:7447`.
+/// Returns the host and the port.
+pub fn parse_endpoint(s: &str) -> Result<(String, u16), String> {
+    let ep: zenoh::config::EndPoint =
+        s.parse().map_err(|e| format!("`{s}` is not a Zenoh endpoint (like tcp/10.0.0.1:7447): {e}"))?;
+    if ep.protocol().as_str() != "tcp" {
+        return Err(format!("`{s}`: only tcp endpoints are built in (like tcp/10.0.0.1:7447)"));
+    }
+    let addr = ep.address();
+    let addr = addr.as_str();
+    let (host, port) = addr.rsplit_once(':').ok_or_else(|| format!("`{s}`: the address needs a port, host:port"))?;
+    let port: u16 = port.parse().map_err(|_| format!("`{s}`: `{port}` is not a port (0..=65535)"))?;
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    if host.is_empty() || host.contains(char::is_whitespace) {
+        return Err(format!("`{s}`: the address needs a host, host:port"));
+    }
+    Ok((host.to_string(), port))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_endpoint;
+
+    #[test]
+    fn endpoints_parse_strictly() {
+        assert_eq!(parse_endpoint("tcp/10.0.0.1:7447"), Ok(("10.0.0.1".into(), 7447)));
+        assert_eq!(parse_endpoint("tcp/[::1]:7447"), Ok(("::1".into(), 7447)));
+        for bad in ["10.0.0.1:7447", "udp/10.0.0.1:7447", "tcp/10.0.0.1", "tcp/10.0.0.1:99999", "tcp/:7447", ""] {
+            assert!(parse_endpoint(bad).is_err(), "{bad}");
+        }
+    }
+}
