@@ -41,7 +41,12 @@ struct Namespaces {
 impl Namespaces {
     fn create(names: &[String]) -> Result<Self, String> {
         let mut made = Namespaces { names: Vec::new() };
+        let existing = ip(&["netns", "list"])?;
         for n in names {
+            // A namespace of a dead run whose pid this one reuses (killed before its guard ran).
+            if existing.split_whitespace().any(|w| w == n) {
+                Namespaces::clear(n);
+            }
             ip(&["netns", "add", n])?;
             made.names.push(n.clone());
             ip(&["-n", n, "link", "set", "lo", "up"])?;
@@ -52,25 +57,30 @@ impl Namespaces {
     fn pids(name: &str) -> Vec<u32> {
         ip(&["netns", "pids", name]).unwrap_or_default().split_whitespace().filter_map(|p| p.parse().ok()).collect()
     }
+
+    /// Kills every process in namespace `name` (all started by this test, or by the dead run that
+    /// had this pid) and deletes it.
+    fn clear(name: &str) {
+        for _ in 0..50 {
+            let pids = Namespaces::pids(name);
+            if pids.is_empty() {
+                break;
+            }
+            for p in pids {
+                let _ = Command::new("kill").args(["-9", &p.to_string()]).stderr(Stdio::null()).status();
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        if let Err(e) = ip(&["netns", "del", name]) {
+            eprintln!("netns cleanup: {e}");
+        }
+    }
 }
 
 impl Drop for Namespaces {
     fn drop(&mut self) {
         for n in &self.names {
-            // Every process in our namespaces was started by this test.
-            for _ in 0..50 {
-                let pids = Namespaces::pids(n);
-                if pids.is_empty() {
-                    break;
-                }
-                for p in pids {
-                    let _ = Command::new("kill").args(["-9", &p.to_string()]).stderr(Stdio::null()).status();
-                }
-                std::thread::sleep(Duration::from_millis(100));
-            }
-            if let Err(e) = ip(&["netns", "del", n]) {
-                eprintln!("netns cleanup: {e}");
-            }
+            Namespaces::clear(n);
         }
     }
 }
