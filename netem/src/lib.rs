@@ -21,7 +21,7 @@ pub mod wall;
 pub use delay::DelayModel;
 pub use error::NetemError;
 pub use histogram::{BIN_WIDTH, DelayHistogram, HistogramSummary};
-pub use link::{Fate, LinkModel, LinkStats, delay_stream_label, loss_stream_label};
+pub use link::{DelayError, Fate, LinkModel, LinkStats, delay_stream_label, loss_stream_label};
 pub use loss::{LinkLoss, LossModel};
 pub use relay::{Relay, Submitted};
 pub use scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerHandle, SchedulerStats, ShutdownMode};

@@ -131,6 +131,7 @@ impl LinkModel {
             delay_p99_s: s(h.percentile(0.99)),
             delay_max_s: s(h.max()),
             delay_histogram: h.summary(),
+            wall_delay_error_ms: None,
         }
     }
 }
@@ -155,4 +156,62 @@ pub struct LinkStats {
     pub delay_p99_s: Option<f64>,
     pub delay_max_s: Option<f64>,
     pub delay_histogram: HistogramSummary,
+    /// Wall time only (`null` in virtual time): measured minus modelled delay of the delivered
+    /// messages, as netem measures it when it publishes them (see [`DelayError`]).
+    #[serde(default)]
+    pub wall_delay_error_ms: Option<DelayError>,
+}
+
+/// Wall time: how far the delays a link really imposed were from its model's, per message.
+///
+/// Measured where netem can be honest with one clock: on netem's monotonic clock, the message's
+/// nominal send instant is `start + sent_at` (simulated time 0 is the instant netem announced in
+/// `clock/start`), so its measured delay is `published - (start + sent_at)`, where `published` is
+/// when netem's `put` of it on `rx/<dst>` returned; the model's delay is `due - sent_at`. The
+/// error, measured minus modelled, is `published - (start + due)`: the delivery thread's lateness,
+/// plus, when a message reached netem only after its due instant, the sender's lateness and the
+/// hop to netem. It leaves out the hop from netem to the receiver and the receiver's wait for its
+/// next control instant (a sampled controller's, present in virtual time too).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DelayError {
+    pub count: u64,
+    /// Nearest-rank percentiles and the maximum of measured - modelled delay, in milliseconds.
+    pub p50_ms: f64,
+    pub p90_ms: f64,
+    pub p99_ms: f64,
+    pub max_ms: f64,
+}
+
+impl DelayError {
+    /// From per-message errors in nanoseconds (negative: delivered early); `None` if empty.
+    pub fn from_errors_ns(errors: &mut [i64]) -> Option<Self> {
+        if errors.is_empty() {
+            return None;
+        }
+        errors.sort_unstable();
+        let n = errors.len();
+        let rank = |q: f64| errors[((q * n as f64).ceil() as usize).clamp(1, n) - 1] as f64 * 1e-6;
+        Some(DelayError {
+            count: n as u64,
+            p50_ms: rank(0.50),
+            p90_ms: rank(0.90),
+            p99_ms: rank(0.99),
+            max_ms: rank(1.0),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::DelayError;
+
+    #[test]
+    fn delay_error_percentiles_are_nearest_rank_in_ms() {
+        // -1 ms, then 1..=99 ms: 100 values.
+        let mut e: Vec<i64> = (1..=99).map(|ms| ms * 1_000_000).collect();
+        e.push(-1_000_000);
+        let d = DelayError::from_errors_ns(&mut e).unwrap();
+        assert_eq!((d.count, d.p50_ms, d.p90_ms, d.p99_ms, d.max_ms), (100, 49.0, 89.0, 98.0, 99.0));
+        assert_eq!(DelayError::from_errors_ns(&mut []), None);
+    }
 }

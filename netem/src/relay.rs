@@ -119,12 +119,27 @@ impl Relay {
     /// Appends to `out` every queued envelope due at or before `now`, in (due, source, sequence,
     /// destination) order, and counts them delivered on their links.
     pub fn deliver_due(&mut self, now: SimTime, out: &mut Vec<(PeerId, Envelope)>) {
-        while self.queue.peek().is_some_and(|Reverse(q)| q.key.0 <= now.as_nanos()) {
-            let Reverse(Queued { key, dst, env }) = self.queue.pop().expect("peeked");
-            let delay = SimTime::from_nanos(key.0 - env.sent_at.as_nanos());
-            self.links.get_mut(&(env.src, dst)).expect("queued only on a known link").record_delivery(env.seq, delay);
+        while let Some((dst, env, _)) = self.pop_due(now) {
             out.push((dst, env));
         }
+    }
+
+    /// Like [`Self::deliver_due`], with each envelope's due time (the wall-time netem measures
+    /// its deliveries against it).
+    pub fn deliver_due_timed(&mut self, now: SimTime, out: &mut Vec<(PeerId, Envelope, SimTime)>) {
+        while let Some(d) = self.pop_due(now) {
+            out.push(d);
+        }
+    }
+
+    fn pop_due(&mut self, now: SimTime) -> Option<(PeerId, Envelope, SimTime)> {
+        if !self.queue.peek().is_some_and(|Reverse(q)| q.key.0 <= now.as_nanos()) {
+            return None;
+        }
+        let Reverse(Queued { key, dst, env }) = self.queue.pop().expect("peeked");
+        let delay = SimTime::from_nanos(key.0 - env.sent_at.as_nanos());
+        self.links.get_mut(&(env.src, dst)).expect("queued only on a known link").record_delivery(env.seq, delay);
+        Some((dst, env, SimTime::from_nanos(key.0)))
     }
 
     /// The earliest due time in the queue: a conductor may skip idle time up to it.

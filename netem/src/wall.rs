@@ -4,7 +4,7 @@
 
 use crate::conductor::{ConductorOptions, ConductorReport};
 use crate::scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerStats, ShutdownMode};
-use crate::{Relay, Submitted};
+use crate::{DelayError, Relay, Submitted};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -100,28 +100,38 @@ pub async fn run_wall(
             .map_err(DriverError::zenoh)?;
         rx.insert(p, publisher);
     }
-    let relay = Arc::new(Mutex::new(relay));
-    let deliver_relay = Arc::clone(&relay);
-    let mut batch = Vec::new();
-    let scheduler = DeliveryScheduler::new(
-        SchedulerConfig { thread_name: "netem-delivery".into(), ..SchedulerConfig::default() },
-        move |due: SimTime, _lateness| {
-            batch.clear();
-            deliver_relay.lock().expect("relay lock").deliver_due(due, &mut batch);
-            for (dst, env) in batch.drain(..) {
-                if let Some(p) = rx.get(&dst) {
-                    // On the delivery thread, off the async runtime: the blocking form is right here.
-                    let _ = p.put(encode_envelope_zbytes(&env)).wait();
-                }
-            }
-        },
-    )?;
-
     // Simulated time 0 is announced half a second ahead, so every peer can arm its clock.
     let lead = Duration::from_millis(500);
     let start = Instant::now() + lead;
     let start_unix =
         SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0) + lead.as_nanos() as u64;
+
+    let relay = Arc::new(Mutex::new(relay));
+    let deliver_relay = Arc::clone(&relay);
+    // Per link, measured - modelled delay of each delivery, ns (crate::DelayError says how).
+    let errors: Arc<Mutex<BTreeMap<(PeerId, PeerId), Vec<i64>>>> = Arc::default();
+    let record_errors = Arc::clone(&errors);
+    let mut batch = Vec::new();
+    let scheduler = DeliveryScheduler::new(
+        SchedulerConfig { thread_name: "netem-delivery".into(), ..SchedulerConfig::default() },
+        move |due: SimTime, _lateness| {
+            batch.clear();
+            deliver_relay.lock().expect("relay lock").deliver_due_timed(due, &mut batch);
+            for (dst, env, env_due) in batch.drain(..) {
+                if let Some(p) = rx.get(&dst) {
+                    // On the delivery thread, off the async runtime: the blocking form is right here.
+                    let _ = p.put(encode_envelope_zbytes(&env)).wait();
+                    let published = Instant::now();
+                    let modelled = start + Duration::from_nanos(env_due.as_nanos());
+                    let error_ns = match published.checked_duration_since(modelled) {
+                        Some(late) => late.as_nanos() as i64,
+                        None => -(modelled.duration_since(published).as_nanos() as i64),
+                    };
+                    record_errors.lock().expect("errors lock").entry((env.src, dst)).or_default().push(error_ns);
+                }
+            }
+        },
+    )?;
     session.put(keys.start(), encode_start(start_unix)).await.map_err(DriverError::zenoh)?;
 
     let mut report = WallReport::default();
@@ -157,5 +167,9 @@ pub async fn run_wall(
     let relay = relay.lock().expect("relay lock");
     report.conductor.rejected += relay.rejected();
     report.conductor.links = relay.stats();
+    let mut errors = errors.lock().expect("errors lock");
+    for (from, to, stats) in &mut report.conductor.links {
+        stats.wall_delay_error_ms = errors.get_mut(&(*from, *to)).and_then(|e| DelayError::from_errors_ns(e));
+    }
     Ok(report)
 }
