@@ -294,9 +294,23 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         let mut pending: BTreeMap<SimTime, BTreeMap<PeerId, Observation>> = BTreeMap::new();
         let end = s.end_time().as_secs_f64().max(1e-9);
         let started = Instant::now();
+        // Progress is the slowest peer's latest sample, not the last complete instant: the obs
+        // stream drops samples under load (Drop congestion control), and one lost sample must not
+        // freeze the progress until the end.
+        let mut latest: BTreeMap<PeerId, SimTime> = BTreeMap::new();
+        let mut shown = SimTime::ZERO;
         loop {
             while let Ok((peer, (t, obs))) = rx.try_recv() {
+                let l = latest.entry(peer).or_insert(t);
+                *l = (*l).max(t);
                 pending.entry(t).or_default().insert(peer, obs);
+            }
+            if latest.len() == peers.len()
+                && let Some(&slowest) = latest.values().min()
+                && slowest > shown
+            {
+                shown = slowest;
+                progress(slowest.as_secs_f64() / end);
             }
             while let Some(entry) = pending.first_entry() {
                 if entry.get().len() < peers.len() {
@@ -304,7 +318,6 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
                 }
                 let (t, by_peer) = entry.remove_entry();
                 recorder.record(t, peers.iter().filter_map(|p| by_peer.get(p).cloned()));
-                progress(t.as_secs_f64() / end);
             }
             // Children: all done, or one failed.
             let mut all_done = true;
