@@ -1,9 +1,11 @@
 //! teleswarm: the CLI's library. It assembles peers from a scenario, drives them, measures the run
 //! and writes its outputs. The peers themselves live in their own crates and know nothing of this.
 
+pub mod bench;
 pub mod check;
 pub mod driver;
 pub mod metrics;
+pub mod plan;
 pub mod run;
 pub mod run_dir;
 pub mod summary;

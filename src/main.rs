@@ -77,10 +77,64 @@ enum Command {
         #[command(flatten)]
         peer: PeerProcessArgs,
     },
+    /// Print the commands that start SCENARIO across several hosts, host by host, to copy and paste.
+    Plan {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// How many hosts: netem on host 1, the operator and the leader on host 2, the followers on the rest.
+        #[arg(long)]
+        hosts: usize,
+        /// Each host's IP address, in host order (repeat once per host) [default: 10.0.0.1, 10.0.0.2, ...].
+        #[arg(long = "address", value_name = "IP")]
+        addresses: Vec<std::net::IpAddr>,
+        /// The TCP port netem listens on, on host 1.
+        #[arg(long, default_value_t = 7447)]
+        port: u16,
+        /// The run's name (the key prefix) [default: the scenario's name].
+        #[arg(long)]
+        run: Option<String>,
+        #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
+        clock: ClockArg,
+        /// How long each peer waits for the others, s (they are started by hand).
+        #[arg(long, default_value_t = 600.0)]
+        timeout_s: f64,
+        /// Write the resolved scenario, with netem's endpoint in `network.endpoints`, to this file.
+        #[arg(long, value_name = "FILE")]
+        write_scenario: Option<PathBuf>,
+    },
+    /// Benchmarks.
+    Bench {
+        #[command(subcommand)]
+        what: Bench,
+    },
     /// Validate a scenario and check the conditions of Theorem 1 for its gains and delay bounds.
     Check {
         #[command(flatten)]
         scenario: ScenarioArgs,
+    },
+}
+
+#[derive(Subcommand)]
+enum Bench {
+    /// The raw Zenoh round trip against the conducted virtual-time step rate with N agents.
+    Lockstep {
+        /// Ping-pong round trips of the raw Zenoh measurement.
+        #[arg(long, default_value_t = 2000)]
+        round_trips: usize,
+        /// Agent counts (a generated grid formation each).
+        #[arg(long, value_delimiter = ',', default_value = "5,20,50")]
+        agents: Vec<usize>,
+        /// Simulated seconds of each grid run [default: 50 / N, in 1..=10].
+        #[arg(long)]
+        sim_s: Option<f64>,
+        /// Simulated seconds of the default scenario's run (its real-time factor).
+        #[arg(long, default_value_t = 20.0)]
+        default_sim_s: f64,
+        /// Write the figures as JSON here.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -111,6 +165,12 @@ fn main() {
         Command::Agent { id, peer } => peer_exit(teleswarm_agents::process::run(&peer, id).map(|_| ())),
         Command::Operator { peer } => peer_exit(teleswarm_operator::process::run(&peer).map(|_| ())),
         Command::Netem { peer } => peer_exit(teleswarm_netem::process::run(&peer).map(|_| ())),
+        Command::Plan { scenario, seed, hosts, addresses, port, run, clock, timeout_s, write_scenario } => {
+            plan(&scenario, seed, hosts, addresses, port, run, clock, timeout_s, write_scenario).map(|()| 0)
+        }
+        Command::Bench { what: Bench::Lockstep { round_trips, agents, sim_s, default_sim_s, out } } => {
+            bench_lockstep(round_trips, agents, sim_s, default_sim_s, out).map(|()| 0)
+        }
         Command::Check { scenario } => load(&scenario, None).map(|(s, source)| {
             let outcome = check::check(&s, &source);
             print!("{}", outcome.text);
@@ -124,6 +184,65 @@ fn main() {
             std::process::exit(2);
         }
     }
+}
+
+fn bench_lockstep(
+    round_trips: usize,
+    agents: Vec<usize>,
+    sim_s: Option<f64>,
+    default_sim_s: f64,
+    out: Option<PathBuf>,
+) -> Result<()> {
+    if round_trips == 0 || agents.contains(&0) || agents.iter().any(|&n| n > u16::MAX as usize) {
+        bail!("--round-trips and every --agents count must be at least 1 (and agents at most 65535)");
+    }
+    let peer_exe = std::env::current_exe()?;
+    let opts = teleswarm::bench::LockstepOptions { round_trips, agents, sim_s, default_sim_s, peer_exe };
+    let report = teleswarm::bench::lockstep(&opts, |what| eprintln!("bench: {what}"))?;
+    print!("{}", teleswarm::bench::table(&report));
+    if let Some(path) = out {
+        std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+        println!("figures in {}", path.display());
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn plan(
+    args: &ScenarioArgs,
+    seed: Option<u64>,
+    hosts: usize,
+    addresses: Vec<std::net::IpAddr>,
+    port: u16,
+    run: Option<String>,
+    clock: ClockArg,
+    timeout_s: f64,
+    write_scenario: Option<PathBuf>,
+) -> Result<()> {
+    let (scenario, source) = load(args, seed)?;
+    let run = run.unwrap_or_else(|| {
+        scenario.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
+    });
+    teleswarm_proto::Keys::new(&run).map_err(|e| anyhow::anyhow!("--run {run}: {e}"))?;
+    let opts = teleswarm::plan::PlanOptions { hosts, addresses, port, run, clock: clock.into(), timeout_s };
+    let p = teleswarm::plan::plan(&scenario, &opts)?;
+    // The command that writes scenario.toml: this one, with --write-scenario.
+    let mut argv: Vec<String> = std::env::args().collect();
+    argv[0] = "teleswarm".into();
+    if let Some(i) = argv.iter().position(|a| a == "--write-scenario") {
+        argv.drain(i..(i + 2).min(argv.len()));
+    }
+    argv.retain(|a| !a.starts_with("--write-scenario="));
+    argv.extend(["--write-scenario".into(), "scenario.toml".into()]);
+    let quoted: Vec<String> = argv.iter().map(|a| teleswarm::plan::shell_word(a)).collect();
+    print!("{}", teleswarm::plan::render(&p, &opts, &source, &quoted.join(" ")));
+    if let Some(path) = write_scenario {
+        std::fs::write(&path, p.scenario.to_toml())
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
 }
 
 /// `--peer-exec PEER=COMMAND` options: the command split on whitespace.
@@ -199,5 +318,15 @@ fn print_table(s: &Summary) {
     ];
     for (k, v) in rows {
         println!("  {k:<36} {v}");
+    }
+    // Wall time: how far the delivered delays were from the model's, on the worst link.
+    let worst = s
+        .links
+        .iter()
+        .filter_map(|(name, l)| l.wall_delay_error_ms.as_ref().map(|e| (name, e)))
+        .max_by(|a, b| a.1.p99_ms.total_cmp(&b.1.p99_ms));
+    if let Some((name, e)) = worst {
+        let v = format!("{:.3} / {:.3} / {:.3} ms ({name})", e.p50_ms, e.p99_ms, e.max_ms);
+        println!("  {:<36} {v}", "delay error p50 / p99 / max, worst");
     }
 }

@@ -1,0 +1,287 @@
+//! `teleswarm plan SCENARIO --hosts N`: the commands that start a run across N hosts.
+//!
+//! Assignment: netem (and the virtual clock) on host 1, listening; the operator and the leader on
+//! host 2, so that the tightest loop of the teleoperation shares a host; the followers dealt in id
+//! order over hosts 3..=N. With two hosts every UAV is on host 2; with one, everything is on host 1.
+//! Every peer connects to netem at host 1's address, and nothing else is needed: there is no
+//! recorder, each peer writes its own `trace/<peer>.csv` where it runs, and netem its report.
+
+use anyhow::{Result, bail};
+use std::collections::BTreeMap;
+use std::fmt::Write;
+use std::net::IpAddr;
+use teleswarm_config::{PeerEndpoints, Scenario};
+use teleswarm_proto::PeerId;
+use teleswarm_proto::driver::ClockMode;
+
+#[derive(Clone, Debug)]
+pub struct PlanOptions {
+    pub hosts: usize,
+    /// One per host, in host order; empty: 10.0.0.1, 10.0.0.2, ...
+    pub addresses: Vec<IpAddr>,
+    pub port: u16,
+    pub run: String,
+    pub clock: ClockMode,
+    /// Seconds a peer waits for the others (they are started by hand, one host after another).
+    pub timeout_s: f64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct HostPlan {
+    pub number: usize,
+    pub address: IpAddr,
+    pub peers: Vec<PeerId>,
+    /// One argv per peer, program first.
+    pub commands: Vec<Vec<String>>,
+}
+
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub hosts: Vec<HostPlan>,
+    pub netem_endpoint: String,
+    /// The scenario with `network.endpoints` filled in: what `scenario.toml` must hold on every host.
+    pub scenario: Scenario,
+}
+
+fn endpoint(ip: IpAddr, port: u16) -> String {
+    match ip {
+        IpAddr::V4(v4) => format!("tcp/{v4}:{port}"),
+        IpAddr::V6(v6) => format!("tcp/[{v6}]:{port}"),
+    }
+}
+
+/// Which host (1-based) runs `peer`.
+pub fn host_of(s: &Scenario, hosts: usize, peer: PeerId) -> usize {
+    let leader = PeerId::Uav(s.formation.leader);
+    match (hosts, peer) {
+        (1, _) | (_, PeerId::Netem) => 1,
+        (2, _) => 2,
+        (_, PeerId::Operator) => 2,
+        (_, p) if p == leader => 2,
+        (n, PeerId::Uav(id)) => {
+            let followers: Vec<u16> = s.uav_ids().into_iter().filter(|&i| PeerId::Uav(i) != leader).collect();
+            let k = followers.iter().position(|&i| i == id).unwrap_or(0);
+            3 + k % (n - 2)
+        }
+    }
+}
+
+pub fn plan(s: &Scenario, o: &PlanOptions) -> Result<Plan> {
+    if o.hosts == 0 {
+        bail!("--hosts must be at least 1");
+    }
+    let addresses: Vec<IpAddr> = if o.addresses.is_empty() {
+        (1..=o.hosts).map(|i| IpAddr::from([10, 0, 0, i.min(254) as u8])).collect()
+    } else if o.addresses.len() == o.hosts {
+        o.addresses.clone()
+    } else {
+        bail!("--address: give one per host, {} in all (got {})", o.hosts, o.addresses.len());
+    };
+    if o.hosts > 254 && o.addresses.is_empty() {
+        bail!("more than 254 hosts: give their addresses with --address");
+    }
+    let netem_endpoint = endpoint(addresses[0], o.port);
+    let clock = match o.clock {
+        ClockMode::Virtual => "virtual",
+        ClockMode::Wall => "wall",
+    };
+    let common = |cmd: &mut Vec<String>| {
+        for a in ["--scenario", "scenario.toml", "--run", &o.run, "--clock", clock, "--trace-dir", "trace"] {
+            cmd.push(a.to_string());
+        }
+        cmd.extend(["--timeout-s".to_string(), format!("{}", o.timeout_s)]);
+    };
+    let peers: Vec<PeerId> =
+        [PeerId::Netem, PeerId::Operator].into_iter().chain(s.uav_ids().into_iter().map(PeerId::Uav)).collect();
+    let mut hosts: Vec<HostPlan> = addresses
+        .iter()
+        .enumerate()
+        .map(|(i, &address)| HostPlan { number: i + 1, address, peers: Vec::new(), commands: Vec::new() })
+        .collect();
+    for p in peers {
+        let mut cmd = vec!["teleswarm".to_string()];
+        match p {
+            PeerId::Netem => cmd.push("netem".into()),
+            PeerId::Operator => cmd.push("operator".into()),
+            PeerId::Uav(id) => cmd.extend(["agent".into(), "--id".into(), id.to_string()]),
+        }
+        common(&mut cmd);
+        match p {
+            PeerId::Netem => {
+                cmd.extend(["--listen".into(), netem_endpoint.clone(), "--report".into(), "netem.json".into()])
+            }
+            _ => cmd.extend(["--connect".into(), netem_endpoint.clone()]),
+        }
+        let h = &mut hosts[host_of(s, o.hosts, p) - 1];
+        h.peers.push(p);
+        h.commands.push(cmd);
+    }
+    let mut scenario = s.clone();
+    scenario.network.endpoints = BTreeMap::from([(
+        "netem".to_string(),
+        PeerEndpoints { listen: vec![netem_endpoint.clone()], connect: Vec::new() },
+    )]);
+    Ok(Plan { hosts, netem_endpoint, scenario })
+}
+
+/// A shell word: quoted only when it needs to be.
+pub fn shell_word(w: &str) -> String {
+    if !w.is_empty() && w.chars().all(|c| c.is_ascii_alphanumeric() || "-_./:=@[]".contains(c)) {
+        w.to_string()
+    } else {
+        format!("'{}'", w.replace('\'', r"'\''"))
+    }
+}
+
+/// The plan as text to copy and paste, section by section.
+pub fn render(p: &Plan, o: &PlanOptions, source: &str, scenario_cmd: &str) -> String {
+    let s = &p.scenario;
+    let mut out = String::new();
+    let w = &mut out;
+    let _ = writeln!(
+        w,
+        "# teleswarm plan: scenario `{}` (seed {}) from {source} on {} host(s), {} clock, run `{}`",
+        s.name,
+        s.seed,
+        o.hosts,
+        if o.clock == ClockMode::Wall { "wall" } else { "virtual" },
+        o.run
+    );
+    if o.addresses.is_empty() {
+        let _ = writeln!(w, "# Addresses are placeholders (10.0.0.1, ...): give yours with --address, once per host.");
+    }
+    let _ = writeln!(w, "# Every peer connects to netem at {}; netem must be reachable there.", p.netem_endpoint);
+    if o.clock == ClockMode::Wall {
+        let _ = writeln!(
+            w,
+            "# Wall clock: the hosts' clocks must agree (NTP/PTP); netem announces time 0 as a UNIX instant."
+        );
+    }
+    let _ = writeln!(w, "#");
+    let _ = writeln!(
+        w,
+        "# 0. On this machine, write the resolved scenario (with these endpoints) and copy it to every host:"
+    );
+    let _ = writeln!(w, "#      {scenario_cmd}");
+    let _ = writeln!(
+        w,
+        "#    then, on each host, in the directory holding scenario.toml, start its peers (any host order;"
+    );
+    let _ = writeln!(w, "#    each peer waits up to {} s for the others):", o.timeout_s);
+    for h in &p.hosts {
+        let names: Vec<String> = h.peers.iter().map(|p| p.to_string()).collect();
+        let _ = writeln!(w);
+        let _ = writeln!(
+            w,
+            "## host {} ({}): {}",
+            h.number,
+            h.address,
+            if names.is_empty() { "nothing (more hosts than peers)".to_string() } else { names.join(", ") }
+        );
+        let n = h.commands.len();
+        for cmd in &h.commands {
+            let line: Vec<String> = cmd.iter().map(|a| shell_word(a)).collect();
+            let _ = writeln!(w, "{}{}", line.join(" "), if n > 1 { " &" } else { "" });
+        }
+        if n > 1 {
+            let _ = writeln!(w, "wait");
+        }
+    }
+    let _ = writeln!(w);
+    let _ = writeln!(w, "# Afterwards: each host has trace/<peer>.csv for its peers (host 1 also netem.json).");
+    let _ = writeln!(w, "# Gather them in one trace/ directory; its trace_sha256 (docs/summary.md), to compare with");
+    let _ = writeln!(w, "# `teleswarm run --transport inproc` of the same scenario, is:");
+    let _ = writeln!(
+        w,
+        "#   (cd trace && for f in $(ls *.csv | LC_ALL=C sort); do printf '%s\\0' \"$f\"; cat \"$f\"; done) | sha256sum"
+    );
+    let _ = writeln!(
+        w,
+        "# To watch the run live, subscribe to teleswarm/{}/obs/* through {} (docs/wire.md).",
+        o.run, p.netem_endpoint
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+    use teleswarm_proto::driver::PeerProcessArgs;
+
+    #[derive(Parser)]
+    struct Peer {
+        #[command(subcommand)]
+        role: Role,
+    }
+
+    #[derive(clap::Subcommand)]
+    enum Role {
+        Netem {
+            #[command(flatten)]
+            peer: PeerProcessArgs,
+        },
+        Operator {
+            #[command(flatten)]
+            peer: PeerProcessArgs,
+        },
+        Agent {
+            #[arg(long)]
+            id: u16,
+            #[command(flatten)]
+            peer: PeerProcessArgs,
+        },
+    }
+
+    fn options(hosts: usize) -> PlanOptions {
+        PlanOptions {
+            hosts,
+            addresses: Vec::new(),
+            port: 7447,
+            run: "paper".into(),
+            clock: ClockMode::Virtual,
+            timeout_s: 600.0,
+        }
+    }
+
+    #[test]
+    fn netem_first_then_operator_and_leader_then_the_followers() {
+        let s = teleswarm_config::default_scenario();
+        let p = plan(&s, &options(4)).unwrap();
+        let peers: Vec<Vec<String>> = p.hosts.iter().map(|h| h.peers.iter().map(|p| p.to_string()).collect()).collect();
+        assert_eq!(peers, [vec!["netem"], vec!["operator", "uav1"], vec!["uav2", "uav4"], vec!["uav3", "uav5"]]);
+        let one = plan(&s, &options(1)).unwrap();
+        assert_eq!(one.hosts[0].peers.len(), 7);
+        let two = plan(&s, &options(2)).unwrap();
+        assert_eq!(two.hosts.iter().map(|h| h.peers.len()).collect::<Vec<_>>(), [1, 6]);
+        assert!(plan(&s, &PlanOptions { addresses: vec!["10.1.1.1".parse().unwrap()], ..options(2) }).is_err());
+    }
+
+    #[test]
+    fn every_command_is_a_valid_peer_command_line_and_agrees_with_the_scenario() {
+        let s = teleswarm_config::default_scenario();
+        let p = plan(&s, &options(3)).unwrap();
+        // The scenario written for the hosts is valid and gives every peer the same endpoints.
+        let resolved =
+            teleswarm_config::load_str(&p.scenario.to_toml(), "plan.toml", std::path::Path::new(".")).unwrap();
+        assert_eq!(resolved.peer_endpoints("netem").listen, ["tcp/10.0.0.1:7447"]);
+        let mut seen = Vec::new();
+        for h in &p.hosts {
+            for cmd in &h.commands {
+                let parsed = Peer::try_parse_from(cmd).unwrap_or_else(|e| panic!("{cmd:?}: {e}"));
+                let (name, args) = match parsed.role {
+                    Role::Netem { peer } => ("netem".to_string(), peer),
+                    Role::Operator { peer } => ("operator".to_string(), peer),
+                    Role::Agent { id, peer } => (format!("uav{id}"), peer),
+                };
+                let from_file = resolved.zenoh_endpoints(&name);
+                assert_eq!(args.endpoints_over(from_file.clone()).listen, from_file.listen, "{name}");
+                assert_eq!(args.endpoints_over(from_file.clone()).connect, from_file.connect, "{name}");
+                assert_eq!(args.run, "paper");
+                seen.push(name);
+            }
+        }
+        seen.sort();
+        assert_eq!(seen, ["netem", "operator", "uav1", "uav2", "uav3", "uav4", "uav5"]);
+    }
+}

@@ -1,0 +1,54 @@
+//! `teleswarm plan --hosts N`: one section per host, every peer started exactly once, on its host,
+//! with commands that connect to netem's endpoint; `--write-scenario` writes a loadable scenario.
+
+use std::process::Command;
+
+fn plan(args: &[&str]) -> (String, std::process::ExitStatus) {
+    let out = Command::new(env!("CARGO_BIN_EXE_teleswarm")).arg("plan").args(args).output().unwrap();
+    (String::from_utf8(out.stdout).unwrap(), out.status)
+}
+
+#[test]
+fn the_plan_has_one_section_per_host_and_every_peer_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("scenario.toml");
+    let (text, status) = plan(&[
+        "--hosts",
+        "3",
+        "--address",
+        "192.168.1.10",
+        "--address",
+        "192.168.1.11",
+        "--address",
+        "192.168.1.12",
+        "--write-scenario",
+        file.to_str().unwrap(),
+    ]);
+    assert!(status.success(), "{text}");
+    let sections: Vec<&str> = text.split("\n## host ").skip(1).collect();
+    assert_eq!(sections.len(), 3, "{text}");
+    assert!(sections[0].starts_with("1 (192.168.1.10): netem\n"), "{}", sections[0]);
+    assert!(sections[1].starts_with("2 (192.168.1.11): operator, uav1\n"), "{}", sections[1]);
+    assert!(sections[2].starts_with("3 (192.168.1.12): uav2, uav3, uav4, uav5\n"), "{}", sections[2]);
+    let commands: Vec<&str> = text.lines().filter(|l| l.starts_with("teleswarm ")).collect();
+    assert_eq!(commands.len(), 7, "{text}");
+    assert!(commands[0].starts_with("teleswarm netem ") && commands[0].contains("--listen tcp/192.168.1.10:7447"));
+    for (i, peer) in
+        ["operator", "agent --id 1", "agent --id 2", "agent --id 3", "agent --id 4", "agent --id 5"].iter().enumerate()
+    {
+        let c = commands[i + 1];
+        assert!(c.starts_with(&format!("teleswarm {peer} ")), "{c}");
+        assert!(c.contains("--connect tcp/192.168.1.10:7447") && c.contains("--scenario scenario.toml"), "{c}");
+        assert!(c.contains("--run paper") && c.contains("--trace-dir trace") && c.ends_with(" &"), "{c}");
+    }
+    assert!(text.contains("--write-scenario scenario.toml"), "step 0 says how to write the scenario");
+    assert!(text.contains("sha256sum"), "and how to hash the gathered traces");
+    let s = teleswarm_config::load_file(&file).unwrap();
+    assert_eq!(s.peer_endpoints("uav4").connect, ["tcp/192.168.1.10:7447"]);
+}
+
+#[test]
+fn a_wrong_number_of_addresses_is_refused() {
+    let (_, status) = plan(&["--hosts", "3", "--address", "10.1.1.1"]);
+    assert!(!status.success());
+}
