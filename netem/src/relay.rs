@@ -133,7 +133,7 @@ impl Relay {
     }
 
     fn pop_due(&mut self, now: SimTime) -> Option<(PeerId, Envelope, SimTime)> {
-        if !self.queue.peek().is_some_and(|Reverse(q)| q.key.0 <= now.as_nanos()) {
+        if self.queue.peek().is_none_or(|Reverse(q)| q.key.0 > now.as_nanos()) {
             return None;
         }
         let Reverse(Queued { key, dst, env }) = self.queue.pop().expect("peeked");

@@ -25,6 +25,9 @@ enum Event {
     Rejected,
 }
 
+/// Per directed link, measured - modelled delay of each delivery, ns.
+type LinkErrors = BTreeMap<(PeerId, PeerId), Vec<i64>>;
+
 #[derive(Clone, Debug, Default)]
 pub struct WallReport {
     pub conductor: ConductorReport,
@@ -109,7 +112,7 @@ pub async fn run_wall(
     let relay = Arc::new(Mutex::new(relay));
     let deliver_relay = Arc::clone(&relay);
     // Per link, measured - modelled delay of each delivery, ns (crate::DelayError says how).
-    let errors: Arc<Mutex<BTreeMap<(PeerId, PeerId), Vec<i64>>>> = Arc::default();
+    let errors: Arc<Mutex<LinkErrors>> = Arc::default();
     let record_errors = Arc::clone(&errors);
     let mut batch = Vec::new();
     let scheduler = DeliveryScheduler::new(
