@@ -34,6 +34,7 @@ pub fn validate(s: &Scenario) -> Check {
     operator(s)?;
     network(s)?;
     negotiation(s)?;
+    crate::endpoints::validate(s)?;
     let m = &s.metrics;
     if m.pass_axis.iter().all(|&x| x == 0.0) {
         return fail("metrics.pass_axis", "must be a non-zero direction");
