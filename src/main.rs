@@ -159,6 +159,10 @@ fn print_table(s: &Summary) {
         ("leader velocity tracking corr", format!("{:.4}", s.leader_velocity_tracking_corr)),
         ("max feedback force", format!("{:.3} N", s.max_feedback_force_n)),
         ("passed obstacles", s.passed_obstacles.to_string()),
+        (
+            "radio energy (tx + rx)",
+            format!("{:.6} J ({:.6} J tx + {:.6} J rx)", s.energy.total_j, s.energy.tx_j, s.energy.rx_j),
+        ),
         ("trace sha256", s.trace_sha256.clone()),
     ];
     for (k, v) in rows {

@@ -3,9 +3,10 @@
 
 use anyhow::Result;
 use nalgebra::Vector3;
+use std::collections::BTreeMap;
 use teleswarm_agents::obstacles::ObstacleWorld;
 use teleswarm_config::Scenario;
-use teleswarm_proto::{Observation, PeerEvent, SimTime};
+use teleswarm_proto::{EnergyLedger, Observation, PeerEvent, PeerId, SimTime};
 
 pub struct MetricsRecorder {
     ids: Vec<u16>,
@@ -28,6 +29,8 @@ pub struct MetricsRecorder {
     /// passed[uav][obstacle]: when the UAV first got beyond the obstacle.
     passed_at: Vec<Vec<Option<SimTime>>>,
     events: Vec<PeerEvent>,
+    /// Every peer's newest radio ledger (a ledger only grows: the newest is the run's account so far).
+    energy: BTreeMap<PeerId, EnergyLedger>,
 }
 
 impl MetricsRecorder {
@@ -62,14 +65,17 @@ impl MetricsRecorder {
             max_feedback_force: 0.0,
             passed_at: vec![vec![None; n_obs]; n],
             events: Vec::new(),
+            energy: BTreeMap::new(),
             ids,
         })
     }
 
     pub fn record(&mut self, now: SimTime, observations: impl Iterator<Item = Observation>) {
         for o in observations {
+            let peer = o.peer();
             match o {
-                Observation::Uav { id, position_m, velocity_m_s, commanded_velocity_m_s } => {
+                Observation::Uav { id, position_m, velocity_m_s, commanded_velocity_m_s, energy } => {
+                    self.energy.insert(peer, energy);
                     let Some(i) = self.ids.iter().position(|&x| x == id) else { continue };
                     let p = Vector3::from(position_m);
                     self.positions[i] = p;
@@ -92,7 +98,8 @@ impl MetricsRecorder {
                         }
                     }
                 }
-                Observation::Operator { feedback_force_n, .. } => {
+                Observation::Operator { feedback_force_n, energy, .. } => {
+                    self.energy.insert(peer, energy);
                     self.max_feedback_force = self.max_feedback_force.max(Vector3::from(feedback_force_n).norm());
                 }
             }
@@ -152,6 +159,11 @@ impl MetricsRecorder {
 
     pub fn final_positions(&self) -> impl Iterator<Item = (u16, Vector3<f64>)> + '_ {
         self.ids.iter().copied().zip(self.positions.iter().copied())
+    }
+
+    /// Every peer's radio ledger at its last observation.
+    pub fn energy(&self) -> &BTreeMap<PeerId, EnergyLedger> {
+        &self.energy
     }
 
     /// The time at which the last UAV got beyond the last obstacle, if all did.

@@ -6,6 +6,8 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use teleswarm_config::Scenario;
 use teleswarm_netem::LinkStats;
+use teleswarm_proto::energy::{Direction, Tally};
+use teleswarm_proto::{EnergyLedger, PeerId};
 
 pub const SCHEMA_VERSION: u32 = 1;
 
@@ -33,7 +35,81 @@ pub struct Summary {
     pub final_positions_m: BTreeMap<String, [f64; 3]>,
     /// Per directed link `src->dst`.
     pub links: BTreeMap<String, LinkStats>,
+    /// The radio energy ledgers (first-order radio model, ERRATA eqs 48-49).
+    pub energy: EnergySummary,
     pub trace_sha256: String,
+}
+
+#[derive(Debug, PartialEq, Serialize)]
+pub struct EnergySummary {
+    pub mode: String,
+    /// `radio.message_bits`; `null`: every message cost its real encoded size.
+    pub message_bits: Option<u64>,
+    /// tx + rx over every peer, J.
+    pub total_j: f64,
+    pub tx_j: f64,
+    pub rx_j: f64,
+    /// Per peer (`operator`, `uav<N>`).
+    pub peers: BTreeMap<String, PeerEnergy>,
+}
+
+#[derive(Debug, PartialEq, Serialize)]
+pub struct PeerEnergy {
+    pub tx_j: f64,
+    pub rx_j: f64,
+    pub tx_bits: u64,
+    pub rx_bits: u64,
+    pub tx_messages: u64,
+    pub rx_messages: u64,
+    /// Radio transmissions (fewer than `tx_messages` in broadcast mode).
+    pub transmissions: u64,
+    /// Messages sent before the destination's distance was known.
+    pub unknown_distance_tx: u64,
+    /// Per directed link `src->dst` this peer sent on (`<peer>->x`) or received on (`x-><peer>`).
+    pub links: BTreeMap<String, Tally>,
+}
+
+impl EnergySummary {
+    pub fn new(s: &Scenario, ledgers: &BTreeMap<PeerId, EnergyLedger>) -> Self {
+        let peers: BTreeMap<String, PeerEnergy> = ledgers
+            .iter()
+            .map(|(&peer, l)| {
+                let links = l
+                    .links()
+                    .map(|e| {
+                        let key = match e.direction {
+                            Direction::Tx => format!("{peer}->{}", e.peer),
+                            Direction::Rx => format!("{}->{peer}", e.peer),
+                        };
+                        (key, e.tally)
+                    })
+                    .collect();
+                let energy = PeerEnergy {
+                    tx_j: l.tx.joules,
+                    rx_j: l.rx.joules,
+                    tx_bits: l.tx.bits,
+                    rx_bits: l.rx.bits,
+                    tx_messages: l.tx.messages,
+                    rx_messages: l.rx.messages,
+                    transmissions: l.transmissions,
+                    unknown_distance_tx: l.unknown_distance,
+                    links,
+                };
+                (peer.to_string(), energy)
+            })
+            .collect();
+        // Summed in peer order (the map's), so that equal ledgers give bit-equal totals.
+        let tx_j = ledgers.values().map(|l| l.tx.joules).sum();
+        let rx_j = ledgers.values().map(|l| l.rx.joules).sum();
+        EnergySummary {
+            mode: label(&s.radio.mode),
+            message_bits: s.radio.message_bits,
+            total_j: tx_j + rx_j,
+            tx_j,
+            rx_j,
+            peers,
+        }
+    }
 }
 
 impl Summary {
@@ -66,6 +142,7 @@ impl Summary {
             all_passed_at_s: m.time_all_passed().map(|t| t.as_secs_f64()),
             final_positions_m: m.final_positions().map(|(id, p)| (format!("uav{id}"), [p.x, p.y, p.z])).collect(),
             links: r.link_stats.iter().map(|(a, b, st)| (format!("{a}->{b}"), st.clone())).collect(),
+            energy: EnergySummary::new(s, m.energy()),
             trace_sha256,
         }
     }

@@ -180,4 +180,22 @@ fn python_decodes_a_live_run_with_only_the_wire_doc() {
         assert_eq!(aligned["t_ns"].as_u64().unwrap() % 20_000_000, 0);
         assert_matches_trace(&format!("{uav} (last obs on the 50 Hz grid)"), aligned, &trace);
     }
+
+    // The energy block read by Python is the ledger the summary reports (from the same last sample).
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for peer in uavs.iter().map(String::as_str).chain(["operator"]) {
+        let py = &report["last_obs"][peer]["energy"];
+        let rs = &summary["energy"]["peers"][peer];
+        for (py_key, rs_key) in
+            [("tx_joules", "tx_j"), ("rx_joules", "rx_j"), ("tx_bits", "tx_bits"), ("rx_bits", "rx_bits")]
+        {
+            assert_eq!(py[py_key], rs[rs_key], "{peer}: {py_key} decoded by Python vs summary.json {rs_key}");
+        }
+        assert!(py["tx_bits"].as_u64().unwrap() > 0, "{peer} sent nothing: {py}");
+        let links = py["links"].as_object().unwrap();
+        let sum: u64 =
+            links.iter().filter(|(k, _)| k.starts_with("tx:")).map(|(_, v)| v["bits"].as_u64().unwrap()).sum();
+        assert_eq!(Some(sum), py["tx_bits"].as_u64(), "{peer}: the links add up to the total");
+    }
 }

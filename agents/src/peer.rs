@@ -13,6 +13,7 @@ use crate::quadrotor::Quadrotor;
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use teleswarm_config::Scenario;
+use teleswarm_proto::energy::EnergyMeter;
 use teleswarm_proto::{
     Body, Envelope, LeaderFeedback, Observation, Outgoing, Peer, PeerId, RateSchedule, SimTime, UavState,
 };
@@ -48,6 +49,10 @@ pub struct AgentPeer {
     obstacle_force: Vector3<f64>,
     reference_velocity: Vector3<f64>,
     rejected: u64,
+    /// The radio ledger; distances from this UAV's position to the newest positions its neighbours
+    /// reported, and to the operator's ground station (`radio.ground_station_m`).
+    energy: EnergyMeter,
+    ground_station: Vector3<f64>,
 }
 
 impl AgentPeer {
@@ -79,6 +84,8 @@ impl AgentPeer {
             obstacle_force: Vector3::zeros(),
             reference_velocity: Vector3::zeros(),
             rejected: 0,
+            energy: EnergyMeter::new(scenario.radio.radio()),
+            ground_station: Vector3::from(scenario.radio.ground_station_m),
         })
     }
 
@@ -89,6 +96,17 @@ impl AgentPeer {
     fn commanded_velocity(&self) -> Option<Vector3<f64>> {
         // Eq. (14) as corrected: r_s = k_n q_m(t - T_m1).
         self.command.map(|(_, q_m)| self.k_n * q_m)
+    }
+
+    /// Charges this step's radio traffic: `inbox` received, `sent` sent from the current position.
+    fn account_energy(&mut self, inbox: &[Envelope], sent: &[Outgoing]) {
+        let here = self.quad.position();
+        let (neighbours, ground_station) = (&self.neighbours, self.ground_station);
+        self.energy.account(inbox, sent, |dst| match dst {
+            PeerId::Uav(j) => neighbours.get(&j).map(|s| (s.position - here).norm()),
+            PeerId::Operator => Some((ground_station - here).norm()),
+            PeerId::Netem => None,
+        });
     }
 
     fn take(&mut self, env: &Envelope) {
@@ -125,6 +143,7 @@ impl Peer for AgentPeer {
     }
 
     fn step(&mut self, now: SimTime, inbox: &[Envelope], out: &mut Vec<Outgoing>) {
+        let first_sent = out.len();
         if let Some(prev) = self.last_tick {
             let ticks = ((now - prev).as_secs_f64() / self.h_s).round() as u64;
             for _ in 0..ticks {
@@ -165,6 +184,7 @@ impl Peer for AgentPeer {
                 body: Body::LeaderFeedback(LeaderFeedback { velocity_m_s: self.quad.velocity().into() }),
             });
         }
+        self.account_energy(inbox, &out[first_sent..]);
     }
 
     fn observe(&self) -> Observation {
@@ -177,6 +197,7 @@ impl Peer for AgentPeer {
             } else {
                 None
             },
+            energy: self.energy.ledger().clone(),
         }
     }
 

@@ -13,6 +13,7 @@ mod load;
 mod network;
 mod obstacles;
 mod operator;
+mod radio;
 mod scenario;
 pub mod stability;
 mod timing;
@@ -28,4 +29,5 @@ pub use load::{
 pub use network::{DelayProcess, LinkOverride, LinkSpec, LossModel, Network};
 pub use obstacles::{FieldKind, FluxField, ObstacleSpec, Obstacles, PotentialField, ShapeSpec};
 pub use operator::{HandParams, Interpolation, OmniParams, OperatorConfig, StylusScript, Waypoint};
+pub use radio::RadioConfig;
 pub use scenario::{MetricsConfig, Rates, Scenario, UavSpec};

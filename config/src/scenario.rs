@@ -1,6 +1,8 @@
 //! The scenario file: the top-level schema.
 
-use crate::{Airframe, AttitudeLoop, Formation, Gains, Network, Obstacles, OperatorConfig, StabilityParams};
+use crate::{
+    Airframe, AttitudeLoop, Formation, Gains, Network, Obstacles, OperatorConfig, RadioConfig, StabilityParams,
+};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -27,6 +29,9 @@ pub struct Scenario {
     pub obstacles: Obstacles,
     pub operator: OperatorConfig,
     pub network: Network,
+    /// The radio model of the energy ledger.
+    #[serde(default)]
+    pub radio: RadioConfig,
     #[serde(default)]
     pub metrics: MetricsConfig,
 }

@@ -33,6 +33,7 @@ pub fn validate(s: &Scenario) -> Check {
     obstacles(s)?;
     operator(s)?;
     network(s)?;
+    s.radio.validate()?;
     let m = &s.metrics;
     if m.pass_axis.iter().all(|&x| x == 0.0) {
         return fail("metrics.pass_axis", "must be a non-zero direction");

@@ -162,3 +162,42 @@ fn syntax_error_names_the_file() {
     let m = load_str("name = \n", "bad.toml", Path::new(".")).unwrap_err().to_string();
     assert!(m.starts_with("bad.toml: "), "{m}");
 }
+
+#[test]
+fn radio_defaults_are_the_papers_and_bad_radio_values_are_named() {
+    // Without [radio]: ERRATA's constants, unicast, real encoded sizes, the ground station at the origin.
+    let start = DEFAULT_SCENARIO_TOML.find("[radio]").unwrap();
+    let end = start + DEFAULT_SCENARIO_TOML[start..].find("\n\n").unwrap();
+    let without = format!("{}{}", &DEFAULT_SCENARIO_TOML[..start], &DEFAULT_SCENARIO_TOML[end..]);
+    let r = load_str(&without, "no-radio.toml", Path::new(".")).unwrap().radio;
+    assert_eq!((r.e_elec_j_per_bit, r.eps_fs_j_per_bit_m2, r.eps_mp_j_per_bit_m4), (50e-9, 10e-12, 0.0013e-12));
+    assert_eq!((r.message_bits, r.range_m, r.ground_station_m), (None, None, [0.0; 3]));
+    assert_eq!(default_scenario().radio.message_bits, Some(400), "paper.toml: l = 400 bit");
+
+    for (from, to, key) in [
+        ("e_elec_j_per_bit = 50e-9", "e_elec_j_per_bit = 0.0", "radio.e_elec_j_per_bit"),
+        ("eps_fs_j_per_bit_m2 = 10e-12", "eps_fs_j_per_bit_m2 = -1e-12", "radio.eps_fs_j_per_bit_m2"),
+        ("eps_mp_j_per_bit_m4 = 0.0013e-12", "eps_mp_j_per_bit_m4 = 0.0", "radio.eps_mp_j_per_bit_m4"),
+        ("mode = \"unicast\"", "mode = \"unicast\"\nrange_m = 0.0", "radio.range_m"),
+    ] {
+        assert_mentions(&error_after(from, to), &[key, "finite number > 0"]);
+    }
+    assert_mentions(&error_after("message_bits = 400", "message_bits = 0"), &["radio.message_bits", ">= 1"]);
+    assert_mentions(&error_after("message_bits = 400", "message_bits = -4"), &["radio.message_bits"]);
+    assert_mentions(
+        &error_after("e_elec_j_per_bit = 50e-9", "e_elec_j_per_bit = inf"),
+        &["radio.e_elec_j_per_bit", "finite"],
+    );
+    assert_mentions(
+        &error_after("mode = \"unicast\"", "mode = \"multicast\""),
+        &["radio.mode", "unicast", "broadcast"],
+    );
+    assert_mentions(
+        &error_after("mode = \"unicast\"", "mode = \"unicast\"\nwatts = 1"),
+        &["radio", "unknown field `watts`"],
+    );
+    let ok = DEFAULT_SCENARIO_TOML.replacen("mode = \"unicast\"", "mode = \"broadcast\"\nrange_m = 30.0", 1);
+    let s = load_str(&ok, "ok.toml", Path::new(".")).unwrap();
+    assert_eq!(s.radio.radio().unknown_distance_m, 30.0);
+    assert!(s.to_toml().contains("range_m = 30.0"), "the resolved scenario keeps the range");
+}

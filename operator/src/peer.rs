@@ -10,6 +10,7 @@ use crate::mapping::{stylus_to_world, survey_workspace, world_to_stylus};
 use crate::{MasterController, Omni, OperatorError, ScriptedHand, StylusFrame};
 use nalgebra::Vector3;
 use teleswarm_config::Scenario;
+use teleswarm_proto::energy::{EnergyMeter, distance_m};
 use teleswarm_proto::{
     Body, Envelope, MasterCommand, Observation, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule,
     SimTime,
@@ -47,6 +48,11 @@ pub struct OperatorPeer {
     rejected: u64,
     stale: u64,
     events: Vec<PeerEvent>,
+    /// The radio ledger of the ground station (`radio.ground_station_m`).
+    energy: EnergyMeter,
+    /// The ground station's distance to the leader, as far as it knows: the feedback carries the
+    /// leader's velocity, not its position, so the distance from the leader's initial position.
+    leader_distance_m: f64,
 }
 
 impl OperatorPeer {
@@ -86,6 +92,12 @@ impl OperatorPeer {
             rejected: 0,
             stale: 0,
             events: Vec::new(),
+            energy: EnergyMeter::new(scenario.radio.radio()),
+            leader_distance_m: scenario
+                .uavs
+                .iter()
+                .find(|u| u.id == scenario.formation.leader)
+                .map_or(0.0, |u| distance_m(&u.initial_position_m, &scenario.radio.ground_station_m)),
         })
     }
 
@@ -173,6 +185,7 @@ impl Peer for OperatorPeer {
     }
 
     fn step(&mut self, now: SimTime, inbox: &[Envelope], out: &mut Vec<Outgoing>) {
+        let first_sent = out.len();
         if now > self.last_tick {
             self.integrate(self.last_tick, now);
             self.last_tick = now;
@@ -195,6 +208,8 @@ impl Peer for OperatorPeer {
                 body: Body::MasterCommand(MasterCommand { stylus_position_m: q.into() }),
             });
         }
+        let (leader, d) = (self.leader, self.leader_distance_m);
+        self.energy.account(inbox, &out[first_sent..], |dst| (dst == leader).then_some(d));
     }
 
     fn observe(&self) -> Observation {
@@ -202,6 +217,7 @@ impl Peer for OperatorPeer {
             stylus_position_m: self.q_m.into(),
             feedback_force_n: self.controller.force().into(),
             hand_force_n: self.hand_force.into(),
+            energy: self.energy.ledger().clone(),
         }
     }
 

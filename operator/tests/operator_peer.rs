@@ -42,7 +42,7 @@ fn feedback(src: PeerId, seq: u64, sent_at: SimTime, v: [f64; 3]) -> Envelope {
 
 fn state(peer: &OperatorPeer) -> (Vector3<f64>, Vector3<f64>, [f64; 3], [f64; 3]) {
     match peer.observe() {
-        Observation::Operator { stylus_position_m, feedback_force_n, hand_force_n } => {
+        Observation::Operator { stylus_position_m, feedback_force_n, hand_force_n, .. } => {
             (Vector3::from(stylus_position_m), peer.stylus_velocity(), feedback_force_n, hand_force_n)
         }
         other => panic!("the operator observed {other:?}"),

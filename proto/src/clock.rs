@@ -131,6 +131,7 @@ pub fn decode_start(bytes: &ZBytes) -> Result<u64, WireError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::EnergyLedger;
 
     #[test]
     fn clock_messages_round_trip_and_reject_garbage() {
@@ -146,6 +147,7 @@ mod tests {
             position_m: [1.0, 2.0, 3.0],
             velocity_m_s: [0.0; 3],
             commanded_velocity_m_s: None,
+            energy: EnergyLedger::default(),
         };
         let (t, back) = decode_obs_sample(&encode_obs_sample(SimTime::from_millis(5), &obs)).unwrap();
         assert_eq!((t, back), (SimTime::from_millis(5), obs));

@@ -9,6 +9,7 @@
 
 pub mod clock;
 pub mod driver;
+pub mod energy;
 pub mod ids;
 pub mod keys;
 pub mod message;
@@ -19,6 +20,7 @@ pub mod time;
 pub mod trace;
 pub mod wire;
 
+pub use energy::{EnergyLedger, EnergyMeter, Radio, RadioMode, RadioModel};
 pub use ids::PeerId;
 pub use keys::Keys;
 pub use message::{Body, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, UavState};

@@ -1,5 +1,6 @@
 //! What peers say to each other (envelopes) and what they show to recorders (observations).
 
+use crate::energy::EnergyLedger;
 use crate::{PeerId, SimTime};
 use serde::{Deserialize, Serialize};
 
@@ -57,11 +58,32 @@ pub enum Observation {
         velocity_m_s: [f64; 3],
         /// The leader only: the commanded velocity r_s = k_n q_m(t - T_m1) it is tracking.
         commanded_velocity_m_s: Option<[f64; 3]>,
+        /// The UAV's radio ledger since the start of the run.
+        energy: EnergyLedger,
     },
     Operator {
         stylus_position_m: [f64; 3],
         /// f_m after saturation: the force the device applies to the hand.
         feedback_force_n: [f64; 3],
         hand_force_n: [f64; 3],
+        /// The operator's (ground station's) radio ledger since the start of the run.
+        energy: EnergyLedger,
     },
+}
+
+impl Observation {
+    /// The peer this observation is of.
+    pub fn peer(&self) -> PeerId {
+        match self {
+            Observation::Uav { id, .. } => PeerId::Uav(*id),
+            Observation::Operator { .. } => PeerId::Operator,
+        }
+    }
+
+    /// The peer's radio ledger.
+    pub fn energy(&self) -> &EnergyLedger {
+        match self {
+            Observation::Uav { energy, .. } | Observation::Operator { energy, .. } => energy,
+        }
+    }
 }

@@ -14,6 +14,7 @@
 //! Decoding never panics: truncated, over-long, foreign or wrong-version input is a
 //! [`WireError`], which the caller counts and drops.
 
+use crate::energy::{Direction, EnergyLedger, LinkTally, Tally};
 use crate::{Body, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime, UavState};
 use zenoh::bytes::ZBytes;
 use zenoh_ext::{ZDeserializer, ZSerializer};
@@ -40,6 +41,16 @@ pub const OBS_UAV: u8 = PEER_UAV;
 /// Bytes before the body: version, run id, source tag, source id, seq, sent_at, body tag.
 pub const ENVELOPE_HEADER_LEN: usize = 1 + 8 + 1 + 2 + 8 + 8 + 1;
 const VEC3_LEN: usize = 3 * 8;
+/// Bytes of an observation's energy block before its links: tx and rx (messages u64, bits u64,
+/// joules f64 each), transmissions u64, unknown_distance u64, link count u16.
+pub const ENERGY_FIXED_LEN: usize = 2 * 3 * 8 + 8 + 8 + 2;
+/// Bytes of one link of the energy block: peer tag u8, peer id u16, direction u8, messages u64,
+/// bits u64, joules f64.
+pub const ENERGY_LINK_LEN: usize = 1 + 2 + 1 + 3 * 8;
+/// Direction byte of a link whose traffic the observed peer sent.
+pub const DIRECTION_TX: u8 = 0;
+/// Direction byte of a link whose traffic the observed peer received.
+pub const DIRECTION_RX: u8 = 1;
 
 /// Why a byte string is not a valid message. Every variant names where it went wrong.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -58,6 +69,9 @@ pub enum WireError {
     /// that every accepted message has exactly one encoding.
     #[error("invalid peer id {id} for source tag {tag}")]
     InvalidPeerId { tag: u8, id: u16 },
+    /// Entries of a list that must be strictly increasing are not (also: an entry twice).
+    #[error("`{field}` out of order or repeated")]
+    Unordered { field: &'static str },
 }
 
 // ----- envelopes -----
@@ -99,11 +113,15 @@ pub fn encode_envelope(envelope: &Envelope) -> Vec<u8> {
 
 /// The encoded size of an envelope in bytes, without encoding it (for the energy ledger).
 pub fn envelope_encoded_len(envelope: &Envelope) -> usize {
-    ENVELOPE_HEADER_LEN
-        + match envelope.body {
-            Body::UavState(_) => 2 + 3 * VEC3_LEN,
-            Body::MasterCommand(_) | Body::LeaderFeedback(_) => VEC3_LEN,
-        }
+    ENVELOPE_HEADER_LEN + body_encoded_len(&envelope.body)
+}
+
+/// The encoded size of a body in bytes, after the header (whose last byte is the body tag).
+pub fn body_encoded_len(body: &Body) -> usize {
+    match body {
+        Body::UavState(_) => 2 + 3 * VEC3_LEN,
+        Body::MasterCommand(_) | Body::LeaderFeedback(_) => VEC3_LEN,
+    }
 }
 
 /// Decodes an envelope from plain bytes.
@@ -146,7 +164,7 @@ pub fn encode_observation_zbytes(observation: &Observation) -> ZBytes {
     let mut s = ZSerializer::new();
     s.serialize(PROTOCOL_VERSION);
     match observation {
-        Observation::Uav { id, position_m, velocity_m_s, commanded_velocity_m_s } => {
+        Observation::Uav { id, position_m, velocity_m_s, commanded_velocity_m_s, .. } => {
             s.serialize(OBS_UAV);
             s.serialize(*id);
             put_vec3(&mut s, position_m);
@@ -160,13 +178,14 @@ pub fn encode_observation_zbytes(observation: &Observation) -> ZBytes {
                 }
             }
         }
-        Observation::Operator { stylus_position_m, feedback_force_n, hand_force_n } => {
+        Observation::Operator { stylus_position_m, feedback_force_n, hand_force_n, .. } => {
             s.serialize(OBS_OPERATOR);
             put_vec3(&mut s, stylus_position_m);
             put_vec3(&mut s, feedback_force_n);
             put_vec3(&mut s, hand_force_n);
         }
     }
+    put_energy(&mut s, observation.energy());
     s.finish()
 }
 
@@ -182,7 +201,8 @@ pub fn observation_encoded_len(observation: &Observation) -> usize {
             2 + 2 * VEC3_LEN + 1 + if commanded_velocity_m_s.is_some() { VEC3_LEN } else { 0 }
         }
         Observation::Operator { .. } => 3 * VEC3_LEN,
-    }
+    } + ENERGY_FIXED_LEN
+        + ENERGY_LINK_LEN * observation.energy().link_count().min(u16::MAX as usize)
 }
 
 /// Decodes an observation from plain bytes.
@@ -205,12 +225,14 @@ pub fn decode_observation_zbytes(bytes: &ZBytes) -> Result<Observation, WireErro
                 1 => Some(r.vec3("Uav.commanded_velocity_m_s")?),
                 tag => return Err(WireError::UnknownTag { what: "commanded_velocity_m_s presence", tag }),
             };
-            Observation::Uav { id, position_m, velocity_m_s, commanded_velocity_m_s }
+            let energy = r.energy()?;
+            Observation::Uav { id, position_m, velocity_m_s, commanded_velocity_m_s, energy }
         }
         OBS_OPERATOR => Observation::Operator {
             stylus_position_m: r.vec3("Operator.stylus_position_m")?,
             feedback_force_n: r.vec3("Operator.feedback_force_n")?,
             hand_force_n: r.vec3("Operator.hand_force_n")?,
+            energy: r.energy()?,
         },
         tag => return Err(WireError::UnknownTag { what: "observation", tag }),
     };
@@ -236,6 +258,35 @@ pub(crate) fn peer_from_tag(tag: u8, id: u16) -> Result<PeerId, WireError> {
         (PEER_UAV, 1..) => Ok(PeerId::Uav(id)),
         (PEER_OPERATOR | PEER_UAV | PEER_NETEM, _) => Err(WireError::InvalidPeerId { tag, id }),
         _ => Err(WireError::UnknownTag { what: "source", tag }),
+    }
+}
+
+fn put_tally(s: &mut ZSerializer, t: &Tally) {
+    s.serialize(t.messages);
+    s.serialize(t.bits);
+    s.serialize(t.joules);
+}
+
+/// The energy block: fixed-width fields and a plain u16 count (not a zenoh-ext sequence, whose
+/// LEB128 length would need a varint reader), then the links in (peer, direction) order.
+fn put_energy(s: &mut ZSerializer, e: &EnergyLedger) {
+    put_tally(s, &e.tx);
+    put_tally(s, &e.rx);
+    s.serialize(e.transmissions);
+    s.serialize(e.unknown_distance);
+    // A peer has at most 2 entries per other peer; u16 ids bound that below 2^17, and a ledger with
+    // more than 65535 entries (over 32767 peers) is not representable: saturate rather than wrap.
+    let count = e.link_count().min(u16::MAX as usize);
+    s.serialize(count as u16);
+    for l in e.links().take(count) {
+        let (tag, id) = peer_tag(l.peer);
+        s.serialize(tag);
+        s.serialize(id);
+        s.serialize(match l.direction {
+            Direction::Tx => DIRECTION_TX,
+            Direction::Rx => DIRECTION_RX,
+        });
+        put_tally(s, &l.tally);
     }
 }
 
@@ -277,13 +328,50 @@ impl<'a> Reader<'a> {
     }
 
     fn peer(&mut self) -> Result<PeerId, WireError> {
-        let tag = self.u8("source tag")?;
+        self.peer_field("source tag", "source id")
+    }
+
+    fn peer_field(&mut self, tag_field: &'static str, id_field: &'static str) -> Result<PeerId, WireError> {
+        let tag = self.u8(tag_field)?;
         // Check the tag before reading the id: an unknown tag is the more useful diagnosis.
         if !matches!(tag, PEER_OPERATOR | PEER_UAV | PEER_NETEM) {
             return Err(WireError::UnknownTag { what: "source", tag });
         }
-        let id = self.u16("source id")?;
+        let id = self.u16(id_field)?;
         peer_from_tag(tag, id)
+    }
+
+    fn f64(&mut self, field: &'static str) -> Result<f64, WireError> {
+        let x = self.de.deserialize::<f64>().map_err(|_| WireError::Truncated { field })?;
+        if x.is_finite() { Ok(x) } else { Err(WireError::NonFinite { field, component: 0 }) }
+    }
+
+    fn tally(&mut self, field: &'static str) -> Result<Tally, WireError> {
+        Ok(Tally { messages: self.u64(field)?, bits: self.u64(field)?, joules: self.f64(field)? })
+    }
+
+    fn energy(&mut self) -> Result<EnergyLedger, WireError> {
+        let tx = self.tally("energy.tx")?;
+        let rx = self.tally("energy.rx")?;
+        let transmissions = self.u64("energy.transmissions")?;
+        let unknown_distance = self.u64("energy.unknown_distance")?;
+        let count = self.u16("energy.link_count")?;
+        let mut links: Vec<LinkTally> = Vec::with_capacity(count.min(1024) as usize);
+        for _ in 0..count {
+            let peer = self.peer_field("energy.link peer tag", "energy.link peer id")?;
+            let direction = match self.u8("energy.link direction")? {
+                DIRECTION_TX => Direction::Tx,
+                DIRECTION_RX => Direction::Rx,
+                tag => return Err(WireError::UnknownTag { what: "energy link direction", tag }),
+            };
+            let tally = self.tally("energy.link")?;
+            // One encoding per ledger: links strictly in (peer, direction) order, each once.
+            if links.last().is_some_and(|l| (l.peer, l.direction) >= (peer, direction)) {
+                return Err(WireError::Unordered { field: "energy.links" });
+            }
+            links.push(LinkTally { peer, direction, tally });
+        }
+        Ok(EnergyLedger::from_parts(tx, rx, transmissions, unknown_distance, links))
     }
 
     fn vec3(&mut self, field: &'static str) -> Result<[f64; 3], WireError> {

@@ -4,13 +4,15 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::panic::{AssertUnwindSafe, catch_unwind};
+use teleswarm_proto::energy::{Direction, LinkTally, Tally};
 use teleswarm_proto::wire::{
-    decode_envelope, decode_envelope_zbytes, decode_observation, decode_observation_zbytes, encode_envelope,
-    encode_envelope_zbytes, encode_observation, encode_observation_zbytes, envelope_encoded_len,
+    ENERGY_FIXED_LEN, decode_envelope, decode_envelope_zbytes, decode_observation, decode_observation_zbytes,
+    encode_envelope, encode_envelope_zbytes, encode_observation, encode_observation_zbytes, envelope_encoded_len,
     observation_encoded_len,
 };
 use teleswarm_proto::{
-    Body, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime, UavState, WireError,
+    Body, EnergyLedger, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime,
+    UavState, WireError,
 };
 use zenoh::bytes::ZBytes;
 
@@ -69,6 +71,21 @@ fn sample_envelopes() -> Vec<Envelope> {
     out
 }
 
+/// A ledger with links to every kind of peer, both directions, and awkward joules.
+fn sample_ledger(i: usize) -> EnergyLedger {
+    let t = |k: usize| Tally { messages: k as u64, bits: u64::MAX - k as u64, joules: EXTREME_F64[(i + k) % 12].abs() };
+    let links = [
+        (PeerId::Operator, Direction::Tx),
+        (PeerId::Operator, Direction::Rx),
+        (PeerId::Uav(2), Direction::Rx),
+        (PeerId::Uav(u16::MAX), Direction::Tx),
+        (PeerId::Netem, Direction::Rx),
+    ];
+    let links =
+        links.iter().take(i % 6).enumerate().map(|(k, &(peer, direction))| LinkTally { peer, direction, tally: t(k) });
+    EnergyLedger::from_parts(t(7), t(8), i as u64, u64::MAX, links)
+}
+
 fn sample_observations() -> Vec<Observation> {
     let mut out = vec![
         Observation::Uav {
@@ -76,17 +93,20 @@ fn sample_observations() -> Vec<Observation> {
             position_m: [0.0, 0.0, 10.0],
             velocity_m_s: [0.5, 0.0, 0.0],
             commanded_velocity_m_s: Some([0.5, 0.0, 0.0]),
+            energy: EnergyLedger::default(),
         },
         Observation::Uav {
             id: 3,
             position_m: [-2.0, 1.0, 10.0],
             velocity_m_s: [0.4, 0.1, 0.0],
             commanded_velocity_m_s: None,
+            energy: EnergyLedger::default(),
         },
         Observation::Operator {
             stylus_position_m: [0.01, 0.0, -0.01],
             feedback_force_n: [-0.3, 0.0, 0.0],
             hand_force_n: [0.5, 0.1, 0.0],
+            energy: EnergyLedger::default(),
         },
     ];
     for i in 0..6 {
@@ -95,11 +115,13 @@ fn sample_observations() -> Vec<Observation> {
             position_m: extreme_vec3(i),
             velocity_m_s: extreme_vec3(i + 4),
             commanded_velocity_m_s: (i % 2 == 0).then(|| extreme_vec3(i + 8)),
+            energy: sample_ledger(i),
         });
         out.push(Observation::Operator {
             stylus_position_m: extreme_vec3(i),
             feedback_force_n: extreme_vec3(i + 4),
             hand_force_n: extreme_vec3(i + 8),
+            energy: sample_ledger(i + 3),
         });
     }
     out
@@ -119,17 +141,18 @@ fn body_floats(b: &Body) -> Vec<f64> {
 }
 
 fn observation_bits(o: &Observation) -> String {
-    let floats: Vec<u64> = match o {
+    let mut floats: Vec<f64> = match o {
         Observation::Uav { position_m, velocity_m_s, commanded_velocity_m_s, .. } => {
             [*position_m, *velocity_m_s, commanded_velocity_m_s.unwrap_or([0.0; 3])].concat()
         }
-        Observation::Operator { stylus_position_m, feedback_force_n, hand_force_n } => {
+        Observation::Operator { stylus_position_m, feedback_force_n, hand_force_n, .. } => {
             [*stylus_position_m, *feedback_force_n, *hand_force_n].concat()
         }
-    }
-    .iter()
-    .map(|x| x.to_bits())
-    .collect();
+    };
+    let e = o.energy();
+    floats.extend([e.tx.joules, e.rx.joules]);
+    floats.extend(e.links().map(|l| l.tally.joules));
+    let floats: Vec<u64> = floats.iter().map(|x| x.to_bits()).collect();
     format!("{o:?} {floats:?}")
 }
 
@@ -237,20 +260,64 @@ fn observation_layout_is_the_documented_one() {
         position_m: [1.0, 0.0, 0.0],
         velocity_m_s: [0.0, 0.0, -0.5],
         commanded_velocity_m_s: None,
+        energy: EnergyLedger::default(),
     };
     let mut expected = vec![0x01, 0x01, 0x02, 0x00];
     for x in [1.0f64, 0.0, 0.0, 0.0, 0.0, -0.5] {
         expected.extend_from_slice(&x.to_le_bytes());
     }
     expected.push(0x00);
+    expected.extend_from_slice(&[0; ENERGY_FIXED_LEN]); // an empty ledger: every count 0, no links
     assert_eq!(encode_observation(&o), expected);
 
-    let o = Observation::Operator { stylus_position_m: [0.5; 3], feedback_force_n: [1.0; 3], hand_force_n: [2.0; 3] };
+    let o = Observation::Operator {
+        stylus_position_m: [0.5; 3],
+        feedback_force_n: [1.0; 3],
+        hand_force_n: [2.0; 3],
+        energy: EnergyLedger::default(),
+    };
     let mut expected = vec![0x01, 0x00];
     for x in [0.5f64, 0.5, 0.5, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0] {
         expected.extend_from_slice(&x.to_le_bytes());
     }
+    expected.extend_from_slice(&[0; ENERGY_FIXED_LEN]);
     assert_eq!(encode_observation(&o), expected);
+}
+
+#[test]
+fn energy_block_layout_is_the_documented_one() {
+    // The operator sent 3 messages of 400 bits to uav1 and received 2 from it.
+    let tx = Tally { messages: 3, bits: 1200, joules: 6.0e-5 };
+    let rx = Tally { messages: 2, bits: 800, joules: 4.0e-5 };
+    let links = [
+        LinkTally { peer: PeerId::Uav(1), direction: Direction::Tx, tally: tx },
+        LinkTally { peer: PeerId::Uav(1), direction: Direction::Rx, tally: rx },
+    ];
+    let energy = EnergyLedger::from_parts(tx, rx, 3, 1, links);
+    let o = Observation::Operator {
+        stylus_position_m: [0.0; 3],
+        feedback_force_n: [0.0; 3],
+        hand_force_n: [0.0; 3],
+        energy,
+    };
+    let bytes = encode_observation(&o);
+    let mut expected = Vec::new();
+    let tally = |v: &mut Vec<u8>, t: &Tally| {
+        v.extend_from_slice(&t.messages.to_le_bytes());
+        v.extend_from_slice(&t.bits.to_le_bytes());
+        v.extend_from_slice(&t.joules.to_le_bytes());
+    };
+    tally(&mut expected, &tx);
+    tally(&mut expected, &rx);
+    expected.extend_from_slice(&3u64.to_le_bytes()); // transmissions
+    expected.extend_from_slice(&1u64.to_le_bytes()); // unknown_distance
+    expected.extend_from_slice(&2u16.to_le_bytes()); // link count
+    for (direction, t) in [(0u8, &tx), (1, &rx)] {
+        expected.extend_from_slice(&[0x01, 0x01, 0x00, direction]); // peer tag uav, id 1, direction
+        tally(&mut expected, t);
+    }
+    assert_eq!(&bytes[2 + 72..], expected.as_slice());
+    assert_eq!(bytes.len(), 2 + 72 + 66 + 2 * 28);
 }
 
 /// What a Python reader does with `zenoh.ext.z_deserialize(tuple[...], payload)`: the layout is
@@ -296,12 +363,23 @@ fn rejects_truncated_messages_naming_the_field() {
         position_m: [0.0; 3],
         velocity_m_s: [0.0; 3],
         commanded_velocity_m_s: Some([1.0; 3]),
+        energy: EnergyLedger::default(),
     };
     let bytes = encode_observation(&o);
     assert_eq!(
-        decode_observation(&bytes[..bytes.len() - 1]),
+        decode_observation(&bytes[..bytes.len() - ENERGY_FIXED_LEN - 1]),
         Err(WireError::Truncated { field: "Uav.commanded_velocity_m_s" })
     );
+    assert_eq!(decode_observation(&bytes[..bytes.len() - 1]), Err(WireError::Truncated { field: "energy.link_count" }));
+    let o = Observation::Uav {
+        id: 1,
+        position_m: [0.0; 3],
+        velocity_m_s: [0.0; 3],
+        commanded_velocity_m_s: Some([1.0; 3]),
+        energy: sample_ledger(3),
+    };
+    let bytes = encode_observation(&o);
+    assert_eq!(decode_observation(&bytes[..bytes.len() - 1]), Err(WireError::Truncated { field: "energy.link" }));
 }
 
 #[test]
@@ -312,7 +390,13 @@ fn rejects_trailing_bytes() {
     bytes.extend_from_slice(&[0xff; 9]);
     assert_eq!(decode_envelope(&bytes), Err(WireError::TrailingBytes { count: 10 }));
     // An observation without a commanded velocity followed by one's worth of bytes.
-    let o = Observation::Uav { id: 1, position_m: [0.0; 3], velocity_m_s: [0.0; 3], commanded_velocity_m_s: None };
+    let o = Observation::Uav {
+        id: 1,
+        position_m: [0.0; 3],
+        velocity_m_s: [0.0; 3],
+        commanded_velocity_m_s: None,
+        energy: EnergyLedger::default(),
+    };
     let mut bytes = encode_observation(&o);
     bytes.extend_from_slice(&[0; 24]);
     assert_eq!(decode_observation(&bytes), Err(WireError::TrailingBytes { count: 24 }));
@@ -327,13 +411,47 @@ fn rejects_unknown_tags_saying_which() {
     bytes[28] = 0xee;
     assert_eq!(decode_envelope(&bytes), Err(WireError::UnknownTag { what: "body", tag: 0xee }));
     assert_eq!(decode_observation(&[1, 2]), Err(WireError::UnknownTag { what: "observation", tag: 2 }));
-    let o = Observation::Uav { id: 1, position_m: [0.0; 3], velocity_m_s: [0.0; 3], commanded_velocity_m_s: None };
+    let o = Observation::Uav {
+        id: 1,
+        position_m: [0.0; 3],
+        velocity_m_s: [0.0; 3],
+        commanded_velocity_m_s: None,
+        energy: EnergyLedger::default(),
+    };
     let mut bytes = encode_observation(&o);
-    *bytes.last_mut().unwrap() = 2;
+    bytes[52] = 2;
     assert_eq!(
         decode_observation(&bytes),
         Err(WireError::UnknownTag { what: "commanded_velocity_m_s presence", tag: 2 })
     );
+    // The direction byte of the first energy link.
+    let o = Observation::Uav {
+        id: 1,
+        position_m: [0.0; 3],
+        velocity_m_s: [0.0; 3],
+        commanded_velocity_m_s: None,
+        energy: sample_ledger(1),
+    };
+    let mut bytes = encode_observation(&o);
+    bytes[53 + ENERGY_FIXED_LEN + 3] = 2;
+    assert_eq!(decode_observation(&bytes), Err(WireError::UnknownTag { what: "energy link direction", tag: 2 }));
+}
+
+#[test]
+fn rejects_energy_links_out_of_order() {
+    let o = Observation::Uav {
+        id: 1,
+        position_m: [0.0; 3],
+        velocity_m_s: [0.0; 3],
+        commanded_velocity_m_s: None,
+        energy: sample_ledger(2),
+    };
+    let mut bytes = encode_observation(&o);
+    // Swap the two links (operator tx, operator rx): the same ledger, a second encoding.
+    let first = 53 + ENERGY_FIXED_LEN;
+    let (a, b) = bytes[first..].split_at_mut(28);
+    a.swap_with_slice(&mut b[..28]);
+    assert_eq!(decode_observation(&bytes), Err(WireError::Unordered { field: "energy.links" }));
 }
 
 #[test]
@@ -376,13 +494,23 @@ fn rejects_non_finite_floats_naming_the_field() {
             decode_envelope(&encode_envelope(&e)),
             Err(WireError::NonFinite { field: "UavState.reference_velocity_m_s", component: 1 })
         );
-        let o = Observation::Operator { stylus_position_m: [0.0; 3], feedback_force_n: v, hand_force_n: [0.0; 3] };
+        let o = Observation::Operator {
+            stylus_position_m: [0.0; 3],
+            feedback_force_n: v,
+            hand_force_n: [0.0; 3],
+            energy: EnergyLedger::default(),
+        };
         assert_eq!(
             decode_observation(&encode_observation(&o)),
             Err(WireError::NonFinite { field: "Operator.feedback_force_n", component: 1 })
         );
-        let o =
-            Observation::Uav { id: 4, position_m: [0.0; 3], velocity_m_s: [0.0; 3], commanded_velocity_m_s: Some(v) };
+        let o = Observation::Uav {
+            id: 4,
+            position_m: [0.0; 3],
+            velocity_m_s: [0.0; 3],
+            commanded_velocity_m_s: Some(v),
+            energy: EnergyLedger::default(),
+        };
         assert_eq!(
             decode_observation(&encode_observation(&o)),
             Err(WireError::NonFinite { field: "Uav.commanded_velocity_m_s", component: 1 })

@@ -83,6 +83,33 @@ def decode_envelope(b):
     return env
 
 
+ENERGY = struct.Struct("<QQdQQdQQH")  # tx msgs, bits, J; rx msgs, bits, J; transmissions, unknown, links
+ENERGY_LINK = struct.Struct("<BHBQQd")  # peer tag, peer id, direction, messages, bits, joules
+
+
+def decode_energy(obs, off):
+    """docs/wire.md, the energy block at `off`: totals, then link_count links. Returns (dict, end)."""
+    tx_m, tx_b, tx_j, rx_m, rx_b, rx_j, transmissions, unknown, count = ENERGY.unpack_from(obs, off)
+    for name, j in (("tx_joules", tx_j), ("rx_joules", rx_j)):
+        if not math.isfinite(j):
+            raise DecodeError(f"non-finite energy {name}: {j}")
+    energy = dict(tx_messages=tx_m, tx_bits=tx_b, tx_joules=tx_j, rx_messages=rx_m, rx_bits=rx_b, rx_joules=rx_j,
+                  transmissions=transmissions, unknown_distance=unknown, links={})
+    off += ENERGY.size
+    last = None
+    for _ in range(count):
+        tag, pid, direction, messages, bits, joules = ENERGY_LINK.unpack_from(obs, off)
+        off += ENERGY_LINK.size
+        if direction not in (0, 1):
+            raise DecodeError(f"energy link direction byte {direction}")
+        if last is not None and (tag, pid, direction) <= last:
+            raise DecodeError("energy links out of order")
+        last = (tag, pid, direction)
+        key = f"{'tx' if direction == 0 else 'rx'}:{peer_name(tag, pid)}"
+        energy["links"][key] = dict(messages=messages, bits=bits, joules=joules)
+    return energy, off
+
+
 def decode_obs_sample(b):
     """docs/wire.md, "Observation sample": the observation, then t_ns u64 LE as the last 8 bytes."""
     if len(b) < 1 or b[0] != VERSION:
@@ -94,28 +121,28 @@ def decode_obs_sample(b):
     out = dict(t_ns=t_ns)
     if kind == 1:
         if len(obs) < 53:
-            raise DecodeError(f"uav observation of {len(obs)} bytes, expected 53 or 77")
+            raise DecodeError(f"uav observation of {len(obs)} bytes, at least 53 + 66 expected")
         (out["id"],) = struct.unpack_from("<H", obs, 2)
         out["position_m"] = vec3(obs, 4, "position_m")
         out["velocity_m_s"] = vec3(obs, 28, "velocity_m_s")
         has_commanded = obs[52]
         if has_commanded not in (0, 1):
             raise DecodeError(f"has_commanded byte {has_commanded}")
-        size = 77 if has_commanded else 53
-        if len(obs) != size:
-            raise DecodeError(f"uav observation of {len(obs)} bytes, expected {size}")
+        off = 77 if has_commanded else 53
         if has_commanded:
             out["commanded_velocity_m_s"] = vec3(obs, 53, "commanded_velocity_m_s")
         out["peer"] = peer_name(1, out["id"])
     elif kind == 0:
-        if len(obs) != 74:
-            raise DecodeError(f"operator observation of {len(obs)} bytes, expected 74")
         out["stylus_position_m"] = vec3(obs, 2, "stylus_position_m")
         out["feedback_force_n"] = vec3(obs, 26, "feedback_force_n")
         out["hand_force_n"] = vec3(obs, 50, "hand_force_n")
         out["peer"] = "operator"
+        off = 74
     else:
         raise DecodeError(f"unknown observation kind {kind}")
+    out["energy"], size = decode_energy(obs, off)
+    if len(obs) != size:
+        raise DecodeError(f"{out['peer']} observation of {len(obs)} bytes, expected {size}")
     return out
 
 
@@ -254,7 +281,7 @@ def main():
             error(key, f"{type(e).__name__}: {e}")
 
     def pos(o):
-        return {"t_ns": o["t_ns"], "position_m": o.get("position_m", o.get("stylus_position_m"))}
+        return {"t_ns": o["t_ns"], "position_m": o.get("position_m", o.get("stylus_position_m")), "energy": o["energy"]}
 
     report = {
         "ended_by": why,
