@@ -22,6 +22,8 @@ fn zenoh_virtual_time_gives_the_in_process_traces_bit_for_bit() {
     assert_eq!(inproc.min_obstacle_clearance_m, zenoh.min_obstacle_clearance_m);
     assert_eq!(inproc.leader_velocity_tracking_corr, zenoh.leader_velocity_tracking_corr);
     assert_eq!(inproc.links, zenoh.links, "netem's counters equal the in-process relay's");
+    assert_eq!(inproc.energy, zenoh.energy, "the radio ledgers on the obs stream equal the in-memory ones");
+    assert!(zenoh.energy.total_j > 0.0 && zenoh.energy.peers.len() == 6);
     assert!(dir.join("logs/netem.log").exists());
 }
 

@@ -1,0 +1,81 @@
+//! The radio ledgers of a short default run: reproducible, and consistent with what netem carried.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use teleswarm::InProcessDriver;
+use teleswarm::driver::inproc::RunResult;
+use teleswarm_config::{DEFAULT_SCENARIO_TOML, load_str_with};
+use teleswarm_proto::energy::Direction;
+use teleswarm_proto::{EnergyLedger, PeerId};
+
+fn run(extra: &[&str]) -> RunResult {
+    let mut overrides = vec!["duration_s=3".to_string(), "metrics.final_hover_s=1".to_string()];
+    overrides.extend(extra.iter().map(|s| s.to_string()));
+    let s = load_str_with(DEFAULT_SCENARIO_TOML, "paper", Path::new("."), &overrides).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    InProcessDriver::new(&s).unwrap().run(tmp.path(), |_| {}).unwrap()
+}
+
+fn ledgers(r: &RunResult) -> &BTreeMap<PeerId, EnergyLedger> {
+    r.metrics.energy()
+}
+
+#[test]
+fn a_short_run_has_the_same_ledgers_twice_and_rx_is_exactly_what_netem_delivered() {
+    let (a, b) = (run(&[]), run(&[]));
+    assert_eq!(ledgers(&a), ledgers(&b), "the ledger is part of the deterministic state");
+    assert_eq!(ledgers(&a).len(), 6, "the operator and five UAVs");
+    let bits = 400; // paper.toml: radio.message_bits
+    let mut delivered_bits = 0;
+    for (src, dst, st) in &a.link_stats {
+        let rx = ledgers(&a)[dst].link(*src, Direction::Rx);
+        assert_eq!((rx.messages, rx.bits), (st.delivered, st.delivered * bits), "{src}->{dst} at {dst}");
+        let tx = ledgers(&a)[src].link(*dst, Direction::Tx);
+        assert_eq!((tx.messages, tx.bits), (st.sent, st.sent * bits), "{src}->{dst} at {src}");
+        assert!(tx.bits >= rx.bits);
+        delivered_bits += st.delivered * bits;
+    }
+    let rx_bits: u64 = ledgers(&a).values().map(|l| l.rx.bits).sum();
+    assert_eq!(rx_bits, delivered_bits);
+    assert!(rx_bits > 0);
+    for l in ledgers(&a).values() {
+        let link_sum: u64 = l.links().filter(|e| e.direction == Direction::Rx).map(|e| e.tally.bits).sum();
+        assert_eq!(link_sum, l.rx.bits);
+        // Nothing but E_rx: l E_elec per bit.
+        assert!((l.rx.joules - l.rx.bits as f64 * 50e-9).abs() <= 1e-9 * l.rx.joules);
+        assert!(l.tx.joules > l.tx.bits as f64 * 50e-9, "E_tx adds the amplifier term");
+    }
+}
+
+#[test]
+fn with_loss_the_senders_pay_for_messages_nobody_receives() {
+    let r = run(&["network.uav_to_uav.loss={ model = \"bernoulli\", p = 0.3 }"]);
+    let mut lost = 0;
+    for (src, dst, st) in &r.link_stats {
+        let tx = ledgers(&r)[src].link(*dst, Direction::Tx);
+        let rx = ledgers(&r)[dst].link(*src, Direction::Rx);
+        assert!(tx.bits >= rx.bits, "{src}->{dst}");
+        assert_eq!(rx.messages, st.delivered, "{src}->{dst}");
+        lost += st.lost;
+    }
+    assert!(lost > 0);
+    let tx: u64 = ledgers(&r).values().map(|l| l.tx.bits).sum();
+    let rx: u64 = ledgers(&r).values().map(|l| l.rx.bits).sum();
+    assert!(tx > rx, "tx {tx} bits, rx {rx} bits");
+}
+
+#[test]
+fn without_a_configured_length_a_message_costs_its_encoded_size() {
+    // paper.toml sets message_bits = 400; a scenario without it uses the real size (docs/wire.md).
+    let text = DEFAULT_SCENARIO_TOML.replacen("message_bits = 400\n", "", 1);
+    let overrides = ["duration_s=1".to_string(), "metrics.final_hover_s=1".to_string()];
+    let s = load_str_with(&text, "paper", Path::new("."), &overrides).unwrap();
+    assert_eq!(s.radio.message_bits, None);
+    let tmp = tempfile::tempdir().unwrap();
+    let r = InProcessDriver::new(&s).unwrap().run(tmp.path(), |_| {}).unwrap();
+    for (src, dst, st) in &r.link_stats {
+        // A UAV state is 29 + 74 bytes, a command or a feedback 29 + 24.
+        let size = if matches!((src, dst), (PeerId::Uav(_), PeerId::Uav(_))) { 103 } else { 53 };
+        assert_eq!(ledgers(&r)[dst].link(*src, Direction::Rx).bits, st.delivered * 8 * size, "{src}->{dst}");
+    }
+}
