@@ -257,6 +257,68 @@ fn greedy_matches_brute_force_for_every_n_up_to_7() {
     }
 }
 
+/// The minimum weight over every rigid k-edge subset by brute force, `None` when no subset is rigid.
+fn brute_force_min_weight(q: &[(u16, V)]) -> Option<f64> {
+    let n = q.len();
+    let k = required_rank(n);
+    let ids: Vec<u16> = q.iter().map(|u| u.0).collect();
+    let all: Vec<(u16, u16)> =
+        (0..n).flat_map(|a| (a + 1..n).map(move |b| (a, b))).map(|(a, b)| (ids[a], ids[b])).collect();
+    let w: Vec<f64> = all.iter().map(|&(a, b)| (position(q, a) - position(q, b)).norm()).collect();
+    let mut best: Option<f64> = None;
+    for_each_subset(all.len(), k, |s| {
+        let weight: f64 = s.iter().map(|&e| w[e]).sum();
+        if best.is_some_and(|b| b <= weight - 1e-9) {
+            return;
+        }
+        let edges: Vec<(u16, u16)> = s.iter().map(|&e| all[e]).collect();
+        if dense_rank(q, &edges) == k {
+            best = Some(best.map_or(weight, |b: f64| b.min(weight)));
+        }
+    });
+    best
+}
+
+/// Special positions: points of a 3 x 3 x 2 integer grid, so that many edge lengths tie, four or more
+/// points are often coplanar and some configurations are flat. Where the greedy finds a graph, no
+/// rigid graph is lighter (ties make the minimiser non-unique, so only the weight is compared); where
+/// it reports a degenerate configuration, brute force finds no rigid subset either.
+#[test]
+fn greedy_matches_brute_force_on_special_positions_with_ties_and_flat_subsets() {
+    let grid: Vec<[f64; 3]> = (0..18).map(|k| [(k % 3) as f64, ((k / 3) % 3) as f64, (k / 9) as f64]).collect();
+    let (mut rigid, mut degenerate) = (0, 0);
+    for n in 4..=6usize {
+        for seed in 0..20u64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(7000 + 100 * n as u64 + seed);
+            let mut picked: Vec<usize> = Vec::new();
+            while picked.len() < n {
+                let k = rng.random_range(0..grid.len());
+                if !picked.contains(&k) {
+                    picked.push(k);
+                }
+            }
+            let q = uavs(&picked.iter().map(|&k| grid[k]).collect::<Vec<_>>());
+            let brute = brute_force_min_weight(&q);
+            match (min_weight_rigid_graph(&q, all_usable), brute) {
+                (Ok(g), Some(best)) => {
+                    rigid += 1;
+                    assert_eq!(dense_rank(&q, &pairs(&g)), required_rank(n), "n {n} seed {seed}");
+                    assert!(
+                        (g.total_weight - best).abs() < 1e-9,
+                        "n {n} seed {seed}: greedy {} brute {best}",
+                        g.total_weight
+                    );
+                    check_orientation(&g, &orient(&g, 1).unwrap(), 1);
+                }
+                (Err(TopologyError::Degenerate(_)), None) => degenerate += 1,
+                (got, brute) => panic!("n {n} seed {seed} {picked:?}: greedy {got:?}, brute force {brute:?}"),
+            }
+        }
+    }
+    // Both kinds occurred, so the test exercised both branches.
+    assert!(rigid > 10 && degenerate > 0, "rigid {rigid}, degenerate {degenerate}");
+}
+
 #[test]
 fn incremental_rank_agrees_with_svd_on_random_edge_sets() {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
