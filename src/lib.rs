@@ -7,5 +7,6 @@ pub mod metrics;
 pub mod run;
 pub mod run_dir;
 pub mod summary;
+pub mod topology_cmd;
 
 pub use driver::inproc::{InProcessDriver, RunResult};

@@ -8,6 +8,7 @@ use teleswarm::check;
 use teleswarm::driver::Transport;
 use teleswarm::run::{RunMode, run_scenario};
 use teleswarm::summary::Summary;
+use teleswarm::topology_cmd::{self, read_positions};
 use teleswarm_config::{DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, Scenario, load_file_with, load_str_with};
 use teleswarm_proto::driver::{ClockArg, PeerProcessArgs};
 
@@ -72,6 +73,21 @@ enum Command {
         #[command(flatten)]
         scenario: ScenarioArgs,
     },
+    /// The minimum-weight minimally rigid graph of some UAV positions and its persistent orientation.
+    ///
+    /// An arc `a hears b` (JSON: `{"from": a, "to": b}`) means a listens to b; a UAV's out-degree is
+    /// how many UAVs it hears. Exit status 1 when the configuration admits no rigid graph, 2 on bad input.
+    Topology {
+        /// CSV with the header `id,x,y,z`, or a JSON array of {"id", "x", "y", "z"} (metres).
+        positions: PathBuf,
+        /// Take the leader, the obstacles (line of sight) and `radio.range_m` from this scenario;
+        /// without it the smallest id leads and every edge is usable.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Print a JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn load(args: &ScenarioArgs, seed: Option<u64>) -> Result<(Scenario, String)> {
@@ -102,6 +118,7 @@ fn main() {
             print!("{}", outcome.text);
             outcome.exit_code
         }),
+        Command::Topology { positions, scenario, json } => topology(&positions, scenario.as_deref(), json),
     };
     match code {
         Ok(c) => std::process::exit(c),
@@ -110,6 +127,22 @@ fn main() {
             std::process::exit(2);
         }
     }
+}
+
+fn topology(positions: &Path, scenario: Option<&Path>, json: bool) -> Result<i32> {
+    let scenario = match scenario {
+        Some(path) => Some(load_file_with(path, &[]).map_err(|e| anyhow::anyhow!("{e}"))?),
+        None => None,
+    };
+    let uavs = read_positions(positions)?;
+    let outcome = topology_cmd::topology(&uavs, scenario.as_ref(), json)
+        .map_err(|e| anyhow::anyhow!("{}: {e:#}", positions.display()))?;
+    if outcome.exit_code == 0 {
+        print!("{}", outcome.text);
+    } else {
+        eprint!("error: {}: {}", positions.display(), outcome.text);
+    }
+    Ok(outcome.exit_code)
 }
 
 /// A peer process's exit: its one-line error on stderr (the supervisor shows its tail).
