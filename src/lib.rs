@@ -11,5 +11,6 @@ pub mod plan;
 pub mod run;
 pub mod run_dir;
 pub mod summary;
+pub mod topology_cmd;
 
 pub use driver::inproc::{InProcessDriver, RunResult};

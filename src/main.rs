@@ -9,6 +9,7 @@ use teleswarm::check;
 use teleswarm::driver::Transport;
 use teleswarm::run::{RunMode, run_scenario};
 use teleswarm::summary::Summary;
+use teleswarm::topology_cmd::{self, read_positions};
 use teleswarm_config::{DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, Scenario, load_file_with, load_str_with};
 use teleswarm_proto::PeerId;
 use teleswarm_proto::driver::{ClockArg, PeerProcessArgs};
@@ -125,6 +126,21 @@ enum Command {
         #[command(flatten)]
         scenario: ScenarioArgs,
     },
+    /// The minimum-weight minimally rigid graph of some UAV positions and its persistent orientation.
+    ///
+    /// An arc `a hears b` (JSON: `{"from": a, "to": b}`) means a listens to b; a UAV's out-degree is
+    /// how many UAVs it hears. Exit status 1 when the configuration admits no rigid graph, 2 on bad input.
+    Topology {
+        /// CSV with the header `id,x,y,z`, or a JSON array of {"id", "x", "y", "z"} (metres).
+        positions: PathBuf,
+        /// Take the leader, the obstacles (line of sight) and `radio.range_m` from this scenario;
+        /// without it the smallest id leads and every edge is usable.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Print a JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Subcommand)]
@@ -188,6 +204,7 @@ fn main() {
             print!("{}", outcome.text);
             outcome.exit_code
         }),
+        Command::Topology { positions, scenario, json } => topology(&positions, scenario.as_deref(), json),
     };
     match code {
         Ok(c) => std::process::exit(c),
@@ -279,6 +296,22 @@ fn launchers(specs: &[String]) -> Result<BTreeMap<PeerId, Vec<String>>> {
     Ok(out)
 }
 
+fn topology(positions: &Path, scenario: Option<&Path>, json: bool) -> Result<i32> {
+    let scenario = match scenario {
+        Some(path) => Some(load_file_with(path, &[]).map_err(|e| anyhow::anyhow!("{e}"))?),
+        None => None,
+    };
+    let uavs = read_positions(positions)?;
+    let outcome = topology_cmd::topology(&uavs, scenario.as_ref(), json)
+        .map_err(|e| anyhow::anyhow!("{}: {e:#}", positions.display()))?;
+    if outcome.exit_code == 0 {
+        print!("{}", outcome.text);
+    } else {
+        eprint!("error: {}: {}", positions.display(), outcome.text);
+    }
+    Ok(outcome.exit_code)
+}
+
 /// A peer process's exit: its one-line error on stderr (the supervisor shows its tail).
 fn peer_exit(r: std::result::Result<(), String>) -> Result<i32> {
     match r {
@@ -355,6 +388,10 @@ fn print_table(s: &Summary) {
         ("leader velocity tracking corr", format!("{:.4}", s.leader_velocity_tracking_corr)),
         ("max feedback force", format!("{:.3} N", s.max_feedback_force_n)),
         ("passed obstacles", s.passed_obstacles.to_string()),
+        (
+            "radio energy (tx + rx)",
+            format!("{:.6} J ({:.6} J tx + {:.6} J rx)", s.energy.total_j, s.energy.tx_j, s.energy.rx_j),
+        ),
         ("trace sha256", s.trace_sha256.clone()),
     ];
     for (k, v) in rows {

@@ -1,7 +1,8 @@
 //! The scenario file: the top-level schema.
 
 use crate::{
-    Airframe, AttitudeLoop, Formation, Gains, Negotiation, Network, Obstacles, OperatorConfig, StabilityParams,
+    Airframe, AttitudeLoop, Formation, Gains, Negotiation, Network, Obstacles, OperatorConfig, RadioConfig,
+    StabilityParams,
 };
 use serde::{Deserialize, Serialize};
 
@@ -31,6 +32,9 @@ pub struct Scenario {
     pub obstacles: Obstacles,
     pub operator: OperatorConfig,
     pub network: Network,
+    /// The radio model of the energy ledger.
+    #[serde(default)]
+    pub radio: RadioConfig,
     #[serde(default)]
     pub metrics: MetricsConfig,
 }
