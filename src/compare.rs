@@ -39,28 +39,45 @@ pub fn compare(
     Ok(runs)
 }
 
-/// The comparison as a Markdown table.
+/// The comparison as Markdown: the figures per topology, then the radio energy per peer (J, tx + rx).
 pub fn table(runs: &[ModeRun]) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "| topology | UAV links (mean) | UAV links (max) | formation rms error (m) | min inter-UAV (m) | min clearance (m) | all passed at (s) | tracking corr |"
+        "| topology | UAV links (mean) | UAV links (max) | radio energy, all peers (J) | formation rms error (m) | min inter-UAV (m) | min clearance (m) | all passed at (s) | tracking corr |"
     );
-    let _ = writeln!(t, "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |");
+    let _ = writeln!(t, "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |");
     for r in runs {
         let s = &r.summary;
         let _ = writeln!(
             t,
-            "| {} | {:.2} | {} | {:.4} | {:.3} | {} | {} | {:.4} |",
+            "| {} | {:.2} | {} | {:.3} | {:.4} | {:.3} | {} | {} | {:.4} |",
             r.mode.name(),
             s.uav_links_in_use.mean,
             s.uav_links_in_use.max,
+            s.energy.total_j,
             s.formation_rms_error_m,
             s.min_inter_uav_distance_m,
             s.min_obstacle_clearance_m.map_or("-".into(), |c| format!("{c:.3}")),
             s.all_passed_at_s.map_or("never".into(), |t| format!("{t:.2}")),
             s.leader_velocity_tracking_corr,
         );
+    }
+    let peers: Vec<&String> = runs.first().map(|r| r.summary.energy.peers.keys().collect()).unwrap_or_default();
+    let _ = writeln!(t);
+    let _ = write!(t, "| radio energy per peer (J, tx + rx) |");
+    for p in &peers {
+        let _ = write!(t, " {p} |");
+    }
+    let _ = writeln!(t);
+    let _ = writeln!(t, "| --- |{}", " ---: |".repeat(peers.len()));
+    for r in runs {
+        let _ = write!(t, "| {} |", r.mode.name());
+        for p in &peers {
+            let e = r.summary.energy.peers.get(*p);
+            let _ = write!(t, " {} |", e.map_or("-".into(), |e| format!("{:.3}", e.tx_j + e.rx_j)));
+        }
+        let _ = writeln!(t);
     }
     t
 }

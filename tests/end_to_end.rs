@@ -130,6 +130,7 @@ fn links_in_use_at_end(dir: &Path, n: u16) -> usize {
 #[test]
 fn every_topology_mode_meets_the_acceptance_figures_with_its_link_count() {
     let tmp = tempfile::tempdir().unwrap();
+    let mut energy = Vec::new();
     for (mode, links) in [("full", 20), ("min-weighted", 18), ("persistent", 9)] {
         let s = teleswarm_config::load_str_with(
             teleswarm_config::DEFAULT_SCENARIO_TOML,
@@ -146,6 +147,8 @@ fn every_topology_mode_meets_the_acceptance_figures_with_its_link_count() {
         assert!(a.leader_velocity_tracking_corr > 0.9, "{mode}: tracking {}", a.leader_velocity_tracking_corr);
         assert!(a.passed_obstacles, "{mode}: {:?}", a.final_positions_m);
         assert_eq!(links_in_use_at_end(&dir, 5), links, "{mode}: directed UAV links in use at the end");
+        assert_eq!(a.uav_links_in_use.at_end, links);
+        energy.push(a.energy.total_j);
         let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
         let epochs = events.lines().filter(|l| l.contains(",topology_epoch,")).count();
         if mode == "full" {
@@ -155,4 +158,6 @@ fn every_topology_mode_meets_the_acceptance_figures_with_its_link_count() {
             assert!(first.contains("epoch=1 reason=initial"), "{first}");
         }
     }
+    // Fewer links, less radio energy: persistent below both others (issue 4).
+    assert!(energy[2] < energy[1] && energy[2] < energy[0], "radio energy full/min-weighted/persistent: {energy:?}");
 }

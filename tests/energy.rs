@@ -68,7 +68,10 @@ fn with_loss_the_senders_pay_for_messages_nobody_receives() {
 fn without_a_configured_length_a_message_costs_its_encoded_size() {
     // paper.toml sets message_bits = 400; a scenario without it uses the real size (docs/wire.md).
     let text = DEFAULT_SCENARIO_TOML.replacen("message_bits = 400\n", "", 1);
-    let overrides = ["duration_s=1".to_string(), "metrics.final_hover_s=1".to_string()];
+    // `full`: only state, command and feedback messages, whose sizes are fixed (the negotiated
+    // topologies add prepare/vote/commit bodies of variable size on the UAV links).
+    let overrides =
+        ["duration_s=1".to_string(), "metrics.final_hover_s=1".to_string(), "formation.topology=full".to_string()];
     let s = load_str_with(&text, "paper", Path::new("."), &overrides).unwrap();
     assert_eq!(s.radio.message_bits, None);
     let tmp = tempfile::tempdir().unwrap();
