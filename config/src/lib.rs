@@ -9,6 +9,7 @@ mod airframe;
 mod delay_trace;
 mod endpoints;
 mod error;
+mod faults;
 mod formation;
 mod load;
 mod negotiation;
@@ -25,6 +26,7 @@ pub use airframe::{Airframe, AttitudeLoop};
 pub use delay_trace::{DelayTrace, load_delay_trace};
 pub use endpoints::PeerEndpoints;
 pub use error::ConfigError;
+pub use faults::Fault;
 pub use formation::{ControllerVariant, Formation, FormationLaw, Gains, StabilityParams, TopologyMode};
 pub use load::{
     DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, default_scenario, load_file, load_file_with, load_str, load_str_with,

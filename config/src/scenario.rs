@@ -37,6 +37,9 @@ pub struct Scenario {
     pub radio: RadioConfig,
     #[serde(default)]
     pub metrics: MetricsConfig,
+    /// Link events and process faults (config/src/faults.rs), in any order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<crate::Fault>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

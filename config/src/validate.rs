@@ -36,6 +36,9 @@ pub fn validate(s: &Scenario) -> Check {
     negotiation(s)?;
     crate::endpoints::validate(s)?;
     s.radio.validate()?;
+    let mut peers = vec!["operator".to_string()];
+    peers.extend(s.uav_ids().iter().map(|id| format!("uav{id}")));
+    crate::faults::validate(&s.faults, &peers, s.duration_s)?;
     let m = &s.metrics;
     if m.pass_axis.iter().all(|&x| x == 0.0) {
         return fail("metrics.pass_axis", "must be a non-zero direction");

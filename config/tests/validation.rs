@@ -232,3 +232,58 @@ fn radio_defaults_are_the_papers_and_bad_radio_values_are_named() {
     assert_eq!(s.radio.radio().unknown_distance_m, 30.0);
     assert!(s.to_toml().contains("range_m = 30.0"), "the resolved scenario keeps the range");
 }
+
+/// The default scenario with `faults` appended as `[[faults]]` tables.
+fn with_faults(faults: &str) -> Result<teleswarm_config::Scenario, String> {
+    let text = format!("{DEFAULT_SCENARIO_TOML}\n{faults}\n");
+    load_str(&text, "bad.toml", Path::new(".")).map_err(|e| e.to_string())
+}
+
+#[test]
+fn faults_parse_round_trip_and_describe_themselves() {
+    let s = with_faults(
+        "[[faults]]\nkind = \"kill\"\npeer = \"uav3\"\nat_s = 60.0\n\n\
+         [[faults]]\nkind = \"partition\"\nside_a = [\"operator\", \"uav1\", \"uav2\"]\nside_b = [\"uav3\", \"uav4\", \"uav5\"]\nat_s = 40.0\nuntil_s = 50.0\n\n\
+         [[faults]]\nkind = \"burst-loss\"\nfrom = \"uav1\"\np_good_to_bad = 0.05\np_bad_to_good = 0.5\nat_s = 10.0\n",
+    )
+    .unwrap();
+    assert_eq!(s.faults.len(), 3);
+    assert_eq!(s.faults[0].describe(), "kill uav3 at 60 s");
+    assert_eq!(s.faults[1].describe(), "partition operator,uav1,uav2 | uav3,uav4,uav5 40 s .. 50 s");
+    assert!(s.faults[1].active_at(40.0) && s.faults[1].active_at(49.99) && !s.faults[1].active_at(50.0));
+    assert_eq!(s.faults[2].describe(), "burst-loss uav1->* at 10 s");
+    let again = load_str(&s.to_toml(), "resolved.toml", Path::new(".")).unwrap();
+    assert_eq!(again.faults, s.faults, "faults survive the resolved scenario");
+}
+
+#[test]
+fn bad_faults_are_named() {
+    let cases: &[(&str, &[&str])] = &[
+        ("kind = \"explode\"\npeer = \"uav3\"\nat_s = 1.0", &["faults", "explode"]),
+        ("kind = \"kill\"\npeer = \"uav9\"\nat_s = 1.0", &["faults[0].peer", "uav9", "netem"]),
+        ("kind = \"kill\"\npeer = \"uav3\"\nat_s = 500.0", &["faults[0].at_s", "[0, duration_s"]),
+        ("kind = \"freeze\"\npeer = \"uav3\"\nat_s = 5.0\nuntil_s = 4.0", &["faults[0].until_s", "after at_s"]),
+        ("kind = \"link-down\"\nfrom = \"uav2\"\nto = \"uav2\"\nat_s = 5.0", &["faults[0]", "same peer"]),
+        ("kind = \"link-down\"\nfrom = \"netem\"\nto = \"uav2\"\nat_s = 5.0", &["faults[0].from", "not a peer"]),
+        (
+            "kind = \"partition\"\nside_a = [\"uav1\"]\nside_b = [\"uav1\", \"uav2\"]\nat_s = 5.0",
+            &["faults[0]", "uav1", "both sides"],
+        ),
+        ("kind = \"partition\"\nside_a = []\nside_b = [\"uav2\"]\nat_s = 5.0", &["faults[0].side_a", "at least one"]),
+        (
+            "kind = \"burst-loss\"\np_good_to_bad = 1.5\np_bad_to_good = 0.5\nat_s = 5.0",
+            &["faults[0].p_good_to_bad", "[0, 1]"],
+        ),
+        ("kind = \"delay-spike\"\nextra_s = -0.1\nat_s = 5.0", &["faults[0].extra_s", "> 0"]),
+        ("kind = \"kill\"\npeer = \"uav3\"\nat_s = 1.0\ncolour = \"red\"", &["faults", "colour"]),
+    ];
+    for (body, parts) in cases {
+        let msg = with_faults(&format!("[[faults]]\n{body}\n")).expect_err(body);
+        assert_mentions(&msg, parts);
+    }
+    let msg = with_faults(
+        "[[faults]]\nkind = \"kill\"\npeer = \"uav3\"\nat_s = 10.0\n\n[[faults]]\nkind = \"freeze\"\npeer = \"uav3\"\nat_s = 20.0\n",
+    )
+    .unwrap_err();
+    assert_mentions(&msg, &["faults[1].peer", "already killed"]);
+}
