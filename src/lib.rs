@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod check;
 pub mod compare;
+pub mod fault_report;
 pub mod driver;
 pub mod link_usage;
 pub mod metrics;

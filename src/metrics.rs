@@ -31,6 +31,21 @@ pub struct MetricsRecorder {
     events: Vec<PeerEvent>,
     /// Every peer's newest radio ledger (a ledger only grows: the newest is the run's account so far).
     energy: BTreeMap<PeerId, EnergyLedger>,
+    /// UAVs killed by a fault, with when: out of every figure from then on.
+    gone: Vec<Option<SimTime>>,
+    /// Per metrics sample: (time, formation error of the UAVs alive, their minimum clearance,
+    /// the radio energy of every peer so far). Per-fault figures are computed from it.
+    series: Vec<Sample>,
+}
+
+/// One metrics sample of the swarm as a whole.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample {
+    pub t: SimTime,
+    /// RMS over the pairs alive of |q_i - q_j| - |d_ij|, m.
+    pub formation_error_m: f64,
+    pub min_clearance_m: f64,
+    pub energy_j: f64,
 }
 
 impl MetricsRecorder {
@@ -66,8 +81,29 @@ impl MetricsRecorder {
             passed_at: vec![vec![None; n_obs]; n],
             events: Vec::new(),
             energy: BTreeMap::new(),
+            gone: vec![None; n],
+            series: Vec::new(),
             ids,
         })
+    }
+
+    /// `peer` was killed at `at`: its later observations are ignored, and the pairs it is in leave
+    /// the formation figures (the others keep their places in the template).
+    pub fn lose(&mut self, peer: PeerId, at: SimTime) {
+        if let PeerId::Uav(id) = peer
+            && let Some(i) = self.ids.iter().position(|&x| x == id)
+        {
+            self.gone[i].get_or_insert(at);
+        }
+    }
+
+    fn alive(&self, i: usize, now: SimTime) -> bool {
+        self.gone[i].is_none_or(|at| now < at)
+    }
+
+    /// The swarm-wide samples, in time order.
+    pub fn series(&self) -> &[Sample] {
+        &self.series
     }
 
     pub fn record(&mut self, now: SimTime, observations: impl Iterator<Item = Observation>) {
@@ -75,8 +111,11 @@ impl MetricsRecorder {
             let peer = o.peer();
             match o {
                 Observation::Uav { id, position_m, velocity_m_s, commanded_velocity_m_s, energy } => {
-                    self.energy.insert(peer, energy);
                     let Some(i) = self.ids.iter().position(|&x| x == id) else { continue };
+                    if !self.alive(i, now) {
+                        continue;
+                    }
+                    self.energy.insert(peer, energy);
                     let p = Vector3::from(position_m);
                     self.positions[i] = p;
                     if let Some(c) = commanded_velocity_m_s {
@@ -104,14 +143,34 @@ impl MetricsRecorder {
                 }
             }
         }
+        let (mut sq, mut n) = (0.0, 0u32);
         for &(a, b, d) in &self.pairs {
+            if !(self.alive(a, now) && self.alive(b, now)) {
+                continue;
+            }
             let dist = (self.positions[a] - self.positions[b]).norm();
             self.min_pair = self.min_pair.min(dist);
+            sq += (dist - d).powi(2);
+            n += 1;
             if now >= self.hover_start {
                 self.sq_err_sum += (dist - d).powi(2);
                 self.sq_err_n += 1;
             }
         }
+        let clearance = if self.world.is_empty() {
+            f64::INFINITY
+        } else {
+            (0..self.ids.len())
+                .filter(|&i| self.alive(i, now))
+                .map(|i| self.world.clearance(&self.positions[i]))
+                .fold(f64::INFINITY, f64::min)
+        };
+        self.series.push(Sample {
+            t: now,
+            formation_error_m: (sq / n.max(1) as f64).sqrt(),
+            min_clearance_m: clearance,
+            energy_j: self.energy.values().map(|l| l.total_joules()).sum(),
+        });
     }
 
     pub fn take_events(&mut self) -> Vec<PeerEvent> {
@@ -154,7 +213,11 @@ impl MetricsRecorder {
 
     /// True when every UAV's final position lies beyond every obstacle along the pass axis.
     pub fn passed_obstacles(&self) -> bool {
-        self.positions.iter().all(|p| self.obstacle_extent.iter().all(|e| p.dot(&self.pass_axis) > *e))
+        self.positions
+            .iter()
+            .zip(&self.gone)
+            .filter(|(_, g)| g.is_none())
+            .all(|(p, _)| self.obstacle_extent.iter().all(|e| p.dot(&self.pass_axis) > *e))
     }
 
     pub fn final_positions(&self) -> impl Iterator<Item = (u16, Vector3<f64>)> + '_ {
@@ -168,6 +231,11 @@ impl MetricsRecorder {
 
     /// The time at which the last UAV got beyond the last obstacle, if all did.
     pub fn time_all_passed(&self) -> Option<SimTime> {
-        self.passed_at.iter().flatten().try_fold(SimTime::ZERO, |acc, t| t.map(|t| acc.max(t)))
+        self.passed_at
+            .iter()
+            .zip(&self.gone)
+            .filter(|(_, g)| g.is_none())
+            .flat_map(|(p, _)| p)
+            .try_fold(SimTime::ZERO, |acc, t| t.map(|t| acc.max(t)))
     }
 }

@@ -3,7 +3,7 @@
 use crate::InProcessDriver;
 use crate::driver::Transport;
 use crate::driver::zenoh::ZenohRun;
-use crate::run_dir::{StagedRunDir, trace_sha256};
+use crate::run_dir::StagedRunDir;
 use crate::summary::Summary;
 use anyhow::{Context, Result, bail};
 use std::collections::BTreeMap;
@@ -80,7 +80,8 @@ pub fn run_scenario(
     };
     let (transport, clock) = (mode.label_transport(), mode.label_clock());
     let wall = started.elapsed().as_secs_f64();
-    let hash = trace_sha256(&staged.trace_dir())?;
+    let killed: Vec<_> = result.killed.iter().map(|&(p, _)| p).collect();
+    let hash = crate::run_dir::trace_sha256_except(&staged.trace_dir(), &killed)?;
 
     let mut events = std::io::BufWriter::new(std::fs::File::create(staged.path().join("events.csv"))?);
     writeln!(events, "t_s,source,kind,detail")?;

@@ -58,9 +58,19 @@ impl Drop for StagedRunDir {
 /// SHA-256 over every `trace/*.csv` in file-name order: for each file its name, a NUL byte, then
 /// its bytes. Equal hashes mean bit-identical traces.
 pub fn trace_sha256(trace_dir: &Path) -> Result<String> {
+    trace_sha256_except(trace_dir, &[])
+}
+
+/// [`trace_sha256`] without the traces of `skip`: a killed peer's trace ends wherever its
+/// process was when the signal came (what was still buffered is lost), so it is not hashed.
+pub fn trace_sha256_except(trace_dir: &Path, skip: &[teleswarm_proto::PeerId]) -> Result<String> {
     let mut files: Vec<PathBuf> =
         std::fs::read_dir(trace_dir)?.map(|e| e.map(|e| e.path())).collect::<std::io::Result<_>>()?;
-    files.retain(|p| p.extension().is_some_and(|e| e == "csv"));
+    let skipped: Vec<String> = skip.iter().map(|p| format!("{p}.csv")).collect();
+    files.retain(|p| {
+        p.extension().is_some_and(|e| e == "csv")
+            && !skipped.iter().any(|s| p.file_name().is_some_and(|n| n.to_string_lossy() == *s))
+    });
     files.sort();
     let mut h = Sha256::new();
     for f in files {

@@ -39,6 +39,12 @@ pub struct Summary {
     pub links: BTreeMap<String, LinkStats>,
     /// The radio energy ledgers (first-order radio model, ERRATA eqs 48-49).
     pub energy: EnergySummary,
+    /// One entry per `[[faults]]` of the scenario (src/fault_report.rs); empty without faults.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<crate::fault_report::FaultReport>,
+    /// Peers killed by a fault: their traces are not in `trace_sha256`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub killed: Vec<String>,
     pub trace_sha256: String,
 }
 
@@ -145,8 +151,16 @@ impl Summary {
             all_passed_at_s: m.time_all_passed().map(|t| t.as_secs_f64()),
             final_positions_m: m.final_positions().map(|(id, p)| (format!("uav{id}"), [p.x, p.y, p.z])).collect(),
             uav_links_in_use,
-            links: r.link_stats.iter().map(|(a, b, st)| (format!("{a}->{b}"), st.clone())).collect(),
+            // The operator has a link to every UAV (for a hand-over); unused ones are left out.
+            links: r
+                .link_stats
+                .iter()
+                .filter(|(a, b, st)| st.sent > 0 || (matches!(a, PeerId::Uav(_)) && matches!(b, PeerId::Uav(_))))
+                .map(|(a, b, st)| (format!("{a}->{b}"), st.clone()))
+                .collect(),
             energy: EnergySummary::new(s, m.energy()),
+            faults: crate::fault_report::fault_reports(s, r),
+            killed: r.killed.iter().map(|(p, _)| p.to_string()).collect(),
             trace_sha256,
         }
     }

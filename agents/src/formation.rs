@@ -83,6 +83,11 @@ impl FormationController {
         self.is_leader
     }
 
+    /// After a hand-over the new leader tracks the operator's commands (the leader law of eq. 19).
+    pub fn set_leader(&mut self, leader: bool) {
+        self.is_leader = leader;
+    }
+
     pub fn control(&self, input: &ControlInput<'_>) -> ControlOutput {
         let g = &self.gains;
         let (q, v) = (input.position, input.velocity);

@@ -63,6 +63,30 @@ pub struct AgentPeer {
     /// reported, and to the operator's ground station (`radio.ground_station_m`).
     energy: EnergyMeter,
     ground_station: Vector3<f64>,
+    /// UAVs netem reported lost (their liveliness token is gone).
+    lost: BTreeSet<u16>,
+    /// Every UAV of the scenario: the next leader is the smallest id not lost.
+    uav_ids: Vec<u16>,
+    /// What a new coordinator needs after a hand-over.
+    mode: TopologyMode,
+    obstacles: teleswarm_config::Obstacles,
+    range_m: Option<f64>,
+    negotiation_cfg: teleswarm_config::Negotiation,
+    /// Failsafes: commands and neighbour samples older than these (by send time) are ignored.
+    command_timeout: SimTime,
+    neighbour_timeout: SimTime,
+    /// A new leader's offer to the operator, repeated every report period until accepted.
+    handover: Option<Handover>,
+    /// The silent sources of the last report (a newly silent one is an event).
+    silent_reported: Vec<u16>,
+}
+
+/// The new leader's side of the hand-over.
+#[derive(Clone, Copy, Debug)]
+struct Handover {
+    since: SimTime,
+    next_offer: SimTime,
+    accepted: bool,
 }
 
 impl AgentPeer {
@@ -87,7 +111,7 @@ impl AgentPeer {
         let coordinator = if negotiated && id == leader {
             let world = ObstacleWorld::new(&scenario.obstacles).map_err(|e| AgentError::Obstacles(e.to_string()))?;
             let planned: Vec<_> = scenario.uavs.iter().map(|u| (u.id, Vector3::from(u.initial_position_m))).collect();
-            Some(Coordinator::new(leader, scenario.formation.topology, world, None, n, &planned))
+            Some(Coordinator::new(leader, scenario.formation.topology, world, scenario.radio.range_m, n, &planned))
         } else {
             None
         };
@@ -119,7 +143,93 @@ impl AgentPeer {
             rejected: 0,
             energy: EnergyMeter::new(scenario.radio.radio()),
             ground_station: Vector3::from(scenario.radio.ground_station_m),
+            lost: BTreeSet::new(),
+            uav_ids: ids.clone(),
+            mode: scenario.formation.topology,
+            obstacles: scenario.obstacles.clone(),
+            range_m: scenario.radio.range_m,
+            negotiation_cfg: scenario.negotiation.clone(),
+            command_timeout: SimTime::from_secs_f64(scenario.failsafe.command_timeout_s),
+            neighbour_timeout: SimTime::from_secs_f64(scenario.failsafe.neighbour_timeout_s),
+            handover: None,
+            silent_reported: Vec::new(),
         })
+    }
+
+    /// The UAV this one takes as leader.
+    pub fn leader(&self) -> u16 {
+        self.leader
+    }
+
+    /// netem says `peer`'s liveliness token is gone. A lost neighbour stops steering at once; the
+    /// coordinator recomputes without it; a lost leader is replaced by the smallest id alive,
+    /// which takes the operator over (offer / accept) and the coordination.
+    fn on_peer_lost(&mut self, peer: PeerId, now: SimTime, out: &mut Vec<Outgoing>) {
+        let PeerId::Uav(j) = peer else {
+            if peer == PeerId::Operator {
+                self.events.push(PeerEvent { time: now, kind: "peer_lost".into(), detail: "peer=operator".into() });
+            }
+            return;
+        };
+        if j == self.id || !self.lost.insert(j) {
+            return;
+        }
+        self.events.push(PeerEvent { time: now, kind: "peer_lost".into(), detail: format!("peer=uav{j}") });
+        self.neighbours.remove(&j);
+        self.hears.retain(|&x| x != j);
+        self.listeners.retain(|&p| p != peer);
+        if let Some(c) = self.coordinator.as_mut() {
+            c.lose(j, now);
+        }
+        if j != self.leader {
+            return;
+        }
+        let Some(next) = self.uav_ids.iter().copied().find(|id| !self.lost.contains(id)) else { return };
+        self.leader = next;
+        if next == self.id {
+            self.take_lead(now);
+        } else if let Some(m) = &self.member {
+            // Report to the new coordinator now rather than at the next period: it decides soon.
+            let report = m.report(now, self.quad.position().into());
+            out.push(Outgoing { dst: PeerId::Uav(next), body: Body::TopologyReport(report) });
+        }
+    }
+
+    /// This UAV leads from now on: the leader law, the coordination (negotiated topologies), and
+    /// an offer to the operator.
+    fn take_lead(&mut self, now: SimTime) {
+        self.controller.set_leader(true);
+        self.command = None;
+        self.handover = Some(Handover { since: now, next_offer: now, accepted: false });
+        self.events.push(PeerEvent { time: now, kind: "handover_start".into(), detail: format!("leader=uav{}", self.id) });
+        if let Some(m) = &self.member {
+            let mut known: Vec<(u16, Vector3<f64>)> = self.neighbours.iter().map(|(&j, s)| (j, s.position)).collect();
+            known.push((self.id, self.quad.position()));
+            let cfg = &self.negotiation_cfg;
+            // Members report to the new leader as soon as they learn of the loss; the first
+            // decision waits for those reports (member timeout minus report period exceeds the
+            // members' delay bound, by validation).
+            let wait = SimTime::from_secs_f64((cfg.member_timeout_s - cfg.report_period_s).max(0.0));
+            let world = ObstacleWorld::new(&self.obstacles).expect("the obstacles were built once already");
+            self.coordinator = Some(Coordinator::take_over(
+                self.id,
+                self.mode,
+                world,
+                self.range_m,
+                cfg,
+                &known,
+                m.epoch().arcs.clone(),
+                &self.lost,
+                m.highest_epoch(),
+                now,
+                now + wait,
+            ));
+        }
+    }
+
+    /// Neighbour samples fresh enough to steer by (failsafe: a UAV without any hovers).
+    fn fresh(&self, now: SimTime, s: &NeighbourSample) -> bool {
+        now.saturating_sub(s.sent_at) <= self.neighbour_timeout
     }
 
     fn is_leader(&self) -> bool {
@@ -127,8 +237,10 @@ impl AgentPeer {
     }
 
     fn commanded_velocity(&self) -> Option<Vector3<f64>> {
-        // Eq. (14) as corrected: r_s = k_n q_m(t - T_m1).
-        self.command.map(|(_, q_m)| self.k_n * q_m)
+        // Eq. (14) as corrected: r_s = k_n q_m(t - T_m1). Failsafe: a command older than the
+        // timeout is no command, and the leader holds still.
+        let now = self.last_tick.unwrap_or(SimTime::ZERO);
+        self.command.filter(|(t, _)| now.saturating_sub(*t) <= self.command_timeout).map(|(_, q_m)| self.k_n * q_m)
     }
 
     /// Charges this step's radio traffic: `inbox` received, `sent` sent from the current position.
@@ -161,6 +273,18 @@ impl AgentPeer {
                         reference_velocity: Vector3::from(s.reference_velocity_m_s),
                     },
                 );
+            }
+            Body::PeerLost(l) if env.src == PeerId::Netem => self.on_peer_lost(l.peer, now, out),
+            Body::HandoverAccept(a) if env.src == PeerId::Operator && a.leader == self.id => {
+                if let Some(h) = self.handover.as_mut().filter(|h| !h.accepted) {
+                    h.accepted = true;
+                    let took = now - h.since;
+                    self.events.push(PeerEvent {
+                        time: now,
+                        kind: "handover".into(),
+                        detail: format!("leader=uav{} took_s={took}", self.id),
+                    });
+                }
             }
             Body::MasterCommand(c) if self.is_leader() => {
                 if self.command.is_some_and(|(t, _)| t >= env.sent_at) {
@@ -219,16 +343,26 @@ impl AgentPeer {
         }
         let member = self.member.as_mut().expect("checked above");
         if member.advance(now) {
-            self.hears = member.sources();
-            self.listeners = member.listeners().into_iter().map(PeerId::Uav).collect();
+            let lost = &self.lost;
+            self.hears = member.sources().into_iter().filter(|j| !lost.contains(j)).collect();
+            self.listeners =
+                member.listeners().into_iter().filter(|j| !lost.contains(j)).map(PeerId::Uav).collect();
             // Samples of UAVs no longer heard must not steer the controller.
             let hears = &self.hears;
             self.neighbours.retain(|j, _| hears.contains(j));
         }
         if now >= self.next_report {
             self.next_report = now + self.report_period;
+            let report = member.report(now, position.into());
+            for &j in report.silent.iter().filter(|j| !self.silent_reported.contains(j) && !self.lost.contains(j)) {
+                self.events.push(PeerEvent {
+                    time: now,
+                    kind: "link_silent".into(),
+                    detail: format!("listener=uav{} source=uav{j}", self.id),
+                });
+            }
+            self.silent_reported = report.silent.clone();
             if self.id != self.leader {
-                let report = member.report(now, position.into());
                 out.push(Outgoing { dst: PeerId::Uav(self.leader), body: Body::TopologyReport(report) });
             }
         }
@@ -259,8 +393,12 @@ impl Peer for AgentPeer {
             self.obstacle_force = self.field.force(&position);
             let commanded = self.commanded_velocity();
             // Only the current epoch's sources steer; samples of pending sources wait for the switch.
-            let heard: BTreeMap<u16, NeighbourSample> =
-                self.neighbours.iter().filter(|(j, _)| self.hears.contains(j)).map(|(&j, s)| (j, s.clone())).collect();
+            let heard: BTreeMap<u16, NeighbourSample> = self
+                .neighbours
+                .iter()
+                .filter(|(j, s)| self.hears.contains(j) && self.fresh(now, s))
+                .map(|(&j, s)| (j, s.clone()))
+                .collect();
             let output = self.controller.control(&ControlInput {
                 position,
                 velocity: self.quad.velocity(),
@@ -287,7 +425,15 @@ impl Peer for AgentPeer {
                 }
             }
         }
-        if self.is_leader() && self.feedback.fire(now) {
+        if let Some(h) = self.handover.as_mut().filter(|h| !h.accepted && now >= h.next_offer) {
+            h.next_offer = now + self.report_period;
+            out.push(Outgoing {
+                dst: PeerId::Operator,
+                body: Body::HandoverOffer(teleswarm_proto::Handover { leader: self.id }),
+            });
+        }
+        let feeding = self.handover.is_none_or(|h| h.accepted);
+        if self.is_leader() && feeding && self.feedback.fire(now) {
             out.push(Outgoing {
                 dst: PeerId::Operator,
                 body: Body::LeaderFeedback(LeaderFeedback { velocity_m_s: self.quad.velocity().into() }),

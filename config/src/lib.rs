@@ -9,6 +9,7 @@ mod airframe;
 mod delay_trace;
 mod endpoints;
 mod error;
+mod failsafe;
 mod faults;
 mod formation;
 mod load;
@@ -26,6 +27,7 @@ pub use airframe::{Airframe, AttitudeLoop};
 pub use delay_trace::{DelayTrace, load_delay_trace};
 pub use endpoints::PeerEndpoints;
 pub use error::ConfigError;
+pub use failsafe::Failsafe;
 pub use faults::Fault;
 pub use formation::{ControllerVariant, Formation, FormationLaw, Gains, StabilityParams, TopologyMode};
 pub use load::{

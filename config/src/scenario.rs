@@ -25,6 +25,8 @@ pub struct Scenario {
     pub formation: Formation,
     #[serde(default)]
     pub negotiation: Negotiation,
+    #[serde(default)]
+    pub failsafe: crate::Failsafe,
     pub gains: Gains,
     #[serde(default)]
     pub stability: StabilityParams,

@@ -34,6 +34,7 @@ pub fn validate(s: &Scenario) -> Check {
     operator(s)?;
     network(s)?;
     negotiation(s)?;
+    failsafe(s)?;
     crate::endpoints::validate(s)?;
     s.radio.validate()?;
     let mut peers = vec!["operator".to_string()];
@@ -282,6 +283,43 @@ fn network(s: &Scenario) -> Check {
             return fail(key, format!("`{}` -> `{}` is overridden twice", l.from, l.to));
         }
         link(&key, &LinkSpec { delay: l.delay.clone(), delay_bound_s: l.delay_bound_s, loss: l.loss.clone() })?;
+    }
+    Ok(())
+}
+
+/// The failsafe timeouts against the delay bounds they must not mistake for silence (every
+/// UAV may lead after a hand-over, so every operator -> UAV link counts).
+fn failsafe(s: &Scenario) -> Check {
+    use teleswarm_proto::PeerId;
+    let f = &s.failsafe;
+    positive("failsafe.command_timeout_s", f.command_timeout_s)?;
+    positive("failsafe.neighbour_timeout_s", f.neighbour_timeout_s)?;
+    let ids = s.uav_ids();
+    let command = ids.iter().map(|&i| s.link_spec(PeerId::Operator, PeerId::Uav(i)).delay_bound_s).fold(0.0, f64::max)
+        + 1.0 / s.time.command_rate_hz.max(1) as f64;
+    if f.command_timeout_s <= command {
+        return fail(
+            "failsafe.command_timeout_s",
+            format!(
+                "must be > {command:.3} s (the operator -> leader delay bound plus one command period; got {})",
+                f.command_timeout_s
+            ),
+        );
+    }
+    let neighbour = ids
+        .iter()
+        .flat_map(|&a| ids.iter().filter(move |&&b| b != a).map(move |&b| (a, b)))
+        .map(|(a, b)| s.link_spec(PeerId::Uav(a), PeerId::Uav(b)).delay_bound_s)
+        .fold(0.0, f64::max)
+        + 1.0 / s.time.control_rate_hz.max(1) as f64;
+    if f.neighbour_timeout_s <= neighbour {
+        return fail(
+            "failsafe.neighbour_timeout_s",
+            format!(
+                "must be > {neighbour:.3} s (the largest UAV link delay bound plus one control period; got {})",
+                f.neighbour_timeout_s
+            ),
+        );
     }
     Ok(())
 }

@@ -27,6 +27,32 @@ pub struct ConductorOptions {
     pub peer_timeout: Duration,
     /// Also wait for the recorder (`teleswarm run`) before the first tick.
     pub await_recorder: bool,
+    /// Process kills of the scenario, on the tick grid: at that tick the victim gets no more
+    /// ticks, netem drops everything from and to it, waits until its liveliness token is gone
+    /// (the supervisor kills it on seeing the tick), and tells the others one step later.
+    pub kills: Vec<(SimTime, PeerId)>,
+}
+
+impl ConductorOptions {
+    /// The scenario's kills of peers (not of netem itself), each on the first tick at or after
+    /// its time.
+    pub fn kills_of(scenario: &teleswarm_config::Scenario) -> Vec<(SimTime, PeerId)> {
+        let h = scenario.physics_step().as_nanos();
+        let mut kills: Vec<(SimTime, PeerId)> = scenario
+            .faults
+            .iter()
+            .filter_map(|f| match f {
+                teleswarm_config::Fault::Kill { peer, at_s } => {
+                    let peer: PeerId = peer.parse().ok()?;
+                    let at = SimTime::from_secs_f64(*at_s).as_nanos().div_ceil(h) * h;
+                    (peer != PeerId::Netem).then_some((SimTime::from_nanos(at), peer))
+                }
+                _ => None,
+            })
+            .collect();
+        kills.sort();
+        kills
+    }
 }
 
 #[derive(Clone, Debug, Default)]
@@ -174,8 +200,22 @@ pub async fn run_virtual(
     let mut per_dst: BTreeMap<PeerId, Vec<Envelope>> = peers.iter().map(|&p| (p, Vec::new())).collect();
     let mut sent: BTreeMap<PeerId, Vec<(PeerId, Envelope)>> = BTreeMap::new();
     let mut done: BTreeMap<PeerId, u32> = BTreeMap::new();
+    // Peers still in the run, and the killed whose token has not gone yet.
+    let mut active: Vec<PeerId> = peers.to_vec();
+    let mut dying: BTreeSet<PeerId> = BTreeSet::new();
+    let mut gone: BTreeSet<PeerId> = BTreeSet::new();
     for k in 0..=steps {
         let now = SimTime::from_nanos(k * h);
+        for &(_, victim) in opts.kills.iter().filter(|(at, _)| *at == now) {
+            if let Some(i) = active.iter().position(|&p| p == victim) {
+                active.remove(i);
+                per_dst.remove(&victim);
+                relay.lose_peer(victim, now, now + opts.step, run_id, peers);
+                if !gone.contains(&victim) {
+                    dying.insert(victim);
+                }
+            }
+        }
         due.clear();
         relay.deliver_due(now, &mut due);
         for (dst, env) in due.drain(..) {
@@ -193,12 +233,18 @@ pub async fn run_virtual(
         sent.clear();
         done.clear();
         let complete = |sent: &BTreeMap<PeerId, Vec<(PeerId, Envelope)>>, done: &BTreeMap<PeerId, u32>| {
-            peers.iter().all(|p| done.get(p).is_some_and(|&n| sent.get(p).map_or(0, Vec::len) == n as usize))
+            active.iter().all(|p| done.get(p).is_some_and(|&n| sent.get(p).map_or(0, Vec::len) == n as usize))
         };
-        while !complete(&sent, &done) {
+        while !complete(&sent, &done) || !dying.is_empty() {
             match tokio::time::timeout(opts.peer_timeout, w.events.recv()).await {
-                Ok(Some(Event::Tx { src, dst, env })) if env.sent_at == now && peers.contains(&src) => {
+                Ok(Some(Event::Tx { src, dst, env })) if env.sent_at == now && active.contains(&src) => {
                     sent.entry(src).or_default().push((dst, env));
+                }
+                // A killed peer's last words, sent before the signal landed: dropped, not counted.
+                Ok(Some(Event::Tx { src, .. })) if !active.contains(&src) && peers.contains(&src) => {}
+                Ok(Some(Event::Alive { peer, present: false })) if !active.contains(&peer) && peers.contains(&peer) => {
+                    dying.remove(&peer);
+                    gone.insert(peer);
                 }
                 Ok(Some(Event::Tx { .. })) | Ok(Some(Event::Rejected)) => report.rejected += 1,
                 Ok(Some(Event::Done { src, t, sent: n })) if t == now => {
@@ -208,17 +254,25 @@ pub async fn run_virtual(
                 Ok(Some(Event::Alive { peer, present: false })) if peers.contains(&peer) => {
                     return Err(DriverError::Protocol(format!("{peer} left the run at t = {now} s")));
                 }
+                Err(_) if !dying.is_empty() => {
+                    let names: Vec<String> = dying.iter().map(|p| p.to_string()).collect();
+                    return Err(DriverError::Timeout(format!(
+                        "{} should have been killed at t = {now} s (a scenario fault) but its liveliness token is \
+                         still there: faults are applied by the supervisor (`teleswarm run`)",
+                        names.join(", ")
+                    )));
+                }
                 Ok(Some(Event::Alive { .. })) => {}
                 Ok(None) => return Err(DriverError::Protocol("event channel closed".into())),
                 Err(_) => {
                     let late: Vec<String> =
-                        peers.iter().filter(|p| !done.contains_key(p)).map(|p| p.to_string()).collect();
+                        active.iter().filter(|p| !done.contains_key(p)).map(|p| p.to_string()).collect();
                     return Err(DriverError::Timeout(format!("no answer to tick {now} from {}", late.join(", "))));
                 }
             }
         }
         // Submit in a fixed order (peer, then sequence); the relay's fates do not depend on it anyway.
-        for p in peers {
+        for p in &active {
             if let Some(mut envs) = sent.remove(p) {
                 envs.sort_by_key(|(_, e)| e.seq);
                 for (dst, env) in envs {

@@ -37,6 +37,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
         end: scenario.end_time(),
         peer_timeout: args.timeout(),
         await_recorder: args.await_recorder,
+        kills: ConductorOptions::kills_of(&scenario),
     };
     let rt = runtime().map_err(|e| format!("cannot start the runtime: {e}"))?;
     let report = rt.block_on(async {

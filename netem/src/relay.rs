@@ -7,9 +7,9 @@
 use crate::delay::TraceCache;
 use crate::{Fate, LinkModel, LinkStats, NetemError};
 use std::cmp::{Ordering, Reverse};
-use std::collections::{BTreeMap, BinaryHeap};
+use std::collections::{BTreeMap, BTreeSet, BinaryHeap};
 use teleswarm_config::Scenario;
-use teleswarm_proto::{Envelope, PeerId, SimTime};
+use teleswarm_proto::{Body, Envelope, PROTOCOL_VERSION, PeerId, PeerLost, SimTime};
 
 /// What became of a submitted envelope.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -29,6 +29,12 @@ pub struct Relay {
     rejected: u64,
     /// Breaks ties between otherwise identical keys (a source reusing a sequence number).
     submissions: u64,
+    /// Peers whose liveliness token is gone: nothing is taken from them or delivered to them.
+    lost: BTreeSet<PeerId>,
+    /// Envelopes dropped because their source or destination was lost.
+    to_lost: u64,
+    /// Sequence of netem's own envelopes (the loss notices).
+    notices: u64,
 }
 
 /// (due ns, source order key, sequence, destination order key, submission index).
@@ -63,10 +69,13 @@ impl Relay {
     /// and every ordered pair of distinct UAVs, each with `scenario.link_spec(from, to)`.
     /// Every process is checked here (bounds, trace files), so a bad link fails before the run.
     pub fn new(scenario: &Scenario) -> Result<Self, NetemError> {
-        let leader = PeerId::Uav(scenario.formation.leader);
         let uavs: Vec<PeerId> = scenario.uav_ids().into_iter().map(PeerId::Uav).collect();
-        let mut pairs = vec![(PeerId::Operator, leader), (leader, PeerId::Operator)];
+        // The operator has a link to every UAV, not only to the first leader: after a hand-over
+        // it commands another one. Links that carry nothing cost nothing (each has its own
+        // random stream, so the extra links change no other link's draws).
+        let mut pairs = Vec::new();
         for &i in &uavs {
+            pairs.extend([(PeerId::Operator, i), (i, PeerId::Operator)]);
             pairs.extend(uavs.iter().filter(|&&j| j != i).map(|&j| (i, j)));
         }
         let mut traces = TraceCache::default();
@@ -77,13 +86,13 @@ impl Relay {
                     .map(|l| ((from, to), l))
             })
             .collect::<Result<_, _>>()?;
-        Ok(Relay { links, queue: BinaryHeap::new(), rejected: 0, submissions: 0 })
+        Ok(Relay { links, queue: BinaryHeap::new(), rejected: 0, submissions: 0, lost: BTreeSet::new(), to_lost: 0, notices: 0 })
     }
 
     /// A relay over the given links only (each keyed by its own endpoints).
     pub fn from_links(links: impl IntoIterator<Item = LinkModel>) -> Self {
         let links = links.into_iter().map(|l| ((l.from(), l.to()), l)).collect();
-        Relay { links, queue: BinaryHeap::new(), rejected: 0, submissions: 0 }
+        Relay { links, queue: BinaryHeap::new(), rejected: 0, submissions: 0, lost: BTreeSet::new(), to_lost: 0, notices: 0 }
     }
 
     pub fn is_link(&self, from: PeerId, to: PeerId) -> bool {
@@ -101,6 +110,10 @@ impl Relay {
 
     /// Decides the fate of `env` on the link `env.src -> dst` and queues it if it is delivered.
     pub fn submit(&mut self, dst: PeerId, env: Envelope) -> Submitted {
+        if self.lost.contains(&env.src) || self.lost.contains(&dst) {
+            self.to_lost += 1;
+            return Submitted::Rejected;
+        }
         let Some(link) = self.links.get_mut(&(env.src, dst)) else {
             self.rejected += 1;
             return Submitted::Rejected;
@@ -114,6 +127,43 @@ impl Relay {
                 Submitted::Queued { due }
             }
         }
+    }
+
+    /// `peer` is gone (its liveliness token disappeared): from now on nothing from or to it is
+    /// relayed, what is queued for it is dropped, and every other peer in `notify` gets a
+    /// [`Body::PeerLost`] from netem, due at `due` (delivered without impairment: liveliness is
+    /// a fact of the session, not a message on an emulated link).
+    pub fn lose_peer(&mut self, peer: PeerId, now: SimTime, due: SimTime, run_id: u64, notify: &[PeerId]) {
+        if !self.lost.insert(peer) {
+            return;
+        }
+        let before = self.queue.len();
+        self.queue.retain(|Reverse(q)| q.dst != peer);
+        self.to_lost += (before - self.queue.len()) as u64;
+        for &dst in notify.iter().filter(|&&d| d != peer && !self.lost.contains(&d)) {
+            let env = Envelope {
+                version: PROTOCOL_VERSION,
+                run_id,
+                src: PeerId::Netem,
+                seq: self.notices,
+                sent_at: now,
+                body: Body::PeerLost(PeerLost { peer }),
+            };
+            self.notices += 1;
+            let key = (due.as_nanos(), PeerId::Netem.order_key(), env.seq, dst.order_key(), self.submissions);
+            self.submissions += 1;
+            self.queue.push(Reverse(Queued { key, dst, env }));
+        }
+    }
+
+    /// The peers lost so far.
+    pub fn lost_peers(&self) -> &BTreeSet<PeerId> {
+        &self.lost
+    }
+
+    /// Envelopes dropped because their source or destination was lost.
+    pub fn dropped_to_lost(&self) -> u64 {
+        self.to_lost
     }
 
     /// Appends to `out` every queued envelope due at or before `now`, in (due, source, sequence,
@@ -138,7 +188,10 @@ impl Relay {
         }
         let Reverse(Queued { key, dst, env }) = self.queue.pop().expect("peeked");
         let delay = SimTime::from_nanos(key.0 - env.sent_at.as_nanos());
-        self.links.get_mut(&(env.src, dst)).expect("queued only on a known link").record_delivery(env.seq, delay);
+        // netem's own notices cross no link.
+        if let Some(link) = self.links.get_mut(&(env.src, dst)) {
+            link.record_delivery(env.seq, delay);
+        }
         Some((dst, env, SimTime::from_nanos(key.0)))
     }
 

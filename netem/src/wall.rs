@@ -155,6 +155,15 @@ pub async fn run_wall(
                 }
             }
             Ok(Some(Event::Rejected)) => report.conductor.rejected += 1,
+            // A peer the scenario kills: its token is gone, the others hear of it one step later.
+            Ok(Some(Event::Alive(p, false)))
+                if opts.kills.iter().any(|&(_, v)| v == p) && Instant::now() < end_instant =>
+            {
+                let now = SimTime::from_nanos(Instant::now().saturating_duration_since(start).as_nanos() as u64);
+                let due = now + opts.step;
+                relay.lock().expect("relay lock").lose_peer(p, now, due, run_id, peers);
+                let _ = scheduler.schedule(start + Duration::from_nanos(due.as_nanos()), due);
+            }
             // Peers stop on their own after their last tick; only a departure before that is a loss.
             Ok(Some(Event::Alive(p, false))) if peers.contains(&p) && Instant::now() < end_instant => {
                 return Err(DriverError::Protocol(format!("{p} left the run")));

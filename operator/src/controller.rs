@@ -56,6 +56,12 @@ impl MasterController {
         true
     }
 
+    /// The leader is gone: its last velocity no longer describes the swarm, so the feedback
+    /// falls back to v1 = 0 until the new leader's first sample.
+    pub fn forget_leader(&mut self) {
+        self.v1 = Vector3::zeros();
+    }
+
     /// Eq. (18) at a haptic instant from q_m (m) and qdot_m (m/s), world axes; returns and holds
     /// the saturated force, N.
     pub fn update(&mut self, q_m: &Vector3<f64>, q_m_dot: &Vector3<f64>) -> Vector3<f64> {

@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 use teleswarm_config::Scenario;
 use teleswarm_proto::energy::{EnergyMeter, distance_m};
 use teleswarm_proto::{
-    Body, Envelope, MasterCommand, Observation, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule,
+    Body, Handover, Envelope, MasterCommand, Observation, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule,
     SimTime,
 };
 
@@ -53,6 +53,11 @@ pub struct OperatorPeer {
     /// The ground station's distance to the leader, as far as it knows: the feedback carries the
     /// leader's velocity, not its position, so the distance from the leader's initial position.
     leader_distance_m: f64,
+    /// UAVs netem reported lost; while the leader is among them and no new leader has offered,
+    /// no command is sent.
+    lost: std::collections::BTreeSet<u16>,
+    /// Each UAV's initial distance to the ground station (for the energy of a new leader's link).
+    uav_distance_m: Vec<(u16, f64)>,
 }
 
 impl OperatorPeer {
@@ -98,6 +103,16 @@ impl OperatorPeer {
                 .iter()
                 .find(|u| u.id == scenario.formation.leader)
                 .map_or(0.0, |u| distance_m(&u.initial_position_m, &scenario.radio.ground_station_m)),
+            lost: Default::default(),
+            uav_distance_m: {
+                let mut d: Vec<(u16, f64)> = scenario
+                    .uavs
+                    .iter()
+                    .map(|u| (u.id, distance_m(&u.initial_position_m, &scenario.radio.ground_station_m)))
+                    .collect();
+                d.sort_by_key(|&(id, _)| id);
+                d
+            },
         })
     }
 
@@ -163,12 +178,53 @@ impl OperatorPeer {
         }
     }
 
-    fn take_in(&mut self, env: &Envelope) {
+    fn leader_lost(&self) -> bool {
+        matches!(self.leader, PeerId::Uav(l) if self.lost.contains(&l))
+    }
+
+    /// The hand-over: the leader is lost, and the smallest id alive offers to lead; the operator
+    /// takes the offer (and answers every repeat, in case an answer was lost).
+    fn on_offer(&mut self, env: &Envelope, offered: u16, out: &mut Vec<Outgoing>) {
+        let next = self.uav_distance_m.iter().map(|&(id, _)| id).find(|id| !self.lost.contains(id));
+        let from_offerer = env.src == PeerId::Uav(offered);
+        if !from_offerer || next != Some(offered) || !(self.leader_lost() || self.leader == env.src) {
+            self.rejected += 1;
+            return;
+        }
+        if self.leader != env.src {
+            self.events.push(PeerEvent {
+                time: self.last_tick,
+                kind: "handover_accept".into(),
+                detail: format!("from={} to={}", self.leader, env.src),
+            });
+            self.leader = env.src;
+            self.leader_distance_m =
+                self.uav_distance_m.iter().find(|&&(id, _)| id == offered).map_or(0.0, |&(_, d)| d);
+        }
+        out.push(Outgoing { dst: env.src, body: Body::HandoverAccept(Handover { leader: offered }) });
+    }
+
+    fn take_in(&mut self, env: &Envelope, out: &mut Vec<Outgoing>) {
         if env.version != PROTOCOL_VERSION {
             self.rejected += 1;
             return;
         }
         match &env.body {
+            Body::PeerLost(l) if env.src == PeerId::Netem => {
+                if let PeerId::Uav(j) = l.peer
+                    && self.lost.insert(j)
+                {
+                    self.events.push(PeerEvent {
+                        time: self.last_tick,
+                        kind: "peer_lost".into(),
+                        detail: format!("peer={}", l.peer),
+                    });
+                    if self.leader == l.peer {
+                        self.controller.forget_leader();
+                    }
+                }
+            }
+            Body::HandoverOffer(o) => self.on_offer(env, o.leader, out),
             Body::LeaderFeedback(fb) if env.src == self.leader => {
                 if !self.controller.offer_feedback(env.sent_at, env.seq, fb.velocity_m_s) {
                     self.stale += 1;
@@ -197,12 +253,12 @@ impl Peer for OperatorPeer {
         self.p_ref = self.hand.reference(t).0;
         self.hand_force = self.hand.force(t, &q, &qd);
         for env in inbox {
-            self.take_in(env);
+            self.take_in(env, out);
         }
         if self.haptic.fire(now) {
             self.controller.update(&q, &qd);
         }
-        if self.command.fire(now) {
+        if self.command.fire(now) && !self.leader_lost() {
             out.push(Outgoing {
                 dst: self.leader,
                 body: Body::MasterCommand(MasterCommand { stylus_position_m: q.into() }),

@@ -5,7 +5,7 @@ use crate::{PeerId, SimTime};
 use serde::{Deserialize, Serialize};
 
 /// Bumped whenever a body's layout changes; a receiver drops other versions.
-pub const PROTOCOL_VERSION: u8 = 1;
+pub const PROTOCOL_VERSION: u8 = 2;
 
 /// One message on one directed link.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -28,6 +28,24 @@ pub enum Body {
     TopologyPrepare(TopologyPrepare),
     TopologyVote(TopologyVote),
     TopologyCommit(TopologyCommit),
+    /// Netem -> every surviving peer: `peer`'s liveliness token is gone (it crashed or was
+    /// killed); delivered one physics step after netem saw it go.
+    PeerLost(PeerLost),
+    /// The new leader -> the operator, after the leader was lost: "I lead now, command me".
+    HandoverOffer(Handover),
+    /// The operator -> the new leader: the offer is taken; commands follow on this link.
+    HandoverAccept(Handover),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PeerLost {
+    pub peer: PeerId,
+}
+
+/// The two steps of the operator's hand-over to a new leader.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Handover {
+    pub leader: u16,
 }
 
 /// A directed link of the formation graph: `listener` hears `source` (the source transmits its

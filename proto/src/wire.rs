@@ -16,7 +16,7 @@
 
 use crate::energy::{Direction, EnergyLedger, LinkTally, Tally};
 use crate::{
-    Arc, Body, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime, TopologyCommit,
+    Arc, Body, Envelope, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, PeerLost, SimTime, TopologyCommit,
     TopologyPrepare, TopologyReport, TopologyVote, UavState,
 };
 use zenoh::bytes::ZBytes;
@@ -43,6 +43,12 @@ pub const BODY_TOPOLOGY_PREPARE: u8 = 4;
 pub const BODY_TOPOLOGY_VOTE: u8 = 5;
 /// Body tag of [`Body::TopologyCommit`].
 pub const BODY_TOPOLOGY_COMMIT: u8 = 6;
+/// Body tag of [`Body::PeerLost`].
+pub const BODY_PEER_LOST: u8 = 7;
+/// Body tag of [`Body::HandoverOffer`].
+pub const BODY_HANDOVER_OFFER: u8 = 8;
+/// Body tag of [`Body::HandoverAccept`].
+pub const BODY_HANDOVER_ACCEPT: u8 = 9;
 /// The most entries a list field (arcs, silent sources) may hold: a u16 count, and no more
 /// arcs than a complete directed graph of the largest formation has.
 pub const MAX_LIST_LEN: usize = u16::MAX as usize;
@@ -144,6 +150,20 @@ pub fn encode_envelope_zbytes(envelope: &Envelope) -> ZBytes {
             s.serialize(b.switch_at.as_nanos());
             put_arcs(&mut s, &b.arcs);
         }
+        Body::PeerLost(b) => {
+            s.serialize(BODY_PEER_LOST);
+            let (tag, id) = peer_tag(b.peer);
+            s.serialize(tag);
+            s.serialize(id);
+        }
+        Body::HandoverOffer(b) => {
+            s.serialize(BODY_HANDOVER_OFFER);
+            s.serialize(b.leader);
+        }
+        Body::HandoverAccept(b) => {
+            s.serialize(BODY_HANDOVER_ACCEPT);
+            s.serialize(b.leader);
+        }
     }
     s.finish()
 }
@@ -167,6 +187,8 @@ pub fn body_encoded_len(body: &Body) -> usize {
         Body::TopologyPrepare(b) => 8 + 8 + 2 + 4 * b.arcs.len(),
         Body::TopologyVote(_) => 8 + 2 + 1,
         Body::TopologyCommit(b) => 8 + 8 + 2 + 4 * b.arcs.len(),
+        Body::PeerLost(_) => 1 + 2,
+        Body::HandoverOffer(_) | Body::HandoverAccept(_) => 2,
     }
 }
 
@@ -224,6 +246,13 @@ pub fn decode_envelope_zbytes(bytes: &ZBytes) -> Result<Envelope, WireError> {
             switch_at: SimTime::from_nanos(r.u64("TopologyCommit.switch_at")?),
             arcs: r.arcs("TopologyCommit.arcs")?,
         }),
+        BODY_PEER_LOST => {
+            let tag = r.u8("PeerLost.peer_tag")?;
+            let id = r.u16("PeerLost.peer_id")?;
+            Body::PeerLost(PeerLost { peer: peer_from_tag(tag, id)? })
+        }
+        BODY_HANDOVER_OFFER => Body::HandoverOffer(Handover { leader: r.u16("HandoverOffer.leader")? }),
+        BODY_HANDOVER_ACCEPT => Body::HandoverAccept(Handover { leader: r.u16("HandoverAccept.leader")? }),
         tag => return Err(WireError::UnknownTag { what: "body", tag }),
     };
     let envelope = Envelope { version, run_id, src, seq, sent_at, body };

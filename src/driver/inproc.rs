@@ -18,6 +18,8 @@ pub struct RunResult {
     /// (source, event): a peer id, or `recorder` for the metrics' own events.
     pub events: Vec<(String, PeerEvent)>,
     pub sim_time: SimTime,
+    /// Peers killed by a fault, with when: their traces stop there and are not hashed.
+    pub killed: Vec<(PeerId, SimTime)>,
 }
 
 pub struct InProcessDriver {
@@ -30,6 +32,19 @@ pub struct InProcessDriver {
 
 impl InProcessDriver {
     pub fn new(scenario: &Scenario) -> Result<Self> {
+        for f in &scenario.faults {
+            match f {
+                teleswarm_config::Fault::Freeze { .. } => anyhow::bail!(
+                    "`{}`: a freeze stops a process, and in process there is none to stop: run it with --transport zenoh",
+                    f.describe()
+                ),
+                teleswarm_config::Fault::Kill { peer, .. } if peer == "netem" => anyhow::bail!(
+                    "`{}`: in process netem is no peer of its own: run it with --transport zenoh",
+                    f.describe()
+                ),
+                _ => {}
+            }
+        }
         let mut peers: Vec<Box<dyn Peer>> =
             vec![Box::new(OperatorPeer::new(scenario).context("cannot build the operator peer")?)];
         for id in scenario.uav_ids() {
@@ -73,8 +88,40 @@ impl InProcessDriver {
         let mut events = Vec::new();
         let steps = end.as_nanos() / h.as_nanos();
         let report_every = (steps / 100).max(1);
+        // Kills land on the first tick at or after their time, as in the Zenoh driver.
+        let mut kills: Vec<(SimTime, PeerId, String)> = s
+            .faults
+            .iter()
+            .filter_map(|f| match f {
+                teleswarm_config::Fault::Kill { peer, at_s } => {
+                    let at = SimTime::from_secs_f64(*at_s).as_nanos().div_ceil(h.as_nanos()) * h.as_nanos();
+                    Some((SimTime::from_nanos(at), peer.parse().ok()?, f.describe()))
+                }
+                _ => None,
+            })
+            .collect();
+        kills.sort();
+        let all: Vec<PeerId> = self.peers.iter().map(|p| p.id()).collect();
+        let mut dead = vec![false; self.peers.len()];
+        let mut killed = Vec::new();
         for k in 0..=steps {
             let now = SimTime::from_nanos(k * h.as_nanos());
+            for (_, victim, what) in kills.iter().filter(|(at, _, _)| *at == now) {
+                let Some(i) = self.peers.iter().position(|p| p.id() == *victim) else { continue };
+                if dead[i] {
+                    continue;
+                }
+                // The process is gone at once; netem sees its token go and tells the others at
+                // the next tick (what the Zenoh driver does in virtual time).
+                dead[i] = true;
+                killed.push((*victim, now));
+                self.relay.lose_peer(*victim, now, now + h, self.run_id, &all);
+                metrics.lose(*victim, now);
+                events.push((
+                    "driver".to_string(),
+                    PeerEvent { time: now, kind: "fault_start".into(), detail: what.clone() },
+                ));
+            }
             due.clear();
             self.relay.deliver_due(now, &mut due);
             for (dst, env) in due.drain(..) {
@@ -83,6 +130,9 @@ impl InProcessDriver {
                 }
             }
             for (i, peer) in self.peers.iter_mut().enumerate() {
+                if dead[i] {
+                    continue;
+                }
                 out.clear();
                 peer.step(now, &inboxes[i], &mut out);
                 inboxes[i].clear();
@@ -103,11 +153,13 @@ impl InProcessDriver {
                 events.extend(evs.into_iter().map(|e| (peer.id().to_string(), e)));
             }
             if metric_sched.fire(now) {
-                metrics.record(now, self.peers.iter().map(|p| p.observe()));
+                metrics.record(now, self.peers.iter().zip(&dead).filter(|(_, d)| !**d).map(|(p, _)| p.observe()));
             }
             if trace_sched.fire(now) {
-                for (p, w) in self.peers.iter().zip(traces.iter_mut()) {
-                    w.write(now, p.as_ref())?;
+                for ((p, w), d) in self.peers.iter().zip(traces.iter_mut()).zip(&dead) {
+                    if !*d {
+                        w.write(now, p.as_ref())?;
+                    }
                 }
             }
             if k % report_every == 0 {
@@ -119,6 +171,6 @@ impl InProcessDriver {
         }
         events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
         events.sort_by_key(|(_, e)| e.time);
-        Ok(RunResult { metrics, link_stats: self.relay.stats(), events, sim_time: end })
+        Ok(RunResult { metrics, link_stats: self.relay.stats(), events, sim_time: end, killed })
     }
 }

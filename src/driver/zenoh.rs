@@ -164,6 +164,58 @@ async fn failure_report(children: &mut [Supervised]) -> String {
     msg
 }
 
+/// A process fault of the scenario, as the supervisor applies it.
+struct ProcessFault {
+    /// On the tick grid (the first tick at or after `at_s`), as netem's conductor places it.
+    at: SimTime,
+    peer: PeerId,
+    /// `Some(duration)` for a freeze (SIGSTOP, then SIGCONT after that long), `None` for a kill.
+    freeze_for: Option<Duration>,
+    what: String,
+    state: FaultState,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum FaultState {
+    Pending,
+    Frozen(Instant),
+    Done,
+}
+
+fn process_faults(s: &Scenario) -> Vec<ProcessFault> {
+    let h = s.physics_step().as_nanos();
+    let on_grid = |t: f64| SimTime::from_nanos(SimTime::from_secs_f64(t).as_nanos().div_ceil(h) * h);
+    let mut faults: Vec<ProcessFault> = s
+        .faults
+        .iter()
+        .filter_map(|f| {
+            let peer: PeerId = f.process_peer()?.parse().ok()?;
+            let freeze_for = match f {
+                teleswarm_config::Fault::Freeze { at_s, until_s, .. } => {
+                    Some(Duration::from_secs_f64(until_s.unwrap_or(s.duration_s) - at_s))
+                }
+                _ => None,
+            };
+            Some(ProcessFault { at: on_grid(f.at_s()), peer, freeze_for, what: f.describe(), state: FaultState::Pending })
+        })
+        .collect();
+    faults.sort_by_key(|f| f.at);
+    faults
+}
+
+/// Sends `signal` (`STOP`, `CONT`) to a child through kill(1): std has no portable call for it.
+fn signal(child: &Child, signal: &str) -> Result<()> {
+    let status = Command::new("kill")
+        .arg(format!("-{signal}"))
+        .arg(child.id().to_string())
+        .status()
+        .with_context(|| format!("cannot run `kill -{signal}`"))?;
+    if !status.success() {
+        bail!("`kill -{signal} {}` failed: {status}", child.id());
+    }
+    Ok(())
+}
+
 /// Runs the scenario with one process per peer; `progress` gets the fraction of simulated time done.
 pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<RunResult> {
     let exe = match &z.peer_exe {
@@ -272,6 +324,11 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     }
 
     let keys = Keys::new(&run_name).map_err(anyhow::Error::msg)?;
+    let mut faults = process_faults(s);
+    // Killed peers and when: the recorder drops them from then on, their exits are expected.
+    let killed: Vec<(PeerId, SimTime)> =
+        faults.iter().filter(|f| f.freeze_for.is_none()).map(|f| (f.peer, f.at)).collect();
+    let mut driver_events: Vec<teleswarm_proto::PeerEvent> = Vec::new();
     let rt = runtime()?;
     let metrics = rt.block_on(async {
         let session = open_session(&ZenohEndpoints {
@@ -293,6 +350,25 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             })
             .await
             .map_err(|e| anyhow::anyhow!("cannot subscribe to obs: {e}"))?;
+        // The simulated time, for the process faults: netem's ticks in virtual time (the clock
+        // waits at a kill's tick until the victim is gone), the samples' times in wall time.
+        let (tick_tx, mut tick_rx) = tokio::sync::mpsc::unbounded_channel();
+        let tick_key = keys.tick(PeerId::Operator).replace("/clock/tick/operator", "/clock/tick/*");
+        let _ticks = if faults.is_empty() {
+            None
+        } else {
+            Some(
+                session
+                    .declare_subscriber(tick_key)
+                    .callback(move |sample| {
+                        if let Ok(t) = teleswarm_proto::clock::decode_tick(sample.payload()) {
+                            let _ = tick_tx.send(t.t);
+                        }
+                    })
+                    .await
+                    .map_err(|e| anyhow::anyhow!("cannot subscribe to the clock: {e}"))?,
+            )
+        };
         // Netem starts the clock only once this token is seen: no sample is published unheard.
         let _token = session
             .liveliness()
@@ -300,6 +376,13 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             .await
             .map_err(|e| anyhow::anyhow!("cannot declare the recorder: {e}"))?;
         let mut recorder = MetricsRecorder::new(s)?;
+        for &(p, at) in &killed {
+            recorder.lose(p, at);
+        }
+        let alive_at = |p: &PeerId, t: SimTime| !killed.iter().any(|(k, at)| k == p && t >= *at);
+        let expected_at = |t: SimTime| peers.iter().filter(|p| alive_at(p, t)).count();
+        let mut sim_now = SimTime::ZERO;
+        let mut netem_killed: Option<(String, Instant)> = None;
         // Samples of one instant from every peer, recorded in peer order as the in-process driver does.
         let mut pending: BTreeMap<SimTime, BTreeMap<PeerId, Observation>> = BTreeMap::new();
         let end = s.end_time().as_secs_f64().max(1e-9);
@@ -311,19 +394,65 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         let mut shown = SimTime::ZERO;
         loop {
             while let Ok((peer, (t, obs))) = rx.try_recv() {
+                if !alive_at(&peer, t) {
+                    continue; // a killed peer's samples from its last instants
+                }
                 let l = latest.entry(peer).or_insert(t);
                 *l = (*l).max(t);
+                if z.clock == ClockMode::Wall {
+                    sim_now = sim_now.max(t);
+                }
                 pending.entry(t).or_default().insert(peer, obs);
             }
-            if latest.len() == peers.len()
-                && let Some(&slowest) = latest.values().min()
+            while let Ok(t) = tick_rx.try_recv() {
+                sim_now = sim_now.max(t);
+            }
+            for f in faults.iter_mut() {
+                let Some(c) = children.iter_mut().find(|c| c.peer == f.peer) else { continue };
+                match f.state {
+                    FaultState::Pending if sim_now >= f.at => {
+                        match f.freeze_for {
+                            None => {
+                                let _ = c.child.kill(); // SIGKILL
+                                if f.peer == PeerId::Netem {
+                                    netem_killed = Some((f.what.clone(), Instant::now()));
+                                }
+                                f.state = FaultState::Done;
+                            }
+                            Some(_) => {
+                                signal(&c.child, "STOP")?;
+                                f.state = FaultState::Frozen(Instant::now());
+                            }
+                        }
+                        driver_events.push(teleswarm_proto::PeerEvent {
+                            time: f.at,
+                            kind: "fault_start".into(),
+                            detail: f.what.clone(),
+                        });
+                    }
+                    FaultState::Frozen(since) if since.elapsed() >= f.freeze_for.unwrap_or_default() => {
+                        signal(&c.child, "CONT")?;
+                        f.state = FaultState::Done;
+                        driver_events.push(teleswarm_proto::PeerEvent {
+                            time: sim_now,
+                            kind: "fault_end".into(),
+                            detail: format!("{} (thawed after {:.3} s of wall time)", f.what, since.elapsed().as_secs_f64()),
+                        });
+                    }
+                    _ => {}
+                }
+            }
+            let alive_latest: Vec<SimTime> =
+                latest.iter().filter(|(p, t)| alive_at(p, **t)).map(|(_, &t)| t).collect();
+            if latest.len() >= expected_at(shown)
+                && let Some(&slowest) = alive_latest.iter().min()
                 && slowest > shown
             {
                 shown = slowest;
                 progress(slowest.as_secs_f64() / end);
             }
             while let Some(entry) = pending.first_entry() {
-                if entry.get().len() < peers.len() {
+                if entry.get().len() < expected_at(*entry.key()) {
                     break;
                 }
                 let (t, by_peer) = entry.remove_entry();
@@ -333,15 +462,24 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             let mut all_done = true;
             let mut failed = false;
             for c in children.iter_mut() {
+                let expected_death = killed.iter().any(|(p, _)| *p == c.peer)
+                    && faults.iter().any(|f| f.peer == c.peer && f.state == FaultState::Done);
                 match c.child.try_wait()? {
                     None => all_done = false,
                     Some(status) if status.success() => {}
+                    Some(_) if expected_death && c.peer != PeerId::Netem => {}
                     Some(_) => failed = true,
                 }
             }
             if failed {
                 let report = failure_report(&mut children).await;
                 drop(children);
+                if let Some((what, at)) = &netem_killed {
+                    bail!(
+                        "netem is gone (the scenario's fault `{what}`); every peer stopped {:.3} s after the kill:\n{report}",
+                        at.elapsed().as_secs_f64()
+                    );
+                }
                 bail!("{report}");
             }
             if all_done {
@@ -360,6 +498,11 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         for (t, by_peer) in pending {
             recorder.record(t, peers.iter().filter_map(|p| by_peer.get(p).cloned()));
         }
+        for f in &faults {
+            if f.state != FaultState::Done {
+                bail!("the fault `{}` was never applied: the run ended at {sim_now} s", f.what);
+            }
+        }
         let _ = session.close().await;
         anyhow::Ok(recorder)
     })?;
@@ -369,8 +512,12 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     )?;
     let mut metrics = metrics;
     // As the in-process driver orders them: by time, and within one instant by peer, then the recorder.
-    let mut events = Vec::new();
+    let mut events: Vec<(String, teleswarm_proto::PeerEvent)> =
+        driver_events.into_iter().map(|e| ("driver".to_string(), e)).collect();
     for &p in &peers {
+        if killed.iter().any(|(k, _)| *k == p) {
+            continue; // killed: it wrote no report
+        }
         let path = report_of(p);
         let text =
             std::fs::read_to_string(&path).with_context(|| format!("{p} wrote no report ({})", path.display()))?;
@@ -392,5 +539,6 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             .collect(),
         events,
         sim_time: s.end_time(),
+        killed,
     })
 }

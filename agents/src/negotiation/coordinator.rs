@@ -72,6 +72,8 @@ pub struct Coordinator {
     round: Option<Round>,
     next_epoch: u64,
     next_decision: SimTime,
+    /// Members whose liveliness token is gone: their late reports and votes are ignored for good.
+    gone: BTreeSet<u16>,
     /// The last reason no graph could be computed, so that it is reported once, not every period.
     last_unavailable: Option<String>,
     events: Vec<PeerEvent>,
@@ -107,14 +109,69 @@ impl Coordinator {
             round: None,
             next_epoch: 1,
             next_decision: SimTime::ZERO,
+            gone: BTreeSet::new(),
             last_unavailable: None,
             events: Vec::new(),
         }
     }
 
+    /// A coordinator that takes over after the leader was lost (hand-over): it starts from the
+    /// graph the members fly (`flown`, arcs of the lost leader removed), numbers its epochs above
+    /// `highest_epoch`, knows only the positions in `known`, and makes its first decision at
+    /// `first_decision`, once the members' reports to it have had time to arrive.
+    #[allow(clippy::too_many_arguments)]
+    pub fn take_over(
+        leader: u16,
+        mode: TopologyMode,
+        world: ObstacleWorld,
+        range_m: Option<f64>,
+        cfg: &Negotiation,
+        known: &[(u16, Vector3<f64>)],
+        flown: BTreeSet<Arc>,
+        gone: &BTreeSet<u16>,
+        highest_epoch: u64,
+        now: SimTime,
+        first_decision: SimTime,
+    ) -> Self {
+        let mut c = Coordinator::new(leader, mode, world, range_m, cfg, &[]);
+        for &(id, position) in known {
+            c.known.insert(id, Known { position, received: now, silent: Vec::new() });
+        }
+        // The members include the lost: the first decision sees a peer loss and switches.
+        let mut members: BTreeSet<u16> = flown.iter().flat_map(|a| [a.listener, a.source]).collect();
+        members.insert(leader);
+        let arcs: BTreeSet<Arc> =
+            flown.into_iter().filter(|a| !gone.contains(&a.listener) && !gone.contains(&a.source)).collect();
+        c.committed = Some(Committed { arcs, members });
+        c.gone = gone.clone();
+        c.next_epoch = highest_epoch + 1;
+        c.next_decision = first_decision;
+        c
+    }
+
+    /// `id`'s liveliness token is gone: it is out of every graph from now on, a round waiting
+    /// for its vote is abandoned, and the graph is recomputed at once.
+    pub fn lose(&mut self, id: u16, now: SimTime) {
+        if id == self.leader || !self.gone.insert(id) {
+            return;
+        }
+        self.known.remove(&id);
+        self.failed.remove(&id);
+        if let Some(round) = self.round.take_if(|r| r.members.contains(&id)) {
+            self.events.push(PeerEvent {
+                time: now,
+                kind: "topology_abort".to_string(),
+                detail: format!("epoch={} lost=uav{id}", round.epoch),
+            });
+        }
+        if self.round.is_none() {
+            self.next_decision = self.next_decision.min(now);
+        }
+    }
+
     pub fn on_report(&mut self, r: &TopologyReport, now: SimTime) {
-        if r.id == self.leader {
-            return; // the coordinator's own state is passed to `step`
+        if r.id == self.leader || self.gone.contains(&r.id) {
+            return; // the coordinator's own state is passed to `step`; the lost stay lost
         }
         self.known
             .insert(r.id, Known { position: Vector3::from(r.position_m), received: now, silent: r.silent.clone() });

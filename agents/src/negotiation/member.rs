@@ -103,6 +103,12 @@ impl Member {
         TopologyVote { epoch: p.epoch, id: self.id, accept }
     }
 
+    /// The highest epoch this member has flown, voted on or holds pending: a coordinator that
+    /// takes over after a hand-over numbers its epochs above it.
+    pub fn highest_epoch(&self) -> u64 {
+        self.current.number.max(self.voted).max(self.pending.as_ref().map_or(0, |p| p.0))
+    }
+
     /// Keeps a commit of a newer epoch until its switch time.
     pub fn on_commit(&mut self, c: &TopologyCommit) {
         let newest_pending = self.pending.as_ref().map_or(self.current.number, |p| p.0);
