@@ -11,6 +11,7 @@ pub mod plan;
 pub mod run;
 pub mod run_dir;
 pub mod summary;
+pub mod sweep;
 pub mod topology_cmd;
 
 pub use driver::inproc::{InProcessDriver, RunResult};

@@ -89,6 +89,31 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Run a grid of in-process runs: every combination of the `--set` lists, times N seeds, on all
+    /// cores, into DIR/sweep.csv, one row per run (docs/experiments.md).
+    Sweep {
+        /// Scenario file (TOML). Without it, the embedded default (config/scenarios/paper.toml).
+        scenario: Option<PathBuf>,
+        /// A swept key and its values, e.g. --set gains.k_c=0.05,0.08; commas inside [...], {...}
+        /// and quotes do not split, e.g. --set 'uavs[1].initial_position_m=[0,0,1],[1,0,1]' (repeatable).
+        #[arg(long = "set", value_name = "KEY=V1,V2,...")]
+        sets: Vec<String>,
+        /// How many seeds per grid point: the first seed, the first seed + 1, ...
+        #[arg(long, default_value_t = 1)]
+        seeds: u64,
+        /// The first seed [default: the scenario's `seed`].
+        #[arg(long)]
+        first_seed: Option<u64>,
+        /// Output directory (must not exist or be empty) [default: runs/<scenario name>-sweep].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Keep each run's directory as DIR/runs/<index>/.
+        #[arg(long)]
+        keep_runs: bool,
+        /// Worker threads [default: the available parallelism].
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
     /// Print the commands that start SCENARIO across several hosts, host by host, to copy and paste.
     Plan {
         #[command(flatten)]
@@ -193,6 +218,9 @@ fn main() {
         Command::Operator { peer } => peer_exit(teleswarm_operator::process::run(&peer).map(|_| ())),
         Command::Netem { peer } => peer_exit(teleswarm_netem::process::run(&peer).map(|_| ())),
         Command::Compare { scenario, out, seed } => compare(&scenario, out, seed).map(|()| 0),
+        Command::Sweep { scenario, sets, seeds, first_seed, out, keep_runs, jobs } => {
+            sweep(scenario, &sets, seeds, first_seed, out, keep_runs, jobs).map(|()| 0)
+        }
         Command::Plan { scenario, seed, hosts, addresses, port, run, clock, timeout_s, write_scenario } => {
             plan(&scenario, seed, hosts, addresses, port, run, clock, timeout_s, write_scenario).map(|()| 0)
         }
@@ -371,6 +399,59 @@ fn compare(args: &ScenarioArgs, out: Option<PathBuf>, seed: Option<u64>) -> Resu
     std::fs::write(out.join("compare.md"), &doc)?;
     print!("{table}");
     println!("results in {}", out.display());
+    Ok(())
+}
+
+fn sweep(
+    scenario: Option<PathBuf>,
+    sets: &[String],
+    seeds: u64,
+    first_seed: Option<u64>,
+    out: Option<PathBuf>,
+    keep_runs: bool,
+    jobs: Option<usize>,
+) -> Result<()> {
+    use teleswarm::sweep;
+    let axes = sets.iter().map(|s| sweep::parse_axis(s)).collect::<Result<Vec<_>>>()?;
+    let (text, label, base_dir) = match &scenario {
+        Some(path) => (
+            std::fs::read_to_string(path)
+                .map_err(|e| anyhow::anyhow!("{}: cannot read the scenario: {e}", path.display()))?,
+            path.display().to_string(),
+            path.parent().map_or(PathBuf::from("."), Path::to_path_buf),
+        ),
+        None => (DEFAULT_SCENARIO_TOML.to_string(), DEFAULT_SCENARIO_LABEL.to_string(), PathBuf::from(".")),
+    };
+    let plan = sweep::plan(&text, &label, &base_dir, axes, seeds, first_seed)?;
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-sweep", plan.base.name)));
+    eprintln!(
+        "sweeping `{}` from {label}: {} runs ({} seeds from {}) on {} workers",
+        plan.base.name,
+        plan.points.len(),
+        plan.seeds.len(),
+        plan.seeds[0],
+        jobs.min(plan.points.len())
+    );
+    let bar = ProgressBar::new(plan.points.len() as u64 * 1000);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} elapsed {elapsed_precise} eta {eta}")
+            .expect("static template"),
+    );
+    let outcome = sweep::sweep(&plan, &out, &sweep::SweepOptions { jobs, keep_runs }, &|p| {
+        bar.set_position((p.fraction_runs * 1000.0) as u64);
+        bar.set_message(format!("{}/{} runs", p.done, p.total));
+    });
+    bar.finish_and_clear();
+    let outcome = outcome?;
+    println!(
+        "{} runs in {:.2} s of wall time on {} workers, {} columns",
+        outcome.rows.len(),
+        outcome.wall_time_s,
+        outcome.jobs,
+        outcome.columns.len()
+    );
+    println!("results in {}", outcome.dir.join("sweep.csv").display());
     Ok(())
 }
 
