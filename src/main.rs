@@ -425,13 +425,14 @@ fn sweep(
     let plan = sweep::plan(&text, &label, &base_dir, axes, seeds, first_seed)?;
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-sweep", plan.base.name)));
+    let workers = |n: usize| if n == 1 { "1 worker".to_string() } else { format!("{n} workers") };
     eprintln!(
-        "sweeping `{}` from {label}: {} runs ({} seeds from {}) on {} workers",
+        "sweeping `{}` from {label}: {} runs ({} seeds from {}) on {}",
         plan.base.name,
         plan.points.len(),
         plan.seeds.len(),
         plan.seeds[0],
-        jobs.min(plan.points.len())
+        workers(jobs.min(plan.points.len()))
     );
     let bar = ProgressBar::new(plan.points.len() as u64 * 1000);
     bar.set_style(
@@ -445,10 +446,10 @@ fn sweep(
     bar.finish_and_clear();
     let outcome = outcome?;
     println!(
-        "{} runs in {:.2} s of wall time on {} workers, {} columns",
+        "{} runs in {:.2} s of wall time on {}, {} columns",
         outcome.rows.len(),
         outcome.wall_time_s,
-        outcome.jobs,
+        workers(outcome.jobs),
         outcome.columns.len()
     );
     println!("results in {}", outcome.dir.join("sweep.csv").display());

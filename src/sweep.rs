@@ -68,11 +68,10 @@ pub fn split_values(raw: &str) -> std::result::Result<Vec<String>, String> {
             '"' | '\'' => quote = Some(c),
             '[' => depth.push(']'),
             '{' => depth.push('}'),
-            ']' | '}' => {
-                if depth.pop() != Some(c) {
-                    return Err(format!("unbalanced `{c}`"));
-                }
+            ']' | '}' if depth.last() == Some(&c) => {
+                depth.pop();
             }
+            ']' | '}' => return Err(format!("unbalanced `{c}`")),
             ',' if depth.is_empty() => {
                 values.push(std::mem::take(&mut current));
                 continue;

@@ -181,10 +181,13 @@ fn sim_progress(parent: &Path) -> Option<f64> {
     complete.rsplit('\n').next()?.split(',').next()?.parse().ok()
 }
 
-/// The moments (wall time since the start) at which the run's progress advanced, and to where.
+/// When (wall time since the start) the run's progress advanced, and to which simulated time.
+type Advance = (Duration, f64);
+
+/// The moments at which the run's progress advanced.
 #[derive(Default)]
 struct Progress {
-    advances: Vec<(Duration, f64)>,
+    advances: Vec<Advance>,
 }
 
 impl Progress {
@@ -206,7 +209,7 @@ impl Progress {
     }
 
     /// The last advance at or before `at` and the first after it.
-    fn around(&self, at: Duration) -> (Option<(Duration, f64)>, Option<(Duration, f64)>) {
+    fn around(&self, at: Duration) -> (Option<Advance>, Option<Advance>) {
         let i = self.advances.partition_point(|&(w, _)| w <= at);
         (i.checked_sub(1).map(|i| self.advances[i]), self.advances.get(i).copied())
     }
