@@ -4,8 +4,8 @@
 pub mod bench;
 pub mod check;
 pub mod compare;
-pub mod fault_report;
 pub mod driver;
+pub mod fault_report;
 pub mod link_usage;
 pub mod metrics;
 pub mod plan;

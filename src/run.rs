@@ -81,6 +81,14 @@ pub fn run_scenario(
     let (transport, clock) = (mode.label_transport(), mode.label_clock());
     let wall = started.elapsed().as_secs_f64();
     let killed: Vec<_> = result.killed.iter().map(|&(p, _)| p).collect();
+    // A killed process dies mid-write: keep its trace up to the last whole row.
+    for p in &killed {
+        let path = staged.trace_dir().join(format!("{p}.csv"));
+        if let Ok(bytes) = std::fs::read(&path) {
+            let whole = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+            std::fs::write(&path, &bytes[..whole]).with_context(|| format!("cannot trim {}", path.display()))?;
+        }
+    }
     let hash = crate::run_dir::trace_sha256_except(&staged.trace_dir(), &killed)?;
 
     let mut events = std::io::BufWriter::new(std::fs::File::create(staged.path().join("events.csv"))?);

@@ -201,7 +201,11 @@ impl AgentPeer {
         self.controller.set_leader(true);
         self.command = None;
         self.handover = Some(Handover { since: now, next_offer: now, accepted: false });
-        self.events.push(PeerEvent { time: now, kind: "handover_start".into(), detail: format!("leader=uav{}", self.id) });
+        self.events.push(PeerEvent {
+            time: now,
+            kind: "handover_start".into(),
+            detail: format!("leader=uav{}", self.id),
+        });
         if let Some(m) = &self.member {
             let mut known: Vec<(u16, Vector3<f64>)> = self.neighbours.iter().map(|(&j, s)| (j, s.position)).collect();
             known.push((self.id, self.quad.position()));
@@ -345,8 +349,7 @@ impl AgentPeer {
         if member.advance(now) {
             let lost = &self.lost;
             self.hears = member.sources().into_iter().filter(|j| !lost.contains(j)).collect();
-            self.listeners =
-                member.listeners().into_iter().filter(|j| !lost.contains(j)).map(PeerId::Uav).collect();
+            self.listeners = member.listeners().into_iter().filter(|j| !lost.contains(j)).map(PeerId::Uav).collect();
             // Samples of UAVs no longer heard must not steer the controller.
             let hears = &self.hears;
             self.neighbours.retain(|j, _| hears.contains(j));

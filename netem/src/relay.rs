@@ -86,13 +86,29 @@ impl Relay {
                     .map(|l| ((from, to), l))
             })
             .collect::<Result<_, _>>()?;
-        Ok(Relay { links, queue: BinaryHeap::new(), rejected: 0, submissions: 0, lost: BTreeSet::new(), to_lost: 0, notices: 0 })
+        Ok(Relay {
+            links,
+            queue: BinaryHeap::new(),
+            rejected: 0,
+            submissions: 0,
+            lost: BTreeSet::new(),
+            to_lost: 0,
+            notices: 0,
+        })
     }
 
     /// A relay over the given links only (each keyed by its own endpoints).
     pub fn from_links(links: impl IntoIterator<Item = LinkModel>) -> Self {
         let links = links.into_iter().map(|l| ((l.from(), l.to()), l)).collect();
-        Relay { links, queue: BinaryHeap::new(), rejected: 0, submissions: 0, lost: BTreeSet::new(), to_lost: 0, notices: 0 }
+        Relay {
+            links,
+            queue: BinaryHeap::new(),
+            rejected: 0,
+            submissions: 0,
+            lost: BTreeSet::new(),
+            to_lost: 0,
+            notices: 0,
+        }
     }
 
     pub fn is_link(&self, from: PeerId, to: PeerId) -> bool {

@@ -12,8 +12,8 @@ use nalgebra::Vector3;
 use teleswarm_config::Scenario;
 use teleswarm_proto::energy::{EnergyMeter, distance_m};
 use teleswarm_proto::{
-    Body, Handover, Envelope, MasterCommand, Observation, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule,
-    SimTime,
+    Body, Envelope, Handover, MasterCommand, Observation, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId,
+    RateSchedule, SimTime,
 };
 
 /// Points per axis of the workspace survey done at construction.

@@ -24,8 +24,8 @@ pub use energy::{EnergyLedger, EnergyMeter, Radio, RadioMode, RadioModel};
 pub use ids::PeerId;
 pub use keys::Keys;
 pub use message::{
-    Arc, Body, Envelope, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerLost, TopologyCommit, TopologyPrepare,
-    TopologyReport, TopologyVote, UavState,
+    Arc, Body, Envelope, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerLost,
+    TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote, UavState,
 };
 pub use peer::{Outgoing, Peer, PeerEvent};
 pub use schedule::RateSchedule;

@@ -16,8 +16,8 @@
 
 use crate::energy::{Direction, EnergyLedger, LinkTally, Tally};
 use crate::{
-    Arc, Body, Envelope, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, PeerLost, SimTime, TopologyCommit,
-    TopologyPrepare, TopologyReport, TopologyVote, UavState,
+    Arc, Body, Envelope, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, PeerLost,
+    SimTime, TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote, UavState,
 };
 use zenoh::bytes::ZBytes;
 use zenoh_ext::{ZDeserializer, ZSerializer};

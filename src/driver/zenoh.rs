@@ -116,6 +116,9 @@ fn flags(flag: &str, values: &[String]) -> Vec<String> {
     values.iter().flat_map(|v| [flag.to_string(), v.clone()]).collect()
 }
 
+/// How long the peers have to notice that netem was killed (Zenoh's default lease, 10 s, plus margin).
+const NETEM_LOSS_LIMIT: Duration = Duration::from_secs(15);
+
 /// How long the supervisor waits, after the first failed exit, for the others that fall with it.
 const FAILURE_GRACE: Duration = Duration::from_millis(1500);
 
@@ -196,7 +199,13 @@ fn process_faults(s: &Scenario) -> Vec<ProcessFault> {
                 }
                 _ => None,
             };
-            Some(ProcessFault { at: on_grid(f.at_s()), peer, freeze_for, what: f.describe(), state: FaultState::Pending })
+            Some(ProcessFault {
+                at: on_grid(f.at_s()),
+                peer,
+                freeze_for,
+                what: f.describe(),
+                state: FaultState::Pending,
+            })
         })
         .collect();
     faults.sort_by_key(|f| f.at);
@@ -436,14 +445,17 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
                         driver_events.push(teleswarm_proto::PeerEvent {
                             time: sim_now,
                             kind: "fault_end".into(),
-                            detail: format!("{} (thawed after {:.3} s of wall time)", f.what, since.elapsed().as_secs_f64()),
+                            detail: format!(
+                                "{} (thawed after {:.3} s of wall time)",
+                                f.what,
+                                since.elapsed().as_secs_f64()
+                            ),
                         });
                     }
                     _ => {}
                 }
             }
-            let alive_latest: Vec<SimTime> =
-                latest.iter().filter(|(p, t)| alive_at(p, **t)).map(|(_, &t)| t).collect();
+            let alive_latest: Vec<SimTime> = latest.iter().filter(|(p, t)| alive_at(p, **t)).map(|(_, &t)| t).collect();
             if latest.len() >= expected_at(shown)
                 && let Some(&slowest) = alive_latest.iter().min()
                 && slowest > shown
@@ -471,15 +483,34 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
                     Some(_) => failed = true,
                 }
             }
-            if failed {
+            if let Some((what, at)) = &netem_killed {
+                // netem is gone: every peer must notice (its liveliness token) and stop on its
+                // own, within the lease; the run then ends naming netem.
+                let others_done = children
+                    .iter_mut()
+                    .filter(|c| c.peer != PeerId::Netem)
+                    .all(|c| !matches!(c.child.try_wait(), Ok(None)));
+                if others_done || at.elapsed() > NETEM_LOSS_LIMIT {
+                    let stopped = at.elapsed().as_secs_f64();
+                    let mut lines = Vec::new();
+                    for c in children.iter_mut().filter(|c| c.peer != PeerId::Netem) {
+                        let last = tail(&c.log, 1);
+                        match c.child.try_wait() {
+                            Ok(Some(status)) => lines.push(format!("  {} exited with {status}: {last}", c.peer)),
+                            _ => lines.push(format!("  {} was still running and is stopped now", c.peer)),
+                        }
+                    }
+                    drop(children);
+                    let verdict = if others_done {
+                        format!("every peer stopped within {stopped:.3} s of the kill")
+                    } else {
+                        format!("not every peer stopped within {stopped:.3} s of the kill")
+                    };
+                    bail!("netem is gone (the scenario's fault `{what}`); {verdict}:\n{}", lines.join("\n"));
+                }
+            } else if failed {
                 let report = failure_report(&mut children).await;
                 drop(children);
-                if let Some((what, at)) = &netem_killed {
-                    bail!(
-                        "netem is gone (the scenario's fault `{what}`); every peer stopped {:.3} s after the kill:\n{report}",
-                        at.elapsed().as_secs_f64()
-                    );
-                }
                 bail!("{report}");
             }
             if all_done {

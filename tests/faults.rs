@@ -1,0 +1,134 @@
+//! Process faults declared in the scenario: a follower or the leader killed mid-run (in process
+//! and over Zenoh, which must agree bit for bit), netem killed, a peer frozen and thawed.
+
+use std::path::Path;
+use teleswarm::run::{RunMode, run_scenario};
+use teleswarm::summary::Summary;
+use teleswarm_config::{DEFAULT_SCENARIO_TOML, Scenario, load_str};
+use teleswarm_proto::driver::ClockMode;
+
+/// The default scenario with `extra` (TOML: `key = value` lines and `[[faults]]` tables) appended.
+fn scenario_with(overrides: &[(&str, &str)], extra: &str) -> Scenario {
+    let mut text = DEFAULT_SCENARIO_TOML.to_string();
+    for (from, to) in overrides {
+        assert_eq!(text.matches(from).count(), 1, "`{from}` must occur once");
+        text = text.replacen(from, to, 1);
+    }
+    text.push_str("\n");
+    text.push_str(extra);
+    load_str(&text, "faults.toml", Path::new(".")).unwrap()
+}
+
+fn run_inproc(s: &Scenario, dir: &Path) -> (Summary, String) {
+    let (summary, out) = run_scenario(s, dir, RunMode::INPROC, |_| {}).unwrap();
+    (summary, std::fs::read_to_string(out.join("events.csv")).unwrap())
+}
+
+fn zenoh(clock: ClockMode) -> RunMode {
+    RunMode { peer_exe: Some(env!("CARGO_BIN_EXE_teleswarm").into()), ..RunMode::zenoh(clock) }
+}
+
+const KILL_UAV3: &str = "[[faults]]\nkind = \"kill\"\npeer = \"uav3\"\nat_s = 60.0\n";
+
+#[test]
+fn a_killed_follower_is_dropped_and_a_graph_of_3n_minus_9_links_is_committed_within_2_s() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (s, events) = run_inproc(&scenario_with(&[], KILL_UAV3), tmp.path());
+    // Every survivor hears of the loss from netem one physics step after the kill.
+    for peer in ["operator", "uav1", "uav2", "uav4", "uav5"] {
+        assert!(events.contains(&format!("60.001000000,{peer},peer_lost,peer=uav3")), "{peer}:\n{events}");
+    }
+    let f = &s.faults[0];
+    assert_eq!(f.kind, "kill");
+    assert_eq!(f.topology_links, Some(3 * 4 - 6), "a minimally persistent graph of the four left: {f:?}");
+    let t = f.time_to_topology_s.unwrap();
+    assert!(t > 0.0 && t < 2.0, "committed {t} s after the kill");
+    assert!(f.detection_latency_s.unwrap() <= 0.001 + 1e-9);
+    assert!(f.recovery_time_s.is_some(), "the formation of the four closes up under 0.1 m: {f:?}");
+    assert!(s.formation_rms_error_m < 0.1, "final hover: {}", s.formation_rms_error_m);
+    assert!(s.passed_obstacles, "the survivors pass both obstacles");
+    assert!(s.min_inter_uav_distance_m > 0.6 && s.min_obstacle_clearance_m.unwrap() > 0.2);
+    assert_eq!(s.killed, vec!["uav3".to_string()]);
+    // The epoch committed after the kill is the peer-loss one, without uav3 in any arc.
+    let epoch = events.lines().find(|l| l.contains("reason=peer-loss")).expect("a peer-loss epoch");
+    let arcs = epoch.split("arcs=").nth(1).unwrap();
+    assert_eq!(arcs.split_whitespace().count(), 6, "{epoch}");
+    assert!(!arcs.contains('3'), "uav3 is out of the graph: {epoch}");
+}
+
+#[test]
+fn a_killed_leader_hands_the_operator_over_and_the_formation_keeps_following() {
+    let tmp = tempfile::tempdir().unwrap();
+    let kill = "[[faults]]\nkind = \"kill\"\npeer = \"uav1\"\nat_s = 60.0\n";
+    let (s, events) = run_inproc(&scenario_with(&[], kill), tmp.path());
+    assert!(events.contains(",uav2,handover_start,leader=uav2"), "{events}");
+    assert!(events.contains(",operator,handover_accept,from=uav1 to=uav2"), "{events}");
+    let f = &s.faults[0];
+    let handover = f.handover_s.expect("the hand-over completes");
+    assert!(handover < 2.0, "hand-over took {handover} s");
+    assert_eq!(f.topology_links, Some(6), "the new leader rebuilds the graph around itself: {f:?}");
+    let epoch = events.lines().find(|l| l.contains("reason=peer-loss")).expect("a peer-loss epoch");
+    assert!(epoch.contains(",uav2,topology_epoch,"), "uav2 coordinates now: {epoch}");
+    // uav2 leads: the tracking figure pools uav1 before the kill and uav2 after it.
+    assert!(s.leader_velocity_tracking_corr > 0.9, "tracking {}", s.leader_velocity_tracking_corr);
+    assert!(s.passed_obstacles && s.formation_rms_error_m < 0.1, "{s:?}");
+}
+
+#[test]
+fn in_process_refuses_faults_it_cannot_apply() {
+    let tmp = tempfile::tempdir().unwrap();
+    for fault in [
+        "[[faults]]\nkind = \"freeze\"\npeer = \"uav2\"\nat_s = 5.0\nuntil_s = 6.0\n",
+        "[[faults]]\nkind = \"kill\"\npeer = \"netem\"\nat_s = 5.0\n",
+    ] {
+        let s = scenario_with(&[], fault);
+        let err = run_scenario(&s, &tmp.path().join("x"), RunMode::INPROC, |_| {}).unwrap_err().to_string();
+        assert!(err.contains("--transport zenoh"), "{err}");
+        assert!(!tmp.path().join("x").exists(), "nothing written");
+    }
+}
+
+#[test]
+fn over_zenoh_a_kill_and_a_freeze_give_the_in_process_traces() {
+    // Shortened: 50 s, the kill at 30 s. The freeze (1.5 s of wall time) only stalls the
+    // virtual clock, so the in-process run without it must give the same traces.
+    let short = [("duration_s = 170.0", "duration_s = 50.0")];
+    let kill = "[[faults]]\nkind = \"kill\"\npeer = \"uav3\"\nat_s = 30.0\n";
+    let freeze = "[[faults]]\nkind = \"freeze\"\npeer = \"uav4\"\nat_s = 10.0\nuntil_s = 11.5\n";
+    let tmp = tempfile::tempdir().unwrap();
+    let (inproc, in_events) = run_inproc(&scenario_with(&short, kill), &tmp.path().join("inproc"));
+    let s = scenario_with(&short, &format!("{kill}\n{freeze}"));
+    let (z, dir) = run_scenario(&s, &tmp.path().join("zenoh"), zenoh(ClockMode::Virtual), |_| {}).unwrap();
+    assert_eq!(z.killed, vec!["uav3".to_string()]);
+    assert_eq!(inproc.trace_sha256, z.trace_sha256, "the drivers disagree under a kill");
+    assert_eq!(inproc.formation_rms_error_m, z.formation_rms_error_m);
+    assert_eq!(inproc.energy, z.energy);
+    assert_eq!(inproc.links, z.links);
+    let z_events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    let strip = |e: &str| -> Vec<String> {
+        e.lines().filter(|l| !l.contains("run_start") && !l.contains("freeze")).map(String::from).collect()
+    };
+    assert_eq!(strip(&in_events), strip(&z_events), "events.csv");
+    assert!(z_events.contains("fault_end,freeze uav4"), "{z_events}");
+    assert_eq!(inproc.faults[0].time_to_topology_s, z.faults[1].time_to_topology_s.or(z.faults[0].time_to_topology_s));
+}
+
+#[test]
+fn killing_netem_ends_the_run_with_an_error_naming_netem_within_the_lease() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario_with(
+        &[("duration_s = 170.0", "duration_s = 30.0")],
+        "[[faults]]\nkind = \"kill\"\npeer = \"netem\"\nat_s = 10.0\n",
+    );
+    let out = tmp.path().join("run");
+    let err = run_scenario(&s, &out, zenoh(ClockMode::Virtual), |_| {}).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(msg.contains("netem is gone (the scenario's fault `kill netem at 10 s`)"), "{msg}");
+    assert!(msg.contains("lost netem"), "the peers say why they stopped: {msg}");
+    // "every peer stopped within X s of the kill": within Zenoh's lease (10 s).
+    let after: f64 =
+        msg.split("every peer stopped within ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    println!("the peers stopped {after:.3} s after netem was killed");
+    assert!(after < 10.0, "{msg}");
+    assert!(!out.exists(), "a failed run writes no results");
+}
