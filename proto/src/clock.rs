@@ -125,7 +125,11 @@ pub fn decode_done(bytes: &ZBytes) -> Result<Done, WireError> {
 pub fn decode_start(bytes: &ZBytes) -> Result<u64, WireError> {
     let mut d = ZDeserializer::new(bytes);
     read_header(&mut d, KIND_START)?;
-    field(&mut d, "start.unix_ns")
+    let unix_ns = field(&mut d, "start.unix_ns")?;
+    if !d.done() {
+        return Err(WireError::TrailingBytes { count: 1 });
+    }
+    Ok(unix_ns)
 }
 
 #[cfg(test)]
@@ -142,6 +146,9 @@ mod tests {
         assert_eq!(decode_start(&encode_start(123)).unwrap(), 123);
         assert!(decode_tick(&encode_done(&done)).is_err());
         assert!(decode_done(&ZBytes::from(vec![1u8])).is_err());
+        let mut long = encode_start(123).to_bytes().into_owned();
+        long.push(0);
+        assert_eq!(decode_start(&ZBytes::from(long)), Err(WireError::TrailingBytes { count: 1 }));
         let obs = Observation::Uav {
             id: 3,
             position_m: [1.0, 2.0, 3.0],

@@ -14,6 +14,7 @@ pub mod ids;
 pub mod keys;
 pub mod message;
 pub mod peer;
+pub mod reject;
 pub mod schedule;
 pub mod seed;
 pub mod time;

@@ -11,12 +11,13 @@
 use super::DriverError;
 use crate::clock::{Done, Tick, decode_start, decode_tick, encode_done, encode_obs_sample};
 use crate::keys::Keys;
+use crate::reject::{Cause, KeyFamily, RejectCounter, Rejects, accept_envelope};
 use crate::trace::TraceWriter;
-use crate::wire::WireError;
-use crate::wire::{decode_envelope_zbytes, encode_envelope_zbytes};
+use crate::wire::encode_envelope_zbytes;
 use crate::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerId, RateSchedule, SimTime};
 use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
 use zenoh::Session;
@@ -50,7 +51,6 @@ enum Event {
     Start(u64),
     End,
     NetemLost,
-    Malformed,
 }
 
 /// What a finished run reports.
@@ -59,7 +59,8 @@ pub struct PeerReport {
     pub ticks: u64,
     pub sent: u64,
     pub received: u64,
-    pub malformed: u64,
+    /// What the peer dropped from the wire, by key and cause (docs/wire.md, "Bad input").
+    pub rejected: Rejects,
     /// What the peer raised for `events.csv`, in order.
     pub events: Vec<crate::PeerEvent>,
 }
@@ -72,32 +73,66 @@ struct Wiring {
     tx: HashMap<PeerId, Publisher<'static>>,
     done: Publisher<'static>,
     obs: Publisher<'static>,
+    rejects: Arc<RejectCounter>,
 }
 
+/// Subscribes `key`: what `decode` accepts goes into the channel, what it rejects is counted
+/// under `family` and dropped.
 async fn subscribe(
     session: &Session,
     key: String,
     send: &UnboundedSender<Event>,
-    decode: impl Fn(&ZBytes) -> Result<Event, WireError> + Send + Sync + 'static,
+    rejects: &Arc<RejectCounter>,
+    family: KeyFamily,
+    decode: impl Fn(&ZBytes) -> Result<Event, Cause> + Send + Sync + 'static,
 ) -> Result<zenoh::pubsub::Subscriber<()>, DriverError> {
     let s = send.clone();
+    let rejects = Arc::clone(rejects);
     session
         .declare_subscriber(key)
-        .callback(move |sample| {
-            let _ = s.send(decode(sample.payload()).unwrap_or(Event::Malformed));
+        .callback(move |sample| match decode(sample.payload()) {
+            Ok(ev) => {
+                let _ = s.send(ev);
+            }
+            Err(cause) => rejects.count(family, cause),
         })
         .await
         .map_err(DriverError::zenoh)
 }
 
-async fn wire_up(session: &Session, keys: &Keys, me: PeerId, clock: ClockMode) -> Result<Wiring, DriverError> {
+async fn wire_up(
+    session: &Session,
+    keys: &Keys,
+    me: PeerId,
+    clock: ClockMode,
+    run_id: u64,
+) -> Result<Wiring, DriverError> {
     let (send, events) = unbounded_channel();
-    // Each subscription only decodes and pushes into the channel: callbacks never block.
+    let rejects = Arc::new(RejectCounter::default());
+    let r = &rejects;
+    // Each subscription only decodes, checks and pushes into the channel or counts: callbacks never
+    // block. An envelope must be of this run and not from `me` (netem never hands a peer its own).
+    let rx = move |p: &ZBytes| match accept_envelope(p, run_id) {
+        Ok(env) if env.src == me => Err(Cause::WrongKey),
+        Ok(env) => Ok(Event::Rx(env)),
+        Err(cause) => Err(cause),
+    };
+    let wire = |e: crate::WireError| Cause::of(&e);
     let subs = vec![
-        subscribe(session, keys.rx(me), &send, |p| decode_envelope_zbytes(p).map(Event::Rx)).await?,
-        subscribe(session, keys.tick(me), &send, |p| decode_tick(p).map(Event::Tick)).await?,
-        subscribe(session, keys.start(), &send, |p| decode_start(p).map(Event::Start)).await?,
-        subscribe(session, keys.end(), &send, |_| Ok(Event::End)).await?,
+        subscribe(session, keys.rx(me), &send, r, KeyFamily::Rx, rx).await?,
+        subscribe(session, keys.tick(me), &send, r, KeyFamily::Tick, move |p| {
+            decode_tick(p).map(Event::Tick).map_err(wire)
+        })
+        .await?,
+        subscribe(session, keys.start(), &send, r, KeyFamily::Start, move |p| {
+            decode_start(p).map(Event::Start).map_err(wire)
+        })
+        .await?,
+        // The end is an empty payload; anything else on the key is not the end.
+        subscribe(session, keys.end(), &send, r, KeyFamily::End, |p| {
+            if p.is_empty() { Ok(Event::End) } else { Err(Cause::Malformed) }
+        })
+        .await?,
     ];
     let s = send;
     let liveliness = session
@@ -125,7 +160,7 @@ async fn wire_up(session: &Session, keys: &Keys, me: PeerId, clock: ClockMode) -
         .await
         .map_err(DriverError::zenoh)?;
     let obs = session.declare_publisher(keys.obs(me)).congestion_control(cc).await.map_err(DriverError::zenoh)?;
-    Ok(Wiring { events, _subscribers: subs, _liveliness: liveliness, _token: token, tx, done, obs })
+    Ok(Wiring { events, _subscribers: subs, _liveliness: liveliness, _token: token, tx, done, obs, rejects })
 }
 
 async fn publisher_for<'a>(
@@ -157,14 +192,15 @@ pub async fn run_peer(
     opts: &PeerRunOptions,
 ) -> Result<PeerReport, DriverError> {
     let me = peer.id();
-    let mut w = wire_up(session, keys, me, opts.clock).await?;
+    let mut w = wire_up(session, keys, me, opts.clock, opts.run_id).await?;
     let mut trace = TraceWriter::create(&opts.trace_dir, peer.as_ref())?;
     let result = match opts.clock {
         ClockMode::Virtual => run_virtual(session, keys, peer.as_mut(), opts, &mut w, &mut trace).await,
         ClockMode::Wall => run_wall(session, keys, peer.as_mut(), opts, &mut w, &mut trace).await,
     };
     trace.flush()?;
-    result
+    let rejected = w.rejects.snapshot();
+    result.map(|report| PeerReport { rejected, ..report })
 }
 
 struct Stamper {
@@ -254,7 +290,6 @@ async fn run_virtual(
             Some(Event::NetemLost) => {
                 return Err(DriverError::LostNetem(format!("{me} lost netem's liveliness token")));
             }
-            Some(Event::Malformed) => report.malformed += 1,
             Some(Event::Start(_)) => {}
             Some(Event::Rx(env)) => {
                 pending.insert((env.src, env.seq), env);
@@ -266,7 +301,6 @@ async fn run_virtual(
                         Ok(Some(Event::Rx(env))) => {
                             pending.insert((env.src, env.seq), env);
                         }
-                        Ok(Some(Event::Malformed)) => report.malformed += 1,
                         Ok(Some(Event::NetemLost)) => {
                             return Err(DriverError::LostNetem(format!("{me} lost netem during tick {}", tick.t)));
                         }
@@ -347,7 +381,6 @@ async fn run_wall(
         while let Ok(ev) = w.events.try_recv() {
             match ev {
                 Event::Rx(env) => inbox.push(env),
-                Event::Malformed => report.malformed += 1,
                 Event::NetemLost => return Err(DriverError::LostNetem(format!("{me} lost netem at tick {k}"))),
                 Event::End => return Ok(report),
                 Event::Tick(_) | Event::Start(_) => {}

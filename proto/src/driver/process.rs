@@ -133,7 +133,7 @@ pub fn run_peer_process(
             "ticks": report.ticks,
             "sent": report.sent,
             "received": report.received,
-            "malformed": report.malformed,
+            "rejected": report.rejected,
             "events": report.events,
         })
         .to_string();
