@@ -5,13 +5,15 @@
 //! them to the relay, and moves to the next tick. The relay is the same code the in-process driver
 //! uses, so the two produce the same deliveries.
 
-use crate::{LinkStats, Relay};
+use crate::{LinkStats, Relay, Submitted};
 use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Arc;
 use std::time::Duration;
 use teleswarm_proto::clock::{Tick, decode_done, encode_tick};
 use teleswarm_proto::driver::DriverError;
 use teleswarm_proto::keys::Keys;
-use teleswarm_proto::wire::{decode_envelope_zbytes, encode_envelope_zbytes};
+use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects, accept_envelope};
+use teleswarm_proto::wire::encode_envelope_zbytes;
 use teleswarm_proto::{Envelope, PeerId, SimTime};
 use tokio::sync::mpsc::{UnboundedReceiver, unbounded_channel};
 use zenoh::Session;
@@ -33,8 +35,11 @@ pub struct ConductorOptions {
 pub struct ConductorReport {
     pub ticks: u64,
     pub relayed: u64,
-    /// Envelopes that were malformed, foreign, or stamped with another time than their tick.
+    /// Messages dropped from the wire (malformed, foreign, on a wrong key, stamped with another
+    /// time than their tick): `rejects.total`.
     pub rejected: u64,
+    /// The same by key family and cause (docs/wire.md, "Bad input").
+    pub rejects: Rejects,
     pub links: Vec<(PeerId, PeerId, LinkStats)>,
 }
 
@@ -42,7 +47,6 @@ enum Event {
     Tx { src: PeerId, dst: PeerId, env: Envelope },
     Done { src: PeerId, t: SimTime, sent: u32 },
     Alive { peer: PeerId, present: bool },
-    Rejected,
 }
 
 struct Wiring {
@@ -51,40 +55,65 @@ struct Wiring {
     _token: zenoh::liveliness::LivelinessToken,
     rx: BTreeMap<PeerId, Publisher<'static>>,
     tick: BTreeMap<PeerId, Publisher<'static>>,
+    rejects: Arc<RejectCounter>,
+}
+
+/// An envelope on `tx/<src>/<dst>`, checked: it decodes, is of this run, comes from the key's
+/// `src` (a peer of the run) and goes to a peer named by the key. Whether `src -> dst` is a link is
+/// the relay's to say.
+pub(crate) fn accept_tx(
+    key: &str,
+    payload: &zenoh::bytes::ZBytes,
+    run_id: u64,
+    peers: &[PeerId],
+) -> Result<(PeerId, Envelope), Cause> {
+    let env = accept_envelope(payload, run_id)?;
+    match (Keys::second_last_peer(key), Keys::last_peer(key)) {
+        (Some(src), Some(dst)) if env.src == src && peers.contains(&src) => Ok((dst, env)),
+        _ => Err(Cause::WrongKey),
+    }
 }
 
 async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) -> Result<Wiring, DriverError> {
     let (send, events) = unbounded_channel();
+    let rejects = Arc::new(RejectCounter::default());
     let mut subs = Vec::new();
     let s = send.clone();
+    let r = Arc::clone(&rejects);
+    let known = peers.to_vec();
+    // Callbacks only decode, check and push or count: they never block.
     subs.push(
         session
             .declare_subscriber(keys.tx_all())
-            .callback(move |sample| {
-                let key = sample.key_expr().as_str();
-                let ev =
-                    match (Keys::second_last_peer(key), Keys::last_peer(key), decode_envelope_zbytes(sample.payload()))
-                    {
-                        (Some(src), Some(dst), Ok(env)) if env.src == src && env.run_id == run_id => {
-                            Event::Tx { src, dst, env }
-                        }
-                        _ => Event::Rejected,
-                    };
-                let _ = s.send(ev);
+            .callback(move |sample| match accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known) {
+                Ok((dst, env)) => {
+                    let _ = s.send(Event::Tx { src: env.src, dst, env });
+                }
+                Err(cause) => r.count(KeyFamily::Tx, cause),
             })
             .await
             .map_err(DriverError::zenoh)?,
     );
     let s = send.clone();
+    let r = Arc::clone(&rejects);
+    let known = peers.to_vec();
     subs.push(
         session
             .declare_subscriber(keys.done_all())
             .callback(move |sample| {
-                let ev = match (Keys::last_peer(sample.key_expr().as_str()), decode_done(sample.payload())) {
-                    (Some(src), Ok(d)) => Event::Done { src, t: d.t, sent: d.sent },
-                    _ => Event::Rejected,
-                };
-                let _ = s.send(ev);
+                let done =
+                    decode_done(sample.payload()).map_err(|e| Cause::of(&e)).and_then(|d| {
+                        match Keys::last_peer(sample.key_expr().as_str()) {
+                            Some(src) if known.contains(&src) => Ok((src, d)),
+                            _ => Err(Cause::WrongKey),
+                        }
+                    });
+                match done {
+                    Ok((src, d)) => {
+                        let _ = s.send(Event::Done { src, t: d.t, sent: d.sent });
+                    }
+                    Err(cause) => r.count(KeyFamily::Done, cause),
+                }
             })
             .await
             .map_err(DriverError::zenoh)?,
@@ -125,7 +154,7 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
         rx.insert(p, pub_rx);
         tick.insert(p, pub_tick);
     }
-    Ok(Wiring { events, _subs: subs, _token: token, rx, tick })
+    Ok(Wiring { events, _subs: subs, _token: token, rx, tick, rejects })
 }
 
 /// Waits until every expected peer's liveliness token is present.
@@ -179,7 +208,10 @@ pub async fn run_virtual(
         due.clear();
         relay.deliver_due(now, &mut due);
         for (dst, env) in due.drain(..) {
-            per_dst.get_mut(&dst).map(|v| v.push(env)).unwrap_or_else(|| report.rejected += 1);
+            match per_dst.get_mut(&dst) {
+                Some(v) => v.push(env),
+                None => w.rejects.count(KeyFamily::Tx, Cause::WrongKey),
+            }
         }
         for (&p, envs) in per_dst.iter_mut() {
             let order: Vec<(PeerId, u64)> = envs.iter().map(|e| (e.src, e.seq)).collect();
@@ -197,14 +229,14 @@ pub async fn run_virtual(
         };
         while !complete(&sent, &done) {
             match tokio::time::timeout(opts.peer_timeout, w.events.recv()).await {
-                Ok(Some(Event::Tx { src, dst, env })) if env.sent_at == now && peers.contains(&src) => {
+                Ok(Some(Event::Tx { src, dst, env })) if env.sent_at == now => {
                     sent.entry(src).or_default().push((dst, env));
                 }
-                Ok(Some(Event::Tx { .. })) | Ok(Some(Event::Rejected)) => report.rejected += 1,
+                Ok(Some(Event::Tx { .. })) => w.rejects.count(KeyFamily::Tx, Cause::WrongTime),
                 Ok(Some(Event::Done { src, t, sent: n })) if t == now => {
                     done.insert(src, n);
                 }
-                Ok(Some(Event::Done { .. })) => report.rejected += 1,
+                Ok(Some(Event::Done { .. })) => w.rejects.count(KeyFamily::Done, Cause::WrongTime),
                 Ok(Some(Event::Alive { peer, present: false })) if peers.contains(&peer) => {
                     return Err(DriverError::Protocol(format!("{peer} left the run at t = {now} s")));
                 }
@@ -222,7 +254,10 @@ pub async fn run_virtual(
             if let Some(mut envs) = sent.remove(p) {
                 envs.sort_by_key(|(_, e)| e.seq);
                 for (dst, env) in envs {
-                    relay.submit(dst, env);
+                    // Off the known links (a key naming no link of the run): counted, dropped.
+                    if relay.submit(dst, env) == Submitted::Rejected {
+                        w.rejects.count(KeyFamily::Tx, Cause::WrongKey);
+                    }
                 }
             }
         }
@@ -231,7 +266,8 @@ pub async fn run_virtual(
     session.put(keys.end(), Vec::<u8>::new()).await.map_err(DriverError::zenoh)?;
     // Let the end reach every peer before netem's liveliness token goes away with its session.
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
-    report.rejected += relay.rejected();
+    report.rejects = w.rejects.snapshot();
+    report.rejected = report.rejects.total;
     report.links = relay.stats();
     Ok(report)
 }

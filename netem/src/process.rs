@@ -6,6 +6,7 @@ use crate::{LinkStats, Relay, wall};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use teleswarm_proto::driver::{ClockMode, PeerProcessArgs, open_session, runtime};
+use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::{Keys, PeerId, SimTime};
 
 /// What netem writes to `--report` at the end of a run (read by `teleswarm run`).
@@ -13,7 +14,11 @@ use teleswarm_proto::{Keys, PeerId, SimTime};
 pub struct NetemReport {
     pub ticks: u64,
     pub relayed: u64,
+    /// Messages dropped from the wire: `rejects.total`.
     pub rejected: u64,
+    /// What netem dropped from the wire, by key family and cause (docs/wire.md, "Bad input").
+    #[serde(default)]
+    pub rejects: Rejects,
     pub links: BTreeMap<String, LinkStats>,
     /// Wall time only: lateness of deliveries against their due instants, in seconds.
     pub delivery_lateness_p50_s: Option<f64>,
@@ -58,6 +63,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
         ticks: c.ticks,
         relayed: c.relayed,
         rejected: c.rejected,
+        rejects: c.rejects,
         links: c.links.into_iter().map(|(a, b, s)| (format!("{a}->{b}"), s)).collect(),
         delivery_lateness_p50_s: lateness.map(|l| l.p50.as_secs_f64()),
         delivery_lateness_p99_s: lateness.map(|l| l.p99.as_secs_f64()),

@@ -11,7 +11,8 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use teleswarm_proto::clock::encode_start;
 use teleswarm_proto::driver::DriverError;
 use teleswarm_proto::keys::Keys;
-use teleswarm_proto::wire::{decode_envelope_zbytes, encode_envelope_zbytes};
+use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter};
+use teleswarm_proto::wire::encode_envelope_zbytes;
 use teleswarm_proto::{Envelope, PeerId, SimTime};
 use tokio::sync::mpsc::unbounded_channel;
 use zenoh::Session;
@@ -22,7 +23,6 @@ use zenoh::sample::SampleKind;
 enum Event {
     Tx(PeerId, Envelope),
     Alive(PeerId, bool),
-    Rejected,
 }
 
 /// Per directed link, measured - modelled delay of each delivery, ns.
@@ -47,16 +47,19 @@ pub async fn run_wall(
 ) -> Result<WallReport, DriverError> {
     let (send, mut events) = unbounded_channel();
     let s = send.clone();
+    let rejects = Arc::new(RejectCounter::default());
+    let r = Arc::clone(&rejects);
+    let known = peers.to_vec();
+    // The callback only decodes, checks and pushes or counts: it never blocks.
     let _tx = session
         .declare_subscriber(keys.tx_all())
         .callback(move |sample| {
-            let key = sample.key_expr().as_str();
-            let ev = match (Keys::second_last_peer(key), Keys::last_peer(key), decode_envelope_zbytes(sample.payload()))
-            {
-                (Some(src), Some(dst), Ok(env)) if env.src == src && env.run_id == run_id => Event::Tx(dst, env),
-                _ => Event::Rejected,
-            };
-            let _ = s.send(ev);
+            match crate::conductor::accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known) {
+                Ok((dst, env)) => {
+                    let _ = s.send(Event::Tx(dst, env));
+                }
+                Err(cause) => r.count(KeyFamily::Tx, cause),
+            }
         })
         .await
         .map_err(DriverError::zenoh)?;
@@ -151,10 +154,9 @@ pub async fn run_wall(
                         report.conductor.relayed += 1;
                     }
                     Submitted::Lost => {}
-                    Submitted::Rejected => report.conductor.rejected += 1,
+                    Submitted::Rejected => rejects.count(KeyFamily::Tx, Cause::WrongKey),
                 }
             }
-            Ok(Some(Event::Rejected)) => report.conductor.rejected += 1,
             // Peers stop on their own after their last tick; only a departure before that is a loss.
             Ok(Some(Event::Alive(p, false))) if peers.contains(&p) && Instant::now() < end_instant => {
                 return Err(DriverError::Protocol(format!("{p} left the run")));
@@ -168,7 +170,8 @@ pub async fn run_wall(
     // Let the end reach every peer before netem's liveliness token goes away with its session.
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
     let relay = relay.lock().expect("relay lock");
-    report.conductor.rejected += relay.rejected();
+    report.conductor.rejects = rejects.snapshot();
+    report.conductor.rejected = report.conductor.rejects.total;
     report.conductor.links = relay.stats();
     let mut errors = errors.lock().expect("errors lock");
     for (from, to, stats) in &mut report.conductor.links {
