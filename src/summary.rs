@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use teleswarm_config::Scenario;
 use teleswarm_netem::LinkStats;
 use teleswarm_proto::energy::{Direction, Tally};
+use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::{EnergyLedger, PeerId};
 
 pub const SCHEMA_VERSION: u32 = 1;
@@ -39,7 +40,28 @@ pub struct Summary {
     pub links: BTreeMap<String, LinkStats>,
     /// The radio energy ledgers (first-order radio model, ERRATA eqs 48-49).
     pub energy: EnergySummary,
+    /// What the receivers dropped from the wire (docs/wire.md, "Bad input"); all zero in process.
+    pub rejected: RejectSummary,
     pub trace_sha256: String,
+}
+
+/// The rejects of every receiver and their sum: `total`, each cause, `by_key`, then `peers`.
+#[derive(Debug, Default, PartialEq, Serialize)]
+pub struct RejectSummary {
+    #[serde(flatten)]
+    pub all: Rejects,
+    /// Per receiver: `netem`, `operator`, `uav<N>`, `recorder` (the supervisor, on `obs`).
+    pub peers: BTreeMap<String, Rejects>,
+}
+
+impl RejectSummary {
+    pub fn new(peers: &BTreeMap<String, Rejects>) -> Self {
+        let mut all = Rejects::default();
+        for r in peers.values() {
+            all.add(r);
+        }
+        RejectSummary { all, peers: peers.clone() }
+    }
 }
 
 #[derive(Debug, PartialEq, Serialize)]
@@ -147,6 +169,7 @@ impl Summary {
             uav_links_in_use,
             links: r.link_stats.iter().map(|(a, b, st)| (format!("{a}->{b}"), st.clone())).collect(),
             energy: EnergySummary::new(s, m.energy()),
+            rejected: RejectSummary::new(&r.rejected),
             trace_sha256,
         }
     }

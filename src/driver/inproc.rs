@@ -4,11 +4,13 @@
 
 use crate::metrics::MetricsRecorder;
 use anyhow::{Context, Result};
+use std::collections::BTreeMap;
 use std::path::Path;
 use teleswarm_agents::AgentPeer;
 use teleswarm_config::Scenario;
 use teleswarm_netem::{LinkStats, Relay};
 use teleswarm_operator::OperatorPeer;
+use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::trace::TraceWriter;
 use teleswarm_proto::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule, SimTime};
 
@@ -18,6 +20,19 @@ pub struct RunResult {
     /// (source, event): a peer id, or `recorder` for the metrics' own events.
     pub events: Vec<(String, PeerEvent)>,
     pub sim_time: SimTime,
+    /// What each receiver dropped from the wire (`netem`, `operator`, `uav<N>`, `recorder`), by key
+    /// and cause. In process nothing crosses a wire, so every count is zero.
+    pub rejected: BTreeMap<String, Rejects>,
+}
+
+/// Every receiver of a run with no rejects: what the in-process driver reports.
+pub fn no_rejects(s: &Scenario) -> BTreeMap<String, Rejects> {
+    std::iter::once(PeerId::Operator)
+        .chain(s.uav_ids().into_iter().map(PeerId::Uav))
+        .map(|p| p.to_string())
+        .chain(["netem".to_string(), "recorder".to_string()])
+        .map(|p| (p, Rejects::default()))
+        .collect()
 }
 
 pub struct InProcessDriver {
@@ -119,6 +134,6 @@ impl InProcessDriver {
         }
         events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
         events.sort_by_key(|(_, e)| e.time);
-        Ok(RunResult { metrics, link_stats: self.relay.stats(), events, sim_time: end })
+        Ok(RunResult { metrics, link_stats: self.relay.stats(), events, sim_time: end, rejected: no_rejects(s) })
     }
 }

@@ -22,6 +22,7 @@ use teleswarm_config::Scenario;
 use teleswarm_netem::process::NetemReport;
 use teleswarm_proto::clock::decode_obs_sample;
 use teleswarm_proto::driver::{ClockMode, ZenohEndpoints, open_session, parse_endpoint, runtime};
+use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects};
 use teleswarm_proto::{Keys, Observation, PeerId, SimTime};
 
 pub struct ZenohRun {
@@ -49,6 +50,8 @@ pub struct ZenohRun {
 #[derive(serde::Deserialize)]
 struct PeerProcessReport {
     events: Vec<teleswarm_proto::PeerEvent>,
+    #[serde(default)]
+    rejected: Rejects,
 }
 
 struct Supervised {
@@ -272,6 +275,7 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     }
 
     let keys = Keys::new(&run_name).map_err(anyhow::Error::msg)?;
+    let recorder_rejects = std::sync::Arc::new(RejectCounter::default());
     let rt = runtime()?;
     let metrics = rt.block_on(async {
         let session = open_session(&ZenohEndpoints {
@@ -282,13 +286,19 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         .await
         .map_err(|e| anyhow::anyhow!("the supervisor cannot join the run: {e}"))?;
         let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+        // What the recorder drops from obs/* (docs/wire.md, "Bad input"); the callback only counts.
+        let counter = std::sync::Arc::clone(&recorder_rejects);
+        let observed = peers.clone();
         let _obs = session
             .declare_subscriber(keys.obs_all())
             .callback(move |sample| {
-                if let (Some(peer), Ok(obs)) =
-                    (Keys::last_peer(sample.key_expr().as_str()), decode_obs_sample(sample.payload()))
-                {
-                    let _ = tx.send((peer, obs));
+                let peer = Keys::last_peer(sample.key_expr().as_str()).filter(|p| observed.contains(p));
+                match (peer, decode_obs_sample(sample.payload())) {
+                    (Some(peer), Ok(obs)) if obs.1.peer() == peer => {
+                        let _ = tx.send((peer, obs));
+                    }
+                    (_, Err(e)) => counter.count(KeyFamily::Obs, Cause::of(&e)),
+                    (_, Ok(_)) => counter.count(KeyFamily::Obs, Cause::WrongKey),
                 }
             })
             .await
@@ -370,6 +380,10 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     let mut metrics = metrics;
     // As the in-process driver orders them: by time, and within one instant by peer, then the recorder.
     let mut events = Vec::new();
+    let mut rejected = BTreeMap::from([
+        ("netem".to_string(), report.rejects.clone()),
+        ("recorder".to_string(), recorder_rejects.snapshot()),
+    ]);
     for &p in &peers {
         let path = report_of(p);
         let text =
@@ -377,6 +391,7 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         let report: PeerProcessReport =
             serde_json::from_str(&text).with_context(|| format!("{p}'s report {} is not valid", path.display()))?;
         events.extend(report.events.into_iter().map(|e| (p.to_string(), e)));
+        rejected.insert(p.to_string(), report.rejected);
     }
     events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
     events.sort_by_key(|(_, e)| e.time);
@@ -392,5 +407,6 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             .collect(),
         events,
         sim_time: s.end_time(),
+        rejected,
     })
 }
