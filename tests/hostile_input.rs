@@ -1,0 +1,380 @@
+//! Hostile input on the wire: an attacker publishes garbage, truncated messages, messages of
+//! another protocol version, envelopes of another run and messages that disagree with their key,
+//! on every key family a live Zenoh run receives on (tx, rx, obs, clock/tick, clock/done,
+//! clock/start, clock/end; liveliness tokens carry no payload), for the whole run. No peer may
+//! crash, every receiver must count what it dropped, by key and cause, in `summary.json`, and the
+//! run's figures and trace hash must be those of a clean run of the same scenario and seed.
+//!
+//! A forged but valid message (right version, right run, right key) cannot be told apart from a
+//! real one without authentication (docs/wire.md, "Bad input"); the attacker sends none.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+use teleswarm_proto::clock::{Done, Tick, encode_done, encode_obs_sample, encode_start, encode_tick};
+use teleswarm_proto::driver::{ZenohEndpoints, open_session, runtime};
+use teleswarm_proto::wire::encode_envelope;
+use teleswarm_proto::{
+    Body, EnergyLedger, Envelope, Keys, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime, UavState,
+};
+
+/// A child process that is killed and reaped whatever happens to the test.
+struct Reaped(Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn free_loopback_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+const SETTINGS: [&str; 4] = ["--set", "duration_s=20", "--set", "metrics.final_hover_s=5"];
+
+/// What the attacker sends on a key.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Kind {
+    /// Random bytes of random length (never empty on `clock/end`, where empty is the real end).
+    Garbage,
+    /// A valid message of the key's type, cut short.
+    Truncated,
+    /// A valid message of the key's type with another version byte.
+    WrongVersion,
+    /// A valid envelope of another run (on keys that carry no envelope: just not their type).
+    WrongRun,
+    /// A valid message of this run that disagrees with its key.
+    WrongKey,
+}
+
+fn envelope(src: PeerId, run_id: u64, seq: u64) -> Vec<u8> {
+    let body = match src {
+        PeerId::Uav(id) => Body::UavState(UavState {
+            id,
+            position_m: [1.0, 2.0, 3.0],
+            velocity_m_s: [0.5, 0.0, -0.5],
+            reference_velocity_m_s: [0.1, 0.2, 0.3],
+        }),
+        _ => Body::MasterCommand(MasterCommand { stylus_position_m: [0.01, 0.02, 0.03] }),
+    };
+    encode_envelope(&Envelope { version: PROTOCOL_VERSION, run_id, src, seq, sent_at: SimTime::from_millis(seq), body })
+}
+
+fn obs_sample(peer: PeerId) -> Vec<u8> {
+    let obs = match peer {
+        PeerId::Uav(id) => Observation::Uav {
+            id,
+            position_m: [9.0, 9.0, 9.0],
+            velocity_m_s: [0.0; 3],
+            commanded_velocity_m_s: None,
+            energy: EnergyLedger::default(),
+        },
+        _ => Observation::Operator {
+            stylus_position_m: [0.0; 3],
+            feedback_force_n: [1.0; 3],
+            hand_force_n: [0.0; 3],
+            energy: EnergyLedger::default(),
+        },
+    };
+    encode_obs_sample(SimTime::from_millis(100), &obs).to_bytes().into_owned()
+}
+
+/// Another peer of the run than `p`.
+fn other(p: PeerId) -> PeerId {
+    if p == PeerId::Uav(2) { PeerId::Uav(3) } else { PeerId::Uav(2) }
+}
+
+struct Attacker {
+    rng: ChaCha8Rng,
+    run_id: u64,
+    seq: u64,
+    sent: BTreeMap<(String, Kind), u64>,
+}
+
+impl Attacker {
+    fn garbage(&mut self, min_len: usize) -> Vec<u8> {
+        let len = self.rng.random_range(min_len..160);
+        (0..len).map(|_| self.rng.random()).collect()
+    }
+
+    fn truncated(&mut self, valid: &[u8], min_len: usize) -> Vec<u8> {
+        valid[..self.rng.random_range(min_len..valid.len())].to_vec()
+    }
+
+    fn wrong_version(&mut self, valid: &[u8]) -> Vec<u8> {
+        let mut b = valid.to_vec();
+        b[0] = [0u8, 2, 3, 0x7f, 0xff][self.rng.random_range(0..5)];
+        b
+    }
+
+    fn foreign(&mut self, src: PeerId) -> Vec<u8> {
+        self.seq += 1;
+        envelope(src, self.run_id ^ 0x5eed_f00d, self.seq)
+    }
+
+    fn ours(&mut self, src: PeerId) -> Vec<u8> {
+        self.seq += 1;
+        envelope(src, self.run_id, self.seq)
+    }
+
+    /// One round: every kind of bad input on every key. `family` names the key family.
+    fn round(&mut self, keys: &Keys, peers: &[PeerId]) -> Vec<(String, String, Kind, Vec<u8>)> {
+        let mut out = Vec::new();
+        let stranger = PeerId::Uav(9);
+        let mut push = |family: &str, key: String, kind: Kind, bytes: Vec<u8>| {
+            out.push((family.to_string(), key, kind, bytes));
+        };
+        // tx/<src>/<dst>: every ordered pair of the run's peers, and a source that is not in it.
+        let mut pairs: Vec<(PeerId, PeerId)> =
+            peers.iter().flat_map(|&a| peers.iter().filter(move |&&b| b != a).map(move |&b| (a, b))).collect();
+        pairs.push((stranger, PeerId::Uav(1)));
+        for (src, dst) in pairs {
+            let key = keys.tx(src, dst);
+            let valid = self.ours(src);
+            push("tx", key.clone(), Kind::Garbage, self.garbage(0));
+            push("tx", key.clone(), Kind::Truncated, self.truncated(&valid, 0));
+            push("tx", key.clone(), Kind::WrongVersion, self.wrong_version(&valid));
+            push("tx", key.clone(), Kind::WrongRun, self.foreign(src));
+            // From another peer than the key's source (or from a stranger on the stranger's key).
+            let liar = if src == stranger { self.ours(stranger) } else { self.ours(other(src)) };
+            push("tx", key, Kind::WrongKey, liar);
+        }
+        for &p in peers {
+            // rx/<dst>: what netem would deliver.
+            let key = keys.rx(p);
+            let valid = self.ours(other(p));
+            push("rx", key.clone(), Kind::Garbage, self.garbage(0));
+            push("rx", key.clone(), Kind::Truncated, self.truncated(&valid, 0));
+            push("rx", key.clone(), Kind::WrongVersion, self.wrong_version(&valid));
+            push("rx", key.clone(), Kind::WrongRun, self.foreign(other(p)));
+            // A peer is never handed its own envelope.
+            push("rx", key, Kind::WrongKey, self.ours(p));
+            // clock/tick/<peer>
+            let key = keys.tick(p);
+            let tick = encode_tick(&Tick {
+                t: SimTime::from_millis(self.seq),
+                deliveries: vec![(PeerId::Uav(2), self.seq), (PeerId::Operator, 3)],
+            })
+            .to_bytes()
+            .into_owned();
+            push("clock/tick", key.clone(), Kind::Garbage, self.garbage(0));
+            push("clock/tick", key.clone(), Kind::Truncated, self.truncated(&tick, 0));
+            push("clock/tick", key.clone(), Kind::WrongVersion, self.wrong_version(&tick));
+            push("clock/tick", key, Kind::WrongRun, self.foreign(p));
+        }
+        let observed: Vec<PeerId> = peers.iter().copied().chain([stranger]).collect();
+        for &p in &observed {
+            // obs/<peer>: ground truth for the recorder.
+            let key = keys.obs(p);
+            let valid = obs_sample(other(p));
+            push("obs", key.clone(), Kind::Garbage, self.garbage(0));
+            push("obs", key.clone(), Kind::Truncated, self.truncated(&valid, 0));
+            push("obs", key.clone(), Kind::WrongVersion, self.wrong_version(&valid));
+            push("obs", key.clone(), Kind::WrongRun, self.foreign(PeerId::Operator));
+            // Another peer's observation (on the stranger's key, its own: no peer of the run).
+            let liar = if p == stranger { obs_sample(stranger) } else { valid };
+            push("obs", key, Kind::WrongKey, liar);
+            // clock/done/<peer>
+            let key = keys.done(p);
+            let done = encode_done(&Done { t: SimTime::from_millis(self.seq), sent: 2 }).to_bytes().into_owned();
+            push("clock/done", key.clone(), Kind::Garbage, self.garbage(0));
+            push("clock/done", key.clone(), Kind::Truncated, self.truncated(&done, 0));
+            push("clock/done", key.clone(), Kind::WrongVersion, self.wrong_version(&done));
+            push("clock/done", key.clone(), Kind::WrongRun, self.foreign(PeerId::Operator));
+            if p == stranger {
+                // A Done from no peer of the run.
+                push("clock/done", key, Kind::WrongKey, done);
+            }
+        }
+        let start = encode_start(1_700_000_000_000_000_000).to_bytes().into_owned();
+        push("clock/start", keys.start(), Kind::Garbage, self.garbage(0));
+        push("clock/start", keys.start(), Kind::Truncated, self.truncated(&start, 0));
+        push("clock/start", keys.start(), Kind::WrongVersion, self.wrong_version(&start));
+        push("clock/start", keys.start(), Kind::WrongRun, self.foreign(PeerId::Operator));
+        // clock/end: the end is an empty payload; anything else must not end the run.
+        let env = self.ours(PeerId::Operator);
+        push("clock/end", keys.end(), Kind::Garbage, self.garbage(1));
+        push("clock/end", keys.end(), Kind::Truncated, self.truncated(&env, 1));
+        push("clock/end", keys.end(), Kind::WrongVersion, self.wrong_version(&start));
+        push("clock/end", keys.end(), Kind::WrongRun, self.foreign(PeerId::Operator));
+        for (family, _, kind, _) in &out {
+            *self.sent.entry((family.clone(), *kind)).or_default() += 1;
+        }
+        out
+    }
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    let path = dir.join("summary.json");
+    serde_json::from_str(&std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
+}
+
+/// The summary without what may differ between a clean in-process run and an attacked Zenoh run.
+fn figures(mut s: serde_json::Value) -> serde_json::Value {
+    let o = s.as_object_mut().unwrap();
+    for key in ["transport", "wall_time_s", "rejected"] {
+        assert!(o.remove(key).is_some(), "summary.json has no `{key}`");
+    }
+    s
+}
+
+fn count(s: &serde_json::Value, peer: &str, family: &str, cause: &str) -> u64 {
+    s["rejected"]["peers"][peer]["by_key"][family][cause].as_u64().unwrap_or(0)
+}
+
+#[test]
+fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = teleswarm_config::default_scenario();
+    let peers: Vec<PeerId> =
+        std::iter::once(PeerId::Operator).chain(scenario.uav_ids().into_iter().map(PeerId::Uav)).collect();
+    let endpoint = format!("tcp/127.0.0.1:{}", free_loopback_port());
+    let rt = runtime().unwrap();
+    // The attacker listens where every peer of the run connects (`--observer`).
+    let session = rt
+        .block_on(open_session(&ZenohEndpoints { listen: vec![endpoint.clone()], ..Default::default() }))
+        .expect("the attacker's session opens");
+    let stop = Arc::new(AtomicBool::new(false));
+    let attack = {
+        let session = session.clone();
+        let stop = Arc::clone(&stop);
+        let peers = peers.clone();
+        rt.spawn(async move {
+            // The run's name is chosen by `teleswarm run`; the first liveliness token reveals it.
+            let (names_tx, mut names) = tokio::sync::mpsc::unbounded_channel();
+            let _alive = session
+                .liveliness()
+                .declare_subscriber("teleswarm/*/alive/**")
+                .history(true)
+                .callback(move |sample| {
+                    let _ = names_tx.send(sample.key_expr().as_str().split('/').nth(1).unwrap_or("").to_string());
+                })
+                .await
+                .unwrap();
+            let run = loop {
+                tokio::select! {
+                    Some(name) = names.recv() => break name,
+                    _ = tokio::time::sleep(Duration::from_millis(20)) => {
+                        if stop.load(Ordering::Relaxed) {
+                            return (None, BTreeMap::new(), 0u64);
+                        }
+                    }
+                }
+            };
+            let keys = Keys::new(&run).unwrap();
+            let mut attacker = Attacker {
+                rng: ChaCha8Rng::seed_from_u64(5),
+                run_id: teleswarm_proto::stream_seed(0, &run),
+                seq: 1_000_000,
+                sent: BTreeMap::new(),
+            };
+            let mut rounds = 0u64;
+            while !stop.load(Ordering::Relaxed) {
+                for (_, key, _, bytes) in attacker.round(&keys, &peers) {
+                    session.put(key, bytes).await.unwrap();
+                }
+                rounds += 1;
+                tokio::time::sleep(Duration::from_millis(25)).await;
+            }
+            (Some(run), attacker.sent, rounds)
+        })
+    };
+
+    let attacked = tmp.path().join("attacked");
+    let log = tmp.path().join("attacked.stderr");
+    let mut run = Reaped(
+        Command::new(env!("CARGO_BIN_EXE_teleswarm"))
+            .args(["run", "--transport", "zenoh", "--clock", "virtual", "--observer", &endpoint])
+            .args(SETTINGS)
+            .arg("--out")
+            .arg(&attacked)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .expect("teleswarm starts"),
+    );
+    let status = run.0.wait().unwrap();
+    stop.store(true, Ordering::Relaxed);
+    let (run_name, sent, rounds) = rt.block_on(attack).unwrap();
+    rt.block_on(async { session.close().await }).unwrap();
+    println!("attacked run {run_name:?}: {rounds} rounds; sent per (key, kind): {sent:?}");
+    assert!(status.success(), "the attacked run failed ({status}):\n{}", std::fs::read_to_string(&log).unwrap());
+    assert!(run_name.is_some() && rounds > 0, "the attacker never found the run");
+
+    let clean = tmp.path().join("clean");
+    let out = Command::new(env!("CARGO_BIN_EXE_teleswarm"))
+        .args(["run", "--transport", "inproc"])
+        .args(SETTINGS)
+        .arg("--out")
+        .arg(&clean)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "the clean run failed: {}", String::from_utf8_lossy(&out.stderr));
+
+    let (hostile, reference) = (summary(&attacked), summary(&clean));
+    println!("rejected: {}", serde_json::to_string_pretty(&hostile["rejected"]).unwrap());
+    assert_eq!(hostile["transport"], "zenoh");
+    assert_eq!(hostile["trace_sha256"], reference["trace_sha256"], "the attack changed the traces");
+    assert_eq!(figures(hostile.clone()), figures(reference.clone()), "the attack changed the figures");
+    // The events too, but for the transport named in `run_start`.
+    let events = |dir: &Path| std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    assert_eq!(
+        events(&attacked).replacen("transport zenoh", "transport inproc", 1),
+        events(&clean),
+        "the attack changed the events"
+    );
+
+    // In process nothing crosses a wire.
+    assert_eq!(reference["rejected"]["total"], 0, "{}", reference["rejected"]);
+    let clean_peers = reference["rejected"]["peers"].as_object().unwrap();
+    assert_eq!(clean_peers.len(), peers.len() + 2, "every receiver is listed: {clean_peers:?}");
+    assert!(clean_peers.values().all(|r| r["total"] == 0));
+
+    // Every receiver counted every kind it was sent, on every key it receives on.
+    let envelope_causes = ["malformed", "wrong_version", "wrong_run", "wrong_key"];
+    let mut expected: Vec<(String, &str, Vec<&str>)> = vec![
+        ("netem".into(), "tx", envelope_causes.to_vec()),
+        ("netem".into(), "clock/done", vec!["malformed", "wrong_version", "wrong_key"]),
+        ("recorder".into(), "obs", vec!["malformed", "wrong_version", "wrong_key"]),
+    ];
+    for p in &peers {
+        expected.push((p.to_string(), "rx", envelope_causes.to_vec()));
+        expected.push((p.to_string(), "clock/tick", vec!["malformed", "wrong_version"]));
+        expected.push((p.to_string(), "clock/start", vec!["malformed", "wrong_version"]));
+        expected.push((p.to_string(), "clock/end", vec!["malformed"]));
+    }
+    for (peer, family, causes) in &expected {
+        for cause in causes {
+            assert!(
+                count(&hostile, peer, family, cause) > 0,
+                "{peer} counted no `{cause}` on {family}: {}",
+                hostile["rejected"]["peers"][peer.as_str()]
+            );
+        }
+    }
+    // The totals add up.
+    let by_peer = hostile["rejected"]["peers"].as_object().unwrap();
+    assert_eq!(by_peer.len(), peers.len() + 2, "{by_peer:?}");
+    let sum: u64 = by_peer.values().map(|r| r["total"].as_u64().unwrap()).sum();
+    assert_eq!(hostile["rejected"]["total"].as_u64(), Some(sum));
+    for r in by_peer.values() {
+        let causes: u64 = ["malformed", "wrong_version", "wrong_run", "wrong_key", "wrong_time"]
+            .iter()
+            .map(|c| r[*c].as_u64().unwrap())
+            .sum();
+        assert_eq!(r["total"].as_u64(), Some(causes), "{r}");
+    }
+    // netem.json says the same as the summary.
+    let netem: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(attacked.join("netem.json")).unwrap()).unwrap();
+    assert_eq!(netem["rejects"], hostile["rejected"]["peers"]["netem"]);
+    assert_eq!(netem["rejected"], hostile["rejected"]["peers"]["netem"]["total"]);
+}
