@@ -55,6 +55,15 @@ pub fn run_scenario(
     if mode.transport == Transport::Inproc && mode.clock == ClockMode::Wall {
         bail!("--clock wall needs --transport zenoh (the in-process driver runs in virtual time)");
     }
+    // TODO(issue 5): netem does not apply link events yet (they are parsed and validated); refuse
+    // them rather than run as if they had happened.
+    if let Some(f) = scenario.faults.iter().find(|f| f.process_peer().is_none()) {
+        bail!(
+            "`{}`: link events ({}) are not applied by netem in this build yet; only `kill` and `freeze` are",
+            f.describe(),
+            "link-down, pair-down, peer-links-down, partition, burst-loss, delay-spike"
+        );
+    }
     if out.exists() && !out.is_dir() {
         bail!("--out {}: exists and is not a directory", out.display());
     }

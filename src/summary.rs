@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use teleswarm_config::Scenario;
 use teleswarm_netem::LinkStats;
 use teleswarm_proto::energy::{Direction, Tally};
+use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::{EnergyLedger, PeerId};
 
 pub const SCHEMA_VERSION: u32 = 1;
@@ -45,7 +46,28 @@ pub struct Summary {
     /// Peers killed by a fault: their traces are not in `trace_sha256`.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub killed: Vec<String>,
+    /// What the receivers dropped from the wire (docs/wire.md, "Bad input"); all zero in process.
+    pub rejected: RejectSummary,
     pub trace_sha256: String,
+}
+
+/// The rejects of every receiver and their sum: `total`, each cause, `by_key`, then `peers`.
+#[derive(Debug, Default, PartialEq, Serialize)]
+pub struct RejectSummary {
+    #[serde(flatten)]
+    pub all: Rejects,
+    /// Per receiver: `netem`, `operator`, `uav<N>`, `recorder` (the supervisor, on `obs`).
+    pub peers: BTreeMap<String, Rejects>,
+}
+
+impl RejectSummary {
+    pub fn new(peers: &BTreeMap<String, Rejects>) -> Self {
+        let mut all = Rejects::default();
+        for r in peers.values() {
+            all.add(r);
+        }
+        RejectSummary { all, peers: peers.clone() }
+    }
 }
 
 #[derive(Debug, PartialEq, Serialize)]
@@ -161,6 +183,7 @@ impl Summary {
             energy: EnergySummary::new(s, m.energy()),
             faults: crate::fault_report::fault_reports(s, r),
             killed: r.killed.iter().map(|(p, _)| p.to_string()).collect(),
+            rejected: RejectSummary::new(&r.rejected),
             trace_sha256,
         }
     }

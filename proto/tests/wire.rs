@@ -77,6 +77,10 @@ fn sample_envelopes() -> Vec<Envelope> {
             PeerId::Uav(1),
             Body::TopologyCommit(TopologyCommit { epoch: 2, switch_at: SimTime::from_nanos(u64::MAX), arcs: arcs(20) }),
         ),
+        envelope(PeerId::Netem, Body::PeerLost(teleswarm_proto::PeerLost { peer: PeerId::Uav(3) })),
+        envelope(PeerId::Netem, Body::PeerLost(teleswarm_proto::PeerLost { peer: PeerId::Operator })),
+        envelope(PeerId::Uav(2), Body::HandoverOffer(teleswarm_proto::Handover { leader: 2 })),
+        envelope(PeerId::Operator, Body::HandoverAccept(teleswarm_proto::Handover { leader: 2 })),
     ];
     for i in 0..12 {
         let body = match i % 3 {
@@ -168,7 +172,12 @@ fn body_floats(b: &Body) -> Vec<f64> {
         Body::MasterCommand(c) => c.stylus_position_m.to_vec(),
         Body::LeaderFeedback(f) => f.velocity_m_s.to_vec(),
         Body::TopologyReport(r) => r.position_m.to_vec(),
-        Body::TopologyPrepare(_) | Body::TopologyVote(_) | Body::TopologyCommit(_) => vec![],
+        Body::TopologyPrepare(_)
+        | Body::TopologyVote(_)
+        | Body::TopologyCommit(_)
+        | Body::PeerLost(_)
+        | Body::HandoverOffer(_)
+        | Body::HandoverAccept(_) => vec![],
     }
 }
 

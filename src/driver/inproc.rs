@@ -4,11 +4,13 @@
 
 use crate::metrics::MetricsRecorder;
 use anyhow::{Context, Result};
+use std::collections::BTreeMap;
 use std::path::Path;
 use teleswarm_agents::AgentPeer;
 use teleswarm_config::Scenario;
 use teleswarm_netem::{LinkStats, Relay};
 use teleswarm_operator::OperatorPeer;
+use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::trace::TraceWriter;
 use teleswarm_proto::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule, SimTime};
 
@@ -20,6 +22,19 @@ pub struct RunResult {
     pub sim_time: SimTime,
     /// Peers killed by a fault, with when: their traces stop there and are not hashed.
     pub killed: Vec<(PeerId, SimTime)>,
+    /// What each receiver dropped from the wire (`netem`, `operator`, `uav<N>`, `recorder`), by key
+    /// and cause. In process nothing crosses a wire, so every count is zero.
+    pub rejected: BTreeMap<String, Rejects>,
+}
+
+/// Every receiver of a run with no rejects: what the in-process driver reports.
+pub fn no_rejects(s: &Scenario) -> BTreeMap<String, Rejects> {
+    std::iter::once(PeerId::Operator)
+        .chain(s.uav_ids().into_iter().map(PeerId::Uav))
+        .map(|p| p.to_string())
+        .chain(["netem".to_string(), "recorder".to_string()])
+        .map(|p| (p, Rejects::default()))
+        .collect()
 }
 
 pub struct InProcessDriver {
@@ -171,6 +186,13 @@ impl InProcessDriver {
         }
         events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
         events.sort_by_key(|(_, e)| e.time);
-        Ok(RunResult { metrics, link_stats: self.relay.stats(), events, sim_time: end, killed })
+        Ok(RunResult {
+            metrics,
+            link_stats: self.relay.stats(),
+            events,
+            sim_time: end,
+            killed,
+            rejected: no_rejects(s),
+        })
     }
 }
