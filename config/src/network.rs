@@ -53,6 +53,23 @@ pub enum LossModel {
     Bernoulli {
         p: f64,
     },
+    /// Gilbert-Elliott burst loss: a two-state Markov chain (good, bad) stepped once per message
+    /// sent on the link, starting good at t = 0; a message is lost with `loss_good` in the good
+    /// state and `loss_bad` in the bad one. The stationary loss rate is
+    /// (p_bad_to_good loss_good + p_good_to_bad loss_bad) / (p_good_to_bad + p_bad_to_good), and
+    /// with loss_good = 0, loss_bad = 1 a burst lasts 1 / p_bad_to_good messages on average.
+    GilbertElliott {
+        p_good_to_bad: f64,
+        p_bad_to_good: f64,
+        #[serde(default)]
+        loss_good: f64,
+        #[serde(default = "one")]
+        loss_bad: f64,
+    },
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 fn default_loss() -> LossModel {

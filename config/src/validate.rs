@@ -392,5 +392,24 @@ fn link(key: &str, l: &LinkSpec) -> Check {
         LossModel::Bernoulli { p } => {
             fail(format!("{key}.loss.p"), format!("a probability must be in [0, 1] (got {p})"))
         }
+        LossModel::GilbertElliott { p_good_to_bad, p_bad_to_good, loss_good, loss_bad } => {
+            for (name, p) in [
+                ("p_good_to_bad", p_good_to_bad),
+                ("p_bad_to_good", p_bad_to_good),
+                ("loss_good", loss_good),
+                ("loss_bad", loss_bad),
+            ] {
+                if !(0.0..=1.0).contains(p) {
+                    return fail(format!("{key}.loss.{name}"), format!("a probability must be in [0, 1] (got {p})"));
+                }
+            }
+            if *p_bad_to_good == 0.0 && *p_good_to_bad > 0.0 {
+                return fail(
+                    format!("{key}.loss.p_bad_to_good"),
+                    "must be > 0: with 0 the chain never leaves the bad state",
+                );
+            }
+            Ok(())
+        }
     }
 }

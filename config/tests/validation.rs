@@ -287,3 +287,60 @@ fn bad_faults_are_named() {
     .unwrap_err();
     assert_mentions(&msg, &["faults[1].peer", "already killed"]);
 }
+
+#[test]
+fn gilbert_elliott_loss_parses_with_defaults_and_bad_values_are_named() {
+    let from = "hold_s = 0.01 }\ndelay_bound_s = 1.2\nloss = { model = \"none\" }\n\n#";
+    let ge = |body: &str| {
+        DEFAULT_SCENARIO_TOML.replacen(
+            from,
+            &format!("hold_s = 0.01 }}\ndelay_bound_s = 1.2\nloss = {{ {body} }}\n\n#"),
+            1,
+        )
+    };
+    assert_eq!(DEFAULT_SCENARIO_TOML.matches(from).count(), 1, "the uav_to_uav loss must occur once");
+    let ok = ge("model = \"gilbert-elliott\", p_good_to_bad = 0.01, p_bad_to_good = 0.25");
+    let s = load_str(&ok, "ok.toml", Path::new(".")).unwrap();
+    assert_eq!(
+        s.network.uav_to_uav.loss,
+        teleswarm_config::LossModel::GilbertElliott {
+            p_good_to_bad: 0.01,
+            p_bad_to_good: 0.25,
+            loss_good: 0.0,
+            loss_bad: 1.0
+        },
+        "loss_good defaults to 0 and loss_bad to 1"
+    );
+    assert_eq!(load_str(&s.to_toml(), "resolved.toml", Path::new(".")).unwrap(), s);
+    let cases: &[(&str, &[&str])] = &[
+        (
+            "model = \"gilbert-elliott\", p_good_to_bad = 1.01, p_bad_to_good = 0.25",
+            &["network.uav_to_uav.loss.p_good_to_bad", "[0, 1]"],
+        ),
+        (
+            "model = \"gilbert-elliott\", p_good_to_bad = 0.1, p_bad_to_good = -0.5",
+            &["network.uav_to_uav.loss.p_bad_to_good", "[0, 1]"],
+        ),
+        (
+            "model = \"gilbert-elliott\", p_good_to_bad = 0.1, p_bad_to_good = 0.5, loss_good = nan",
+            &["network.uav_to_uav.loss.loss_good", "finite"],
+        ),
+        (
+            "model = \"gilbert-elliott\", p_good_to_bad = 0.1, p_bad_to_good = 0.5, loss_bad = 2.0",
+            &["network.uav_to_uav.loss.loss_bad", "[0, 1]"],
+        ),
+        (
+            "model = \"gilbert-elliott\", p_good_to_bad = 0.1, p_bad_to_good = 0.0",
+            &["network.uav_to_uav.loss.p_bad_to_good", "> 0"],
+        ),
+        ("model = \"gilbert-elliott\", p_good_to_bad = 0.1", &["p_bad_to_good"]),
+        ("model = \"gilbert-elliott\", p_good_to_bad = 0.1, p_bad_to_good = 0.5, p = 0.1", &["unknown field", "`p`"]),
+    ];
+    for (body, parts) in cases {
+        let msg = match load_str(&ge(body), "bad.toml", Path::new(".")) {
+            Ok(_) => panic!("accepted `{body}`"),
+            Err(e) => e.to_string(),
+        };
+        assert_mentions(&msg, parts);
+    }
+}

@@ -36,6 +36,8 @@ pub struct ConductorReport {
     /// Envelopes that were malformed, foreign, or stamped with another time than their tick.
     pub rejected: u64,
     pub links: Vec<(PeerId, PeerId, LinkStats)>,
+    /// The link faults' start and end events up to the end of the run (events.csv, source `netem`).
+    pub events: Vec<teleswarm_proto::PeerEvent>,
 }
 
 enum Event {
@@ -233,5 +235,6 @@ pub async fn run_virtual(
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
     report.rejected += relay.rejected();
     report.links = relay.stats();
+    relay.take_events(opts.end, &mut report.events);
     Ok(report)
 }

@@ -4,11 +4,13 @@
 //! [`LinkLoss`], both drawn from counter-based streams seeded by (scenario seed, link label), so a
 //! message's fate is a pure function of the seed, its link, its send time and its sequence number.
 //! The [`Relay`] holds one model per link and a single queue that releases envelopes by
-//! (due time, source, sequence, destination), never by arrival.
+//! (due time, source, sequence, destination), never by arrival. It also applies the scenario's
+//! link faults ([`LinkFaults`]: outages, burst loss, delay spikes) by each message's send time.
 
 pub mod conductor;
 mod delay;
 mod error;
+mod faults;
 mod histogram;
 mod link;
 mod loss;
@@ -20,9 +22,10 @@ pub mod wall;
 
 pub use delay::DelayModel;
 pub use error::NetemError;
+pub use faults::{FaultEffect, LinkFaults, burst_stream_label};
 pub use histogram::{BIN_WIDTH, DelayHistogram, HistogramSummary};
 pub use link::{DelayError, Fate, LinkModel, LinkStats, delay_stream_label, loss_stream_label};
-pub use loss::{LinkLoss, LossModel};
+pub use loss::{GeParams, GilbertElliott, LinkLoss, LossModel};
 pub use relay::{Relay, Submitted};
 pub use scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerHandle, SchedulerStats, ShutdownMode};
 pub use stream::CounterStreams;

@@ -1,6 +1,7 @@
 //! One directed link: its delay process, its loss model and its counters.
 
 use crate::delay::TraceCache;
+use crate::faults::FaultEffect;
 use crate::histogram::{DelayHistogram, HistogramSummary};
 use crate::{DelayModel, LinkLoss, LossModel, NetemError};
 use serde::{Deserialize, Serialize};
@@ -10,8 +11,13 @@ use teleswarm_proto::{PeerId, SimTime, stream_seed};
 /// What a link does to one message.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Fate {
-    Delivered { due: SimTime },
+    Delivered {
+        due: SimTime,
+    },
+    /// Lost to the link's own loss model.
     Lost,
+    /// Dropped by a link fault in force at its send time (an outage or burst loss).
+    DroppedByFault,
 }
 
 #[derive(Clone, Debug)]
@@ -23,6 +29,7 @@ pub struct LinkModel {
     sent: u64,
     delivered: u64,
     lost: u64,
+    dropped_by_fault: u64,
     reordered: u64,
     highest_delivered_seq: Option<u64>,
     delays: DelayHistogram,
@@ -69,6 +76,7 @@ impl LinkModel {
             sent: 0,
             delivered: 0,
             lost: 0,
+            dropped_by_fault: 0,
             reordered: 0,
             highest_delivered_seq: None,
             delays: DelayHistogram::default(),
@@ -92,15 +100,28 @@ impl LinkModel {
     }
 
     /// Decides the fate of the message `seq` sent at `sent_at`, and counts it as sent (and lost).
-    /// A pure function of (seed, link, sent_at, seq): calling order does not matter.
+    /// Without Gilbert-Elliott loss, a pure function of (seed, link, sent_at, seq): calling order
+    /// does not matter; with it, call it in the link's order (see the `loss` module).
     pub fn fate(&mut self, sent_at: SimTime, seq: u64) -> Fate {
+        self.fate_under(sent_at, seq, FaultEffect::NONE)
+    }
+
+    /// [`Self::fate`] under the link faults in force at `sent_at`. The link's own loss model runs
+    /// for every message (a fault never shifts its chain or its streams); a message the faults
+    /// drop counts as `dropped_by_fault`, not as `lost`, even if the link would have lost it too.
+    pub fn fate_under(&mut self, sent_at: SimTime, seq: u64, faults: FaultEffect) -> Fate {
         self.sent += 1;
-        if self.loss.is_lost(seq) {
+        let lost = self.loss.is_lost(seq);
+        if faults.drop {
+            self.dropped_by_fault += 1;
+            return Fate::DroppedByFault;
+        }
+        if lost {
             self.lost += 1;
             return Fate::Lost;
         }
-        let delay = self.delay.delay_at(sent_at);
-        Fate::Delivered { due: SimTime::from_nanos(sent_at.as_nanos().saturating_add(delay.as_nanos())) }
+        let delay = self.delay.delay_at(sent_at).as_nanos().saturating_add(faults.extra_delay.as_nanos());
+        Fate::Delivered { due: SimTime::from_nanos(sent_at.as_nanos().saturating_add(delay)) }
     }
 
     /// Counts the delivery of message `seq` after `delay`; a delivery that follows one of a
@@ -121,7 +142,8 @@ impl LinkModel {
             sent: self.sent,
             delivered: self.delivered,
             lost: self.lost,
-            in_flight: self.sent - self.delivered - self.lost,
+            dropped_by_fault: self.dropped_by_fault,
+            in_flight: self.sent - self.delivered - self.lost - self.dropped_by_fault,
             reordered: self.reordered,
             delay_bound_s: self.delay.bound().as_secs_f64(),
             delay_min_s: s(h.min()),
@@ -143,8 +165,12 @@ impl LinkModel {
 pub struct LinkStats {
     pub sent: u64,
     pub delivered: u64,
+    /// Lost to the link's own loss model (`network.*.loss`).
     pub lost: u64,
-    /// sent - delivered - lost: queued in the relay, due later.
+    /// Dropped by a link fault (`[[faults]]`: an outage in force at the send time, or burst loss).
+    #[serde(default)]
+    pub dropped_by_fault: u64,
+    /// sent - delivered - lost - dropped_by_fault: queued in the relay, due later.
     pub in_flight: u64,
     /// Deliveries that came after a delivery of a higher sequence number on the same link.
     pub reordered: u64,

@@ -15,6 +15,9 @@ pub struct NetemReport {
     pub relayed: u64,
     pub rejected: u64,
     pub links: BTreeMap<String, LinkStats>,
+    /// The link faults' `fault_start` / `fault_end` events (the supervisor adds them to events.csv).
+    #[serde(default)]
+    pub events: Vec<teleswarm_proto::PeerEvent>,
     /// Wall time only: lateness of deliveries against their due instants, in seconds.
     pub delivery_lateness_p50_s: Option<f64>,
     pub delivery_lateness_p99_s: Option<f64>,
@@ -59,6 +62,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
         relayed: c.relayed,
         rejected: c.rejected,
         links: c.links.into_iter().map(|(a, b, s)| (format!("{a}->{b}"), s)).collect(),
+        events: c.events,
         delivery_lateness_p50_s: lateness.map(|l| l.p50.as_secs_f64()),
         delivery_lateness_p99_s: lateness.map(|l| l.p99.as_secs_f64()),
         delivery_lateness_max_s: lateness.map(|l| l.max.as_secs_f64()),

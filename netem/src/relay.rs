@@ -5,11 +5,11 @@
 //! deliveries whatever the hosts and the scheduling.
 
 use crate::delay::TraceCache;
-use crate::{Fate, LinkModel, LinkStats, NetemError};
+use crate::{Fate, LinkFaults, LinkModel, LinkStats, NetemError};
 use std::cmp::{Ordering, Reverse};
 use std::collections::{BTreeMap, BinaryHeap};
-use teleswarm_config::Scenario;
-use teleswarm_proto::{Envelope, PeerId, SimTime};
+use teleswarm_config::{Fault, Scenario};
+use teleswarm_proto::{Envelope, PeerEvent, PeerId, SimTime};
 
 /// What became of a submitted envelope.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -18,6 +18,8 @@ pub enum Submitted {
     Queued { due: SimTime },
     /// Lost on its link (counted in the link's stats).
     Lost,
+    /// Dropped by a link fault in force at its send time (counted in the link's stats).
+    DroppedByFault,
     /// Not on a known link (unknown peer, self, netem, operator <-> follower): counted, dropped.
     Rejected,
 }
@@ -25,6 +27,8 @@ pub enum Submitted {
 #[derive(Debug)]
 pub struct Relay {
     links: BTreeMap<(PeerId, PeerId), LinkModel>,
+    /// The scenario's link faults (netem/src/faults.rs).
+    faults: LinkFaults,
     queue: BinaryHeap<Reverse<Queued>>,
     rejected: u64,
     /// Breaks ties between otherwise identical keys (a source reusing a sequence number).
@@ -76,14 +80,28 @@ impl Relay {
                 LinkModel::build(from, to, &scenario.link_spec(from, to), scenario.seed, &mut traces)
                     .map(|l| ((from, to), l))
             })
-            .collect::<Result<_, _>>()?;
-        Ok(Relay { links, queue: BinaryHeap::new(), rejected: 0, submissions: 0 })
+            .collect::<Result<BTreeMap<_, _>, _>>()?;
+        let faults = LinkFaults::new(&scenario.faults, links.keys().copied(), scenario.seed)?;
+        Ok(Relay { links, faults, queue: BinaryHeap::new(), rejected: 0, submissions: 0 })
     }
 
     /// A relay over the given links only (each keyed by its own endpoints).
     pub fn from_links(links: impl IntoIterator<Item = LinkModel>) -> Self {
         let links = links.into_iter().map(|l| ((l.from(), l.to()), l)).collect();
-        Relay { links, queue: BinaryHeap::new(), rejected: 0, submissions: 0 }
+        Relay { links, faults: LinkFaults::default(), queue: BinaryHeap::new(), rejected: 0, submissions: 0 }
+    }
+
+    /// The relay with the link faults among `faults` (process faults are left to the driver),
+    /// their random streams seeded from `scenario_seed`. Replaces any faults it had.
+    pub fn with_faults(mut self, faults: &[Fault], scenario_seed: u64) -> Result<Self, NetemError> {
+        self.faults = LinkFaults::new(faults, self.links.keys().copied(), scenario_seed)?;
+        Ok(self)
+    }
+
+    /// Appends the link faults' `fault_start` / `fault_end` events at or before `now` that were not
+    /// handed out yet (for events.csv, source `netem`). A driver calls it with the run's end time.
+    pub fn take_events(&mut self, now: SimTime, out: &mut Vec<PeerEvent>) {
+        self.faults.take_events(now, out);
     }
 
     pub fn is_link(&self, from: PeerId, to: PeerId) -> bool {
@@ -105,8 +123,10 @@ impl Relay {
             self.rejected += 1;
             return Submitted::Rejected;
         };
-        match link.fate(env.sent_at, env.seq) {
+        let faults = self.faults.on_send(env.src, dst, env.sent_at, env.seq);
+        match link.fate_under(env.sent_at, env.seq, faults) {
             Fate::Lost => Submitted::Lost,
+            Fate::DroppedByFault => Submitted::DroppedByFault,
             Fate::Delivered { due } => {
                 let key = (due.as_nanos(), env.src.order_key(), env.seq, dst.order_key(), self.submissions);
                 self.submissions += 1;

@@ -150,7 +150,7 @@ pub async fn run_wall(
                         let _ = scheduler.schedule(start + Duration::from_nanos(due.as_nanos()), due);
                         report.conductor.relayed += 1;
                     }
-                    Submitted::Lost => {}
+                    Submitted::Lost | Submitted::DroppedByFault => {}
                     Submitted::Rejected => report.conductor.rejected += 1,
                 }
             }
@@ -167,7 +167,8 @@ pub async fn run_wall(
     session.put(keys.end(), Vec::<u8>::new()).await.map_err(DriverError::zenoh)?;
     // Let the end reach every peer before netem's liveliness token goes away with its session.
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
-    let relay = relay.lock().expect("relay lock");
+    let mut relay = relay.lock().expect("relay lock");
+    relay.take_events(opts.end, &mut report.conductor.events);
     report.conductor.rejected += relay.rejected();
     report.conductor.links = relay.stats();
     let mut errors = errors.lock().expect("errors lock");

@@ -9,7 +9,7 @@ const N: u64 = 100_000;
 #[test]
 fn bernoulli_loss_rate_is_within_3_sigma_of_p() {
     for (p, seed) in [(0.01, 1), (0.1, 2), (0.5, 3), (0.9, 4)] {
-        let loss = LinkLoss::new(LossModel::Bernoulli { p }, seed).unwrap();
+        let mut loss = LinkLoss::new(LossModel::Bernoulli { p }, seed).unwrap();
         let lost = (0..N).filter(|&s| loss.is_lost(s)).count() as f64;
         let sigma = (N as f64 * p * (1.0 - p)).sqrt();
         assert!((lost - N as f64 * p).abs() <= 3.0 * sigma, "p = {p}: {lost} lost of {N}");
@@ -21,7 +21,7 @@ fn losses_are_independent_from_one_message_to_the_next() {
     // Consecutive pairs both lost: mean (N - 1) p^2; overlapping pairs share a message, so the
     // variance is N (p^2 (1 - p^2) + 2 (p^3 - p^4)). Allow 4 sigma.
     let p = 0.3;
-    let loss = LinkLoss::new(LossModel::Bernoulli { p }, 12).unwrap();
+    let mut loss = LinkLoss::new(LossModel::Bernoulli { p }, 12).unwrap();
     let lost: Vec<bool> = (0..N).map(|s| loss.is_lost(s)).collect();
     let pairs = lost.windows(2).filter(|w| w[0] && w[1]).count() as f64;
     let expected = (N - 1) as f64 * p * p;
@@ -31,9 +31,9 @@ fn losses_are_independent_from_one_message_to_the_next() {
 
 #[test]
 fn certain_and_impossible_loss() {
-    let never = LinkLoss::new(LossModel::Bernoulli { p: 0.0 }, 1).unwrap();
-    let always = LinkLoss::new(LossModel::Bernoulli { p: 1.0 }, 1).unwrap();
-    let none = LinkLoss::new(LossModel::None, 1).unwrap();
+    let mut never = LinkLoss::new(LossModel::Bernoulli { p: 0.0 }, 1).unwrap();
+    let mut always = LinkLoss::new(LossModel::Bernoulli { p: 1.0 }, 1).unwrap();
+    let mut none = LinkLoss::new(LossModel::None, 1).unwrap();
     assert!((0..10_000).all(|s| !never.is_lost(s) && always.is_lost(s) && !none.is_lost(s)));
     assert!(matches!(LinkLoss::new(LossModel::Bernoulli { p: 1.5 }, 1), Err(NetemError::Loss(_))));
     assert!(LossModel::try_from(&SpecLoss::Bernoulli { p: -0.1 }).is_err());

@@ -117,6 +117,10 @@ impl InProcessDriver {
         for w in traces.iter_mut() {
             w.flush()?;
         }
+        // Within one instant: the peers, then netem (link faults), then the recorder, as the Zenoh driver orders them.
+        let mut link_events = Vec::new();
+        self.relay.take_events(end, &mut link_events);
+        events.extend(link_events.into_iter().map(|e| ("netem".to_string(), e)));
         events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
         events.sort_by_key(|(_, e)| e.time);
         Ok(RunResult { metrics, link_stats: self.relay.stats(), events, sim_time: end })

@@ -363,12 +363,13 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         let _ = session.close().await;
         anyhow::Ok(recorder)
     })?;
-    let report: NetemReport = serde_json::from_str(
+    let netem_report: NetemReport = serde_json::from_str(
         &std::fs::read_to_string(&z.netem_report)
             .with_context(|| format!("netem wrote no report ({})", z.netem_report.display()))?,
     )?;
     let mut metrics = metrics;
-    // As the in-process driver orders them: by time, and within one instant by peer, then the recorder.
+    // As the in-process driver orders them: by time, and within one instant by peer, then netem's
+    // link-fault events, then the recorder.
     let mut events = Vec::new();
     for &p in &peers {
         let path = report_of(p);
@@ -378,11 +379,12 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             serde_json::from_str(&text).with_context(|| format!("{p}'s report {} is not valid", path.display()))?;
         events.extend(report.events.into_iter().map(|e| (p.to_string(), e)));
     }
+    events.extend(netem_report.events.into_iter().map(|e| ("netem".to_string(), e)));
     events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
     events.sort_by_key(|(_, e)| e.time);
     Ok(RunResult {
         metrics,
-        link_stats: report
+        link_stats: netem_report
             .links
             .into_iter()
             .filter_map(|(k, v)| {
