@@ -219,7 +219,8 @@ pub async fn run_virtual(
                 }
             }
         }
-        // Submit in a fixed order (peer, then sequence); the relay's fates do not depend on it anyway.
+        // Submit in a fixed order (peer, then sequence): per link, the sequence order that a
+        // Gilbert-Elliott chain is stepped in (other fates do not depend on the order).
         for p in peers {
             if let Some(mut envs) = sent.remove(p) {
                 envs.sort_by_key(|(_, e)| e.seq);

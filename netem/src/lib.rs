@@ -2,7 +2,9 @@
 //!
 //! Each directed link has a [`LinkModel`]: a bounded time-varying [`DelayModel`] and a
 //! [`LinkLoss`], both drawn from counter-based streams seeded by (scenario seed, link label), so a
-//! message's fate is a pure function of the seed, its link, its send time and its sequence number.
+//! message's fate is a pure function of the seed, its link, its send time and its sequence number
+//! (with Gilbert-Elliott loss, also of the link's earlier messages, which every driver hands the
+//! relay in sequence order).
 //! The [`Relay`] holds one model per link and a single queue that releases envelopes by
 //! (due time, source, sequence, destination), never by arrival. It also applies the scenario's
 //! link faults ([`LinkFaults`]: outages, burst loss, delay spikes) by each message's send time.
