@@ -243,7 +243,7 @@ pub(crate) fn validate(faults: &[Fault], peers: &[String], duration_s: f64) -> C
                         peer_ok(field, p, false)?;
                     }
                 }
-                if !(*extra_s > 0.0) {
+                if extra_s.is_nan() || *extra_s <= 0.0 {
                     return fail(format!("{key}.extra_s"), format!("must be > 0 (got {extra_s})"));
                 }
             }
