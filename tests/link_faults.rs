@@ -67,8 +67,9 @@ fn without_faults_the_run_is_the_one_before_faults_existed() {
     assert_eq!(explicit, default_scenario());
     let clean = run(&short(8.0, vec![]), &tmp.path().join("clean"));
     // Faults that act on no message: a chain that never leaves the good state on the leader's
-    // busiest link over the whole run, and an outage on a pair that is no link of the relay. The
-    // relay steps the chain and checks the windows for every message, and the run stays the same.
+    // links over the whole run, and an outage of operator -> uav3, which carries nothing here (the
+    // operator commands the leader). The relay steps the chain and checks the windows for every
+    // message on those links, and the run stays the same.
     let idle = vec![
         Fault::BurstLoss {
             from: Some("uav1".into()),
