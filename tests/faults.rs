@@ -14,7 +14,7 @@ fn scenario_with(overrides: &[(&str, &str)], extra: &str) -> Scenario {
         assert_eq!(text.matches(from).count(), 1, "`{from}` must occur once");
         text = text.replacen(from, to, 1);
     }
-    text.push_str("\n");
+    text.push('\n');
     text.push_str(extra);
     load_str(&text, "faults.toml", Path::new(".")).unwrap()
 }
@@ -131,4 +131,30 @@ fn killing_netem_ends_the_run_with_an_error_naming_netem_within_the_lease() {
     println!("the peers stopped {after:.3} s after netem was killed");
     assert!(after < 10.0, "{msg}");
     assert!(!out.exists(), "a failed run writes no results");
+}
+
+#[test]
+fn a_partition_that_heals_ends_in_one_topology_again() {
+    let tmp = tempfile::tempdir().unwrap();
+    let partition = "[[faults]]\nkind = \"partition\"\nside_a = [\"operator\", \"uav1\", \"uav2\"]\n\
+                     side_b = [\"uav3\", \"uav4\", \"uav5\"]\nat_s = 60.0\nuntil_s = 70.0\n";
+    let (s, events) = run_inproc(&scenario_with(&[], partition), tmp.path());
+    let f = &s.faults[0];
+    assert_eq!(f.kind, "partition");
+    // Noticed at the first report after the silent-link timeout (1.5 s; reports every 1 s).
+    assert!(f.detection_latency_s.is_some_and(|d| (1.5..=2.5).contains(&d)), "the cut links go silent: {f:?}");
+    // After the heal the leader takes the far side back: one graph of all five, 3n - 6 links.
+    let rejoined = events
+        .lines()
+        .filter(|l| l.contains(",uav1,topology_epoch,"))
+        .filter(|l| l.split(',').next().unwrap().parse::<f64>().unwrap() >= 70.0)
+        .find(|l| l.contains("links=9"))
+        .unwrap_or_else(|| panic!("no 9-link epoch after the heal:\n{events}"));
+    let arcs = rejoined.split("arcs=").nth(1).unwrap();
+    for id in 1..=5 {
+        assert!(arcs.contains(&id.to_string()), "uav{id} is back in the graph: {rejoined}");
+    }
+    assert!(f.recovery_time_s.is_some(), "{f:?}");
+    assert!(s.passed_obstacles && s.formation_rms_error_m < 0.1, "{s:?}");
+    assert!(s.links["uav3->uav1"].dropped_by_fault > 0 && s.links["uav4->uav5"].dropped_by_fault == 0);
 }

@@ -67,6 +67,8 @@ pub struct ConductorReport {
     /// The same by key family and cause (docs/wire.md, "Bad input").
     pub rejects: Rejects,
     pub links: Vec<(PeerId, PeerId, LinkStats)>,
+    /// The link faults' start and end events up to the end of the run (events.csv, source `netem`).
+    pub events: Vec<teleswarm_proto::PeerEvent>,
 }
 
 enum Event {
@@ -303,7 +305,8 @@ pub async fn run_virtual(
                 }
             }
         }
-        // Submit in a fixed order (peer, then sequence); the relay's fates do not depend on it anyway.
+        // Submit in a fixed order (peer, then sequence): per link, the sequence order that a
+        // Gilbert-Elliott chain is stepped in (other fates do not depend on the order).
         for p in &active {
             if let Some(mut envs) = sent.remove(p) {
                 envs.sort_by_key(|(_, e)| e.seq);
@@ -323,5 +326,6 @@ pub async fn run_virtual(
     report.rejects = w.rejects.snapshot();
     report.rejected = report.rejects.total;
     report.links = relay.stats();
+    relay.take_events(opts.end, &mut report.events);
     Ok(report)
 }

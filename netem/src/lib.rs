@@ -2,13 +2,17 @@
 //!
 //! Each directed link has a [`LinkModel`]: a bounded time-varying [`DelayModel`] and a
 //! [`LinkLoss`], both drawn from counter-based streams seeded by (scenario seed, link label), so a
-//! message's fate is a pure function of the seed, its link, its send time and its sequence number.
+//! message's fate is a pure function of the seed, its link, its send time and its sequence number
+//! (with Gilbert-Elliott loss, also of the link's earlier messages, which every driver hands the
+//! relay in sequence order).
 //! The [`Relay`] holds one model per link and a single queue that releases envelopes by
-//! (due time, source, sequence, destination), never by arrival.
+//! (due time, source, sequence, destination), never by arrival. It also applies the scenario's
+//! link faults ([`LinkFaults`]: outages, burst loss, delay spikes) by each message's send time.
 
 pub mod conductor;
 mod delay;
 mod error;
+mod faults;
 mod histogram;
 mod link;
 mod loss;
@@ -20,9 +24,10 @@ pub mod wall;
 
 pub use delay::DelayModel;
 pub use error::NetemError;
+pub use faults::{FaultEffect, LinkFaults, burst_stream_label};
 pub use histogram::{BIN_WIDTH, DelayHistogram, HistogramSummary};
 pub use link::{DelayError, Fate, LinkModel, LinkStats, delay_stream_label, loss_stream_label};
-pub use loss::{LinkLoss, LossModel};
+pub use loss::{GeParams, GilbertElliott, LinkLoss, LossModel};
 pub use relay::{Relay, Submitted};
 pub use scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerHandle, SchedulerStats, ShutdownMode};
 pub use stream::CounterStreams;

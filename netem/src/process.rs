@@ -20,6 +20,9 @@ pub struct NetemReport {
     #[serde(default)]
     pub rejects: Rejects,
     pub links: BTreeMap<String, LinkStats>,
+    /// The link faults' `fault_start` / `fault_end` events (the supervisor adds them to events.csv).
+    #[serde(default)]
+    pub events: Vec<teleswarm_proto::PeerEvent>,
     /// Wall time only: lateness of deliveries against their due instants, in seconds.
     pub delivery_lateness_p50_s: Option<f64>,
     pub delivery_lateness_p99_s: Option<f64>,
@@ -66,6 +69,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
         rejected: c.rejected,
         rejects: c.rejects,
         links: c.links.into_iter().map(|(a, b, s)| (format!("{a}->{b}"), s)).collect(),
+        events: c.events,
         delivery_lateness_p50_s: lateness.map(|l| l.p50.as_secs_f64()),
         delivery_lateness_p99_s: lateness.map(|l| l.p99.as_secs_f64()),
         delivery_lateness_max_s: lateness.map(|l| l.max.as_secs_f64()),

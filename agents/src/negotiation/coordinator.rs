@@ -51,6 +51,7 @@ struct Round {
 /// The graph the coordinator last committed.
 #[derive(Clone, Debug)]
 struct Committed {
+    epoch: u64,
     arcs: BTreeSet<Arc>,
     members: BTreeSet<u16>,
 }
@@ -142,7 +143,7 @@ impl Coordinator {
         members.insert(leader);
         let arcs: BTreeSet<Arc> =
             flown.into_iter().filter(|a| !gone.contains(&a.listener) && !gone.contains(&a.source)).collect();
-        c.committed = Some(Committed { arcs, members });
+        c.committed = Some(Committed { epoch: highest_epoch, arcs, members });
         c.gone = gone.clone();
         c.next_epoch = highest_epoch + 1;
         c.next_decision = first_decision;
@@ -175,6 +176,14 @@ impl Coordinator {
         }
         self.known
             .insert(r.id, Known { position: Vector3::from(r.position_m), received: now, silent: r.silent.clone() });
+        // Silence is judged against the member's own epoch: a member still flying an older graph
+        // (it missed a switch, e.g. behind a partition) misses sources that were told to stop.
+        let current = self.committed.as_ref().map_or(0, |c| c.epoch);
+        if r.epoch != current
+            && let Some(k) = self.known.get_mut(&r.id)
+        {
+            k.silent.clear();
+        }
         if self.failed.get(&r.id).is_some_and(|&at| now > at) {
             self.failed.remove(&r.id);
         }
@@ -220,7 +229,7 @@ impl Coordinator {
                     arcs_text(&round.arcs)
                 ),
             });
-            self.committed = Some(Committed { arcs: round.arcs, members: round.members });
+            self.committed = Some(Committed { epoch: round.epoch, arcs: round.arcs, members: round.members });
         }
     }
 

@@ -95,7 +95,11 @@ impl Member {
     pub fn on_prepare(&mut self, p: &TopologyPrepare, now: SimTime) -> TopologyVote {
         let silent = self.silent(now);
         let newer = p.epoch > self.current.number && p.epoch > self.voted;
-        let hears_silent = p.arcs.iter().any(|a| a.listener == self.id && silent.contains(&a.source));
+        // A member that missed a round (a partition, lost prepares) judges silence against a graph
+        // the others have left: its sources may have been told to stop. It takes the new graph.
+        let missed_a_round = p.epoch > self.current.number.max(self.voted) + 1;
+        let hears_silent =
+            !missed_a_round && p.arcs.iter().any(|a| a.listener == self.id && silent.contains(&a.source));
         let accept = newer && !hears_silent;
         if newer {
             self.voted = p.epoch;
