@@ -110,7 +110,9 @@ impl Attacker {
 
     fn wrong_version(&mut self, valid: &[u8]) -> Vec<u8> {
         let mut b = valid.to_vec();
-        b[0] = [0u8, 2, 3, 0x7f, 0xff][self.rng.random_range(0..5)];
+        // Any version but the current one (an old one included).
+        let others: Vec<u8> = [0u8, 1, 2, 3, 0x7f, 0xff].into_iter().filter(|&v| v != PROTOCOL_VERSION).collect();
+        b[0] = others[self.rng.random_range(0..others.len())];
         b
     }
 
