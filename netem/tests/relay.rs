@@ -78,10 +78,11 @@ fn a_relay_has_exactly_the_scenarios_directed_links() {
     let relay = Relay::new(&s).unwrap();
     let n = s.uavs.len();
     let links: Vec<(PeerId, PeerId)> = relay.links().collect();
-    assert_eq!(links.len(), 2 + n * (n - 1));
     let leader = PeerId::Uav(s.formation.leader);
-    assert!(relay.is_link(PeerId::Operator, leader) && relay.is_link(leader, PeerId::Operator));
-    assert!(!relay.is_link(PeerId::Operator, PeerId::Uav(2)) && !relay.is_link(PeerId::Uav(3), PeerId::Operator));
+    // The operator has a link to every UAV (a hand-over makes another UAV its leader).
+    assert_eq!(links.len(), 2 * n + n * (n - 1));
+    assert!((1..=n as u16).all(|i| relay.is_link(PeerId::Operator, PeerId::Uav(i))));
+    assert!((1..=n as u16).all(|i| relay.is_link(PeerId::Uav(i), PeerId::Operator)));
     assert!((1..=n as u16).all(|i| !relay.is_link(PeerId::Uav(i), PeerId::Uav(i))));
     // Stats in a stable (source, destination) order.
     let order: Vec<(PeerId, PeerId)> = relay.stats().into_iter().map(|(a, b, _)| (a, b)).collect();
@@ -144,6 +145,9 @@ fn deliveries_leave_by_due_source_sequence_whatever_the_submission_order() {
     let total: u64 = reordered.values().sum();
     assert!(total > 1000, "uniform [0, 0.8] s redrawn every 10 ms must reorder 5 ms traffic");
     for (from, to, st) in a.stats() {
+        if st.sent == 0 {
+            continue; // the operator's links to the UAVs that do not lead carry nothing here
+        }
         assert_eq!(st.reordered, reordered.get(&(from, to)).copied().unwrap_or(0), "{from} -> {to}");
         assert_eq!(st.delivered, st.sent);
         assert_eq!((st.lost, st.in_flight), (0, 0));
@@ -271,8 +275,8 @@ fn messages_off_the_known_links_are_rejected_and_counted() {
     let before = relay.stats();
     let t = SimTime::from_millis(1);
     for (src, dst) in [
-        (PeerId::Operator, PeerId::Uav(2)), // the operator talks to the leader only
-        (PeerId::Uav(3), PeerId::Operator),
+        (PeerId::Operator, PeerId::Operator),
+        (PeerId::Operator, PeerId::Uav(9)),
         (PeerId::Uav(1), PeerId::Uav(1)),
         (PeerId::Uav(1), PeerId::Netem),
         (PeerId::Netem, PeerId::Uav(1)),

@@ -5,7 +5,7 @@ use crate::{PeerId, SimTime};
 use serde::{Deserialize, Serialize};
 
 /// Bumped whenever a body's layout changes; a receiver drops other versions.
-pub const PROTOCOL_VERSION: u8 = 2;
+pub const PROTOCOL_VERSION: u8 = 1;
 
 /// One message on one directed link.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -24,7 +24,7 @@ import time
 
 import zenoh
 
-VERSION = 2
+VERSION = 1
 VEC3 = struct.Struct("<3d")
 HEADER = struct.Struct("<BQBHQQB")  # version, run_id, src_tag, src_id, seq, sent_at_ns, body_tag
 SOURCES = {0: "operator", 1: "uav", 2: "netem"}
