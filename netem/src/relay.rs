@@ -90,17 +90,7 @@ impl Relay {
                     .map(|l| ((from, to), l))
             })
             .collect::<Result<BTreeMap<_, _>, _>>()?;
-        let faults = LinkFaults::new(&scenario.faults, links.keys().copied(), scenario.seed)?;
-        Ok(Relay {
-            links,
-            faults,
-            queue: BinaryHeap::new(),
-            rejected: 0,
-            submissions: 0,
-            lost: BTreeSet::new(),
-            to_lost: 0,
-            notices: 0,
-        })
+        Relay::from_links(links.into_values()).with_faults(&scenario.faults, scenario.seed)
     }
 
     /// A relay over the given links only (each keyed by its own endpoints).
