@@ -50,9 +50,20 @@ pub struct ZenohRun {
 #[derive(serde::Deserialize)]
 struct PeerProcessReport {
     events: Vec<teleswarm_proto::PeerEvent>,
+    /// Samples the peer published on `obs`.
+    #[serde(default)]
+    observed: u64,
     #[serde(default)]
     rejected: Rejects,
 }
+
+fn read_report(path: &Path) -> anyhow::Result<PeerProcessReport> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("no report at {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not a valid report", path.display()))
+}
+
+/// How long the recorder waits, after the last peer ended, for observation samples still queued.
+const OBS_DRAIN_LIMIT: Duration = Duration::from_secs(30);
 
 struct Supervised {
     peer: PeerId,
@@ -410,12 +421,15 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         // stream drops samples under load (Drop congestion control), and one lost sample must not
         // freeze the progress until the end.
         let mut latest: BTreeMap<PeerId, SimTime> = BTreeMap::new();
+        // Samples taken from `obs` per peer, checked at the end against what each peer published.
+        let mut received: BTreeMap<PeerId, u64> = BTreeMap::new();
         let mut shown = SimTime::ZERO;
         loop {
             while let Ok((peer, (t, obs))) = rx.try_recv() {
                 if !alive_at(&peer, t) {
                     continue; // a killed peer's samples from its last instants
                 }
+                *received.entry(peer).or_default() += 1;
                 let l = latest.entry(peer).or_insert(t);
                 *l = (*l).max(t);
                 if z.clock == ClockMode::Wall {
@@ -531,10 +545,40 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             }
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
-        // Samples still in flight when the last peer exited.
-        tokio::time::sleep(Duration::from_millis(100)).await;
-        while let Ok((peer, (t, obs))) = rx.try_recv() {
-            pending.entry(t).or_default().insert(peer, obs);
+        // Samples still in flight when the last peer exited: a flooded recorder can be seconds
+        // behind. Wait until every surviving peer's count is in (its report says how many it
+        // published); in virtual time every sample is part of the run and a missing one is an error.
+        let published: BTreeMap<PeerId, u64> = peers
+            .iter()
+            .filter(|p| !killed.iter().any(|(k, _)| k == *p))
+            .map(|&p| (p, read_report(&report_of(p)).map(|r| r.observed).unwrap_or(0)))
+            .collect();
+        let missing = |received: &BTreeMap<PeerId, u64>| -> Vec<(PeerId, u64, u64)> {
+            published
+                .iter()
+                .map(|(p, &n)| (*p, received.get(p).copied().unwrap_or(0), n))
+                .filter(|(_, got, n)| got < n)
+                .collect()
+        };
+        let drained_by =
+            Instant::now() + if z.clock == ClockMode::Virtual { OBS_DRAIN_LIMIT } else { Duration::from_secs(1) };
+        while !missing(&received).is_empty() && Instant::now() < drained_by {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+            while let Ok((peer, (t, obs))) = rx.try_recv() {
+                if alive_at(&peer, t) {
+                    *received.entry(peer).or_default() += 1;
+                    pending.entry(t).or_default().insert(peer, obs);
+                }
+            }
+        }
+        let short = missing(&received);
+        if !short.is_empty() {
+            let list: Vec<String> = short.iter().map(|(p, got, n)| format!("{p} {got} of {n}")).collect();
+            let what = format!("the recorder did not get every observation sample ({})", list.join(", "));
+            if z.clock == ClockMode::Virtual {
+                bail!("{what} within {} s of the end; the figures would be wrong", OBS_DRAIN_LIMIT.as_secs());
+            }
+            eprintln!("warning: {what}; wall time drops samples under load, the figures use the rest");
         }
         for (t, by_peer) in pending {
             recorder.record(t, peers.iter().filter_map(|p| by_peer.get(p).cloned()));
@@ -564,10 +608,7 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             continue; // killed: it wrote no report
         }
         let path = report_of(p);
-        let text =
-            std::fs::read_to_string(&path).with_context(|| format!("{p} wrote no report ({})", path.display()))?;
-        let report: PeerProcessReport =
-            serde_json::from_str(&text).with_context(|| format!("{p}'s report {} is not valid", path.display()))?;
+        let report = read_report(&path).with_context(|| format!("{p}'s report"))?;
         events.extend(report.events.into_iter().map(|e| (p.to_string(), e)));
         rejected.insert(p.to_string(), report.rejected);
     }

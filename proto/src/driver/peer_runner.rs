@@ -59,6 +59,8 @@ pub struct PeerReport {
     pub ticks: u64,
     pub sent: u64,
     pub received: u64,
+    /// Observation samples published on `obs` (the recorder checks it got them all).
+    pub observed: u64,
     /// What the peer dropped from the wire, by key and cause (docs/wire.md, "Bad input").
     pub rejected: Rejects,
     /// What the peer raised for `events.csv`, in order.
@@ -255,6 +257,7 @@ async fn step_and_publish(
     report.sent += sent as u64;
     if schedules.0.fire(now) {
         w.obs.put(encode_obs_sample(now, &peer.observe())).await.map_err(DriverError::zenoh)?;
+        report.observed += 1;
     }
     if schedules.1.fire(now) {
         trace.write(now, peer)?;

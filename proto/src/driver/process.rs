@@ -133,6 +133,7 @@ pub fn run_peer_process(
             "ticks": report.ticks,
             "sent": report.sent,
             "received": report.received,
+            "observed": report.observed,
             "rejected": report.rejected,
             "events": report.events,
         })

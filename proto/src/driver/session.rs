@@ -12,6 +12,10 @@ pub struct ZenohEndpoints {
     pub multicast_scouting: bool,
 }
 
+/// How long a blocked put waits for room before Zenoh closes the link (µs): longer than any
+/// stall a loaded 2-core host shows, shorter than "forever".
+const BLOCK_WAIT_BEFORE_CLOSE_US: u64 = 60_000_000;
+
 fn json_list(items: &[String]) -> String {
     let quoted: Vec<String> = items.iter().map(|s| format!("{s:?}")).collect();
     format!("[{}]", quoted.join(","))
@@ -25,6 +29,14 @@ pub fn config(endpoints: &ZenohEndpoints) -> Result<Config, DriverError> {
     set(&mut c, "listen/endpoints", &json_list(&endpoints.listen))?;
     set(&mut c, "connect/endpoints", &json_list(&endpoints.connect))?;
     set(&mut c, "scouting/multicast/enabled", if endpoints.multicast_scouting { "true" } else { "false" })?;
+    // A blocking (virtual-time) message waits for queue space instead of closing the link after
+    // Zenoh's default 5 s: on a starved host a busy receiver is slow, not dead, and a closed link
+    // loses what was queued on it. Dead peers are found by their liveliness lease instead.
+    set(
+        &mut c,
+        "transport/link/tx/queue/congestion_control/block/wait_before_close",
+        &BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
+    )?;
     Ok(c)
 }
 
