@@ -6,6 +6,7 @@ use crate::driver::inproc::RunResult;
 use crate::metrics::Sample;
 use serde::Serialize;
 use teleswarm_config::{Fault, Scenario};
+use teleswarm_netem::WindowMessages;
 
 /// The formation counts as recovered once its error stays under this (the acceptance figure).
 pub const RECOVERED_BELOW_M: f64 = 0.1;
@@ -35,6 +36,34 @@ pub struct FaultReport {
     pub min_clearance_m: Option<f64>,
     /// Radio energy spent by every peer within the window, J.
     pub radio_energy_j: f64,
+    /// The messages netem was handed within the window (by send time) and what became of them.
+    pub messages: Messages,
+}
+
+/// netem's tally of one fault window (netem/src/fault_tally.rs), with the undelivered total.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Messages {
+    pub sent: u64,
+    /// Never delivered: `lost + dropped_by_fault + to_lost_peer`.
+    pub undelivered: u64,
+    /// Lost by the link's own loss model.
+    pub lost: u64,
+    /// Dropped by a link fault in force at the send time.
+    pub dropped_by_fault: u64,
+    /// From or to a peer that was lost (killed).
+    pub to_lost_peer: u64,
+}
+
+impl From<WindowMessages> for Messages {
+    fn from(w: WindowMessages) -> Self {
+        Messages {
+            sent: w.sent,
+            undelivered: w.undelivered(),
+            lost: w.lost,
+            dropped_by_fault: w.dropped_by_fault,
+            to_lost_peer: w.to_lost_peer,
+        }
+    }
 }
 
 fn detail_field<'a>(detail: &'a str, key: &str) -> Option<&'a str> {
@@ -93,6 +122,7 @@ pub fn fault_reports(s: &Scenario, r: &RunResult) -> Vec<FaultReport> {
                 recovery_time_s: recovery,
                 min_clearance_m: clearance.is_finite().then_some(clearance),
                 radio_energy_j: energy,
+                messages: r.fault_messages.get(index).copied().unwrap_or_default().into(),
             }
         })
         .collect()

@@ -69,6 +69,8 @@ pub struct ConductorReport {
     pub links: Vec<(PeerId, PeerId, LinkStats)>,
     /// The link faults' start and end events up to the end of the run (events.csv, source `netem`).
     pub events: Vec<teleswarm_proto::PeerEvent>,
+    /// Per fault, in scenario order: the messages sent in its window and their fates.
+    pub fault_messages: Vec<crate::WindowMessages>,
 }
 
 enum Event {
@@ -326,6 +328,7 @@ pub async fn run_virtual(
     report.rejects = w.rejects.snapshot();
     report.rejected = report.rejects.total;
     report.links = relay.stats();
+    report.fault_messages = relay.fault_messages();
     relay.take_events(opts.end, &mut report.events);
     Ok(report)
 }

@@ -12,6 +12,7 @@
 pub mod conductor;
 mod delay;
 mod error;
+mod fault_tally;
 mod faults;
 mod histogram;
 mod link;
@@ -24,6 +25,7 @@ pub mod wall;
 
 pub use delay::DelayModel;
 pub use error::NetemError;
+pub use fault_tally::{FaultTally, Tally, WindowMessages};
 pub use faults::{FaultEffect, LinkFaults, burst_stream_label};
 pub use histogram::{BIN_WIDTH, DelayHistogram, HistogramSummary};
 pub use link::{DelayError, Fate, LinkModel, LinkStats, delay_stream_label, loss_stream_label};

@@ -23,6 +23,9 @@ pub struct NetemReport {
     /// The link faults' `fault_start` / `fault_end` events (the supervisor adds them to events.csv).
     #[serde(default)]
     pub events: Vec<teleswarm_proto::PeerEvent>,
+    /// Per fault, in scenario order: the messages sent in its window and their fates.
+    #[serde(default)]
+    pub fault_messages: Vec<crate::WindowMessages>,
     /// Wall time only: lateness of deliveries against their due instants, in seconds.
     pub delivery_lateness_p50_s: Option<f64>,
     pub delivery_lateness_p99_s: Option<f64>,
@@ -70,6 +73,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
         rejects: c.rejects,
         links: c.links.into_iter().map(|(a, b, s)| (format!("{a}->{b}"), s)).collect(),
         events: c.events,
+        fault_messages: c.fault_messages,
         delivery_lateness_p50_s: lateness.map(|l| l.p50.as_secs_f64()),
         delivery_lateness_p99_s: lateness.map(|l| l.p99.as_secs_f64()),
         delivery_lateness_max_s: lateness.map(|l| l.max.as_secs_f64()),

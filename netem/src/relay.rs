@@ -5,7 +5,7 @@
 //! deliveries whatever the hosts and the scheduling.
 
 use crate::delay::TraceCache;
-use crate::{Fate, LinkFaults, LinkModel, LinkStats, NetemError};
+use crate::{Fate, FaultTally, LinkFaults, LinkModel, LinkStats, NetemError, Tally, WindowMessages};
 use std::cmp::{Ordering, Reverse};
 use std::collections::{BTreeMap, BTreeSet, BinaryHeap};
 use teleswarm_config::{Fault, Scenario};
@@ -39,6 +39,8 @@ pub struct Relay {
     to_lost: u64,
     /// Sequence of netem's own envelopes (the loss notices).
     notices: u64,
+    /// Messages per fault window (netem/src/fault_tally.rs).
+    tally: FaultTally,
 }
 
 /// (due ns, source order key, sequence, destination order key, submission index).
@@ -105,6 +107,7 @@ impl Relay {
             lost: BTreeSet::new(),
             to_lost: 0,
             notices: 0,
+            tally: FaultTally::default(),
         }
     }
 
@@ -112,6 +115,7 @@ impl Relay {
     /// their random streams seeded from `scenario_seed`. Replaces any faults it had.
     pub fn with_faults(mut self, faults: &[Fault], scenario_seed: u64) -> Result<Self, NetemError> {
         self.faults = LinkFaults::new(faults, self.links.keys().copied(), scenario_seed)?;
+        self.tally = FaultTally::new(faults);
         Ok(self)
     }
 
@@ -138,16 +142,25 @@ impl Relay {
     pub fn submit(&mut self, dst: PeerId, env: Envelope) -> Submitted {
         if self.lost.contains(&env.src) || self.lost.contains(&dst) {
             self.to_lost += 1;
+            self.tally.count(env.sent_at, Tally::Sent);
+            self.tally.count(env.sent_at, Tally::ToLostPeer);
             return Submitted::Rejected;
         }
         let Some(link) = self.links.get_mut(&(env.src, dst)) else {
             self.rejected += 1;
             return Submitted::Rejected;
         };
+        self.tally.count(env.sent_at, Tally::Sent);
         let faults = self.faults.on_send(env.src, dst, env.sent_at, env.seq);
         match link.fate_under(env.sent_at, env.seq, faults) {
-            Fate::Lost => Submitted::Lost,
-            Fate::DroppedByFault => Submitted::DroppedByFault,
+            Fate::Lost => {
+                self.tally.count(env.sent_at, Tally::Lost);
+                Submitted::Lost
+            }
+            Fate::DroppedByFault => {
+                self.tally.count(env.sent_at, Tally::DroppedByFault);
+                Submitted::DroppedByFault
+            }
             Fate::Delivered { due } => {
                 let key = (due.as_nanos(), env.src.order_key(), env.seq, dst.order_key(), self.submissions);
                 self.submissions += 1;
@@ -165,9 +178,17 @@ impl Relay {
         if !self.lost.insert(peer) {
             return;
         }
-        let before = self.queue.len();
-        self.queue.retain(|Reverse(q)| q.dst != peer);
-        self.to_lost += (before - self.queue.len()) as u64;
+        let tally = &mut self.tally;
+        let mut purged = 0;
+        self.queue.retain(|Reverse(q)| {
+            let keep = q.dst != peer;
+            if !keep {
+                tally.count(q.env.sent_at, Tally::ToLostPeer);
+                purged += 1;
+            }
+            keep
+        });
+        self.to_lost += purged;
         for &dst in notify.iter().filter(|&&d| d != peer && !self.lost.contains(&d)) {
             let env = Envelope {
                 version: PROTOCOL_VERSION,
@@ -192,6 +213,11 @@ impl Relay {
     /// Envelopes dropped because their source or destination was lost.
     pub fn dropped_to_lost(&self) -> u64 {
         self.to_lost
+    }
+
+    /// What happened to the messages sent in each fault's window, in scenario order.
+    pub fn fault_messages(&self) -> Vec<WindowMessages> {
+        self.tally.per_fault().to_vec()
     }
 
     /// Appends to `out` every queued envelope due at or before `now`, in (due, source, sequence,

@@ -183,6 +183,7 @@ pub async fn run_wall(
     report.conductor.rejects = rejects.snapshot();
     report.conductor.rejected = report.conductor.rejects.total;
     report.conductor.links = relay.stats();
+    report.conductor.fault_messages = relay.fault_messages();
     let mut errors = errors.lock().expect("errors lock");
     for (from, to, stats) in &mut report.conductor.links {
         stats.wall_delay_error_ms = errors.get_mut(&(*from, *to)).and_then(|e| DelayError::from_errors_ns(e));

@@ -17,6 +17,8 @@ use teleswarm_proto::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, Pee
 pub struct RunResult {
     pub metrics: MetricsRecorder,
     pub link_stats: Vec<(PeerId, PeerId, LinkStats)>,
+    /// Per fault, in scenario order: the messages sent in its window and their fates.
+    pub fault_messages: Vec<teleswarm_netem::WindowMessages>,
     /// (source, event): a peer id, or `recorder` for the metrics' own events.
     pub events: Vec<(String, PeerEvent)>,
     pub sim_time: SimTime,
@@ -193,6 +195,7 @@ impl InProcessDriver {
         Ok(RunResult {
             metrics,
             link_stats: self.relay.stats(),
+            fault_messages: self.relay.fault_messages(),
             events,
             sim_time: end,
             killed,

@@ -625,6 +625,7 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
                 Some((a.parse().ok()?, b.parse().ok()?, v))
             })
             .collect(),
+        fault_messages: netem_report.fault_messages,
         events,
         sim_time: s.end_time(),
         killed,
