@@ -142,9 +142,32 @@ fn a_member_that_does_not_vote_is_dropped_and_the_graph_recomputed_without_it() 
     // Before the vote timeout (2.5 s): nothing.
     c.step(s(2.49), paper()[0].1, &mut out);
     assert!(prepares(&out).is_empty() && commits(&out).is_empty());
-    // At the timeout: uav4 is failed, a new round among the four others starts at once.
+    // At each vote timeout the prepare goes again to uav4 only (vote_retries = 2), with a switch
+    // time switch_delay (3.8 s) from then; a lost prepare or vote is not a failed member.
+    // Everyone keeps reporting (uav4 too: its link to the leader works, only its vote is lost).
+    let all_report = |c: &mut Coordinator, t: f64| {
+        for id in 2..=5u16 {
+            c.on_report(&report(id, paper()[id as usize - 1].1, 0), s(t));
+        }
+    };
+    for (k, t) in [(1, 2.5), (2, 5.0)] {
+        all_report(&mut c, t);
+        let mut out = Vec::new();
+        c.step(s(t), paper()[0].1, &mut out);
+        let p = prepares(&out);
+        assert_eq!(p.len(), 1, "t = {t}: {out:?}");
+        assert_eq!((p[0].0, p[0].1.epoch, p[0].1.switch_at), (PeerId::Uav(4), 1, s(t + 3.8)));
+        let ev = events(&mut c);
+        assert_eq!(ev.len(), 1);
+        assert_eq!(
+            (ev[0].kind.as_str(), ev[0].detail.clone()),
+            ("topology_retry", format!("epoch=1 retry={k} to=uav4"))
+        );
+    }
+    // After the last retry's timeout: uav4 is failed, a new round among the four others starts at once.
+    all_report(&mut c, 7.5);
     let mut out = Vec::new();
-    c.step(s(2.5), paper()[0].1, &mut out);
+    c.step(s(7.5), paper()[0].1, &mut out);
     let ev = events(&mut c);
     assert!(ev.iter().any(|e| e.kind == "topology_timeout" && e.detail == "epoch=1 no_vote_from=uav4"), "{ev:?}");
     let p = prepares(&out);
@@ -155,7 +178,7 @@ fn a_member_that_does_not_vote_is_dropped_and_the_graph_recomputed_without_it() 
     assert!(prep.arcs.iter().all(|a| a.listener != 4 && a.source != 4));
     let mut out = Vec::new();
     for id in [2, 3, 5] {
-        c.on_vote(&yes(2, id), s(3.0), &mut out);
+        c.on_vote(&yes(2, id), s(8.0), &mut out);
     }
     assert_eq!(commits(&out).len(), 4);
     let ev = events(&mut c);
@@ -165,12 +188,12 @@ fn a_member_that_does_not_vote_is_dropped_and_the_graph_recomputed_without_it() 
         "{ev:?}"
     );
     // uav4 reports again after its failure: it rejoins at the next decision.
-    c.on_report(&report(4, paper()[3].1, 0), s(3.5));
+    c.on_report(&report(4, paper()[3].1, 0), s(8.5));
     for id in [2, 3, 5] {
-        c.on_report(&report(id, paper()[id as usize - 1].1, 2), s(3.5));
+        c.on_report(&report(id, paper()[id as usize - 1].1, 2), s(8.5));
     }
     let mut out = Vec::new();
-    c.step(s(3.6), paper()[0].1, &mut out);
+    c.step(s(8.6), paper()[0].1, &mut out);
     let p = prepares(&out);
     assert_eq!(p.len(), 4, "uav4 is asked again");
     assert_eq!(p[0].1.arcs.len(), 9);
@@ -310,7 +333,7 @@ fn member_votes_switches_at_the_agreed_time_and_reports_silent_sources() {
     let arcs = vec![Arc { listener: 2, source: 1 }, Arc { listener: 3, source: 2 }];
     let prep = TopologyPrepare { epoch: 1, switch_at: s(3.8), arcs: arcs.clone() };
     assert!(m.on_prepare(&prep, s(0.5)).accept);
-    assert!(!m.on_prepare(&prep, s(0.6)).accept, "a repeated prepare of the same epoch is refused");
+    assert!(m.on_prepare(&prep, s(0.6)).accept, "a prepare sent again gets the same answer");
     m.on_commit(&TopologyCommit { epoch: 1, switch_at: s(3.8), arcs });
     assert_eq!(m.pending_listeners(), vec![3], "make-before-break: send to the new listener from the commit on");
     assert_eq!(m.pending_sources(), vec![1]);
@@ -334,4 +357,119 @@ fn member_votes_switches_at_the_agreed_time_and_reports_silent_sources() {
     // A commit of an older epoch is ignored.
     m.on_commit(&TopologyCommit { epoch: 1, switch_at: s(7.0), arcs: vec![] });
     assert!(!m.advance(s(8.0)));
+}
+
+/// The arcs among `ids` where everyone hears everyone (a member's bootstrap graph).
+fn complete(ids: &[u16]) -> BTreeSet<Arc> {
+    ids.iter()
+        .flat_map(|&l| ids.iter().filter(move |&&s| s != l).map(move |&s| Arc { listener: l, source: s }))
+        .collect()
+}
+
+/// uav4 flies epoch 1, then goes quiet and is left out of epoch 2 (committed at 3.5 s, switch at
+/// 6.8 s, sent to the others only). Returns the coordinator, uav4's member state (still in epoch
+/// 1, every source silent) and the commit of epoch 2.
+fn left_out() -> (Coordinator, Member, TopologyCommit) {
+    let mut c = coordinator(TopologyMode::Persistent, no_obstacles(), &paper());
+    let first = initial_round(&mut c, 1.0);
+    let mut m4 = Member::new(4, complete(&[1, 2, 3, 4, 5]), s(1.5));
+    let prepare = TopologyPrepare { epoch: first.epoch, switch_at: first.switch_at, arcs: first.arcs.clone() };
+    assert!(m4.on_prepare(&prepare, s(0.5)).accept);
+    m4.on_commit(&first);
+    assert!(m4.advance(s(3.8)));
+    let others = |c: &mut Coordinator, t: f64, epoch: u64| {
+        for id in [2, 3, 5] {
+            c.on_report(&report(id, paper()[id as usize - 1].1, epoch), s(t));
+        }
+    };
+    let mut out = Vec::new();
+    for t in [1.0, 2.0] {
+        others(&mut c, t, 0);
+        c.step(s(t), paper()[0].1, &mut out);
+    }
+    others(&mut c, 3.0, 0);
+    let mut out = Vec::new();
+    c.step(s(3.0), paper()[0].1, &mut out);
+    let p = prepares(&out);
+    assert_eq!(p.len(), 3, "uav4 is lost after the member timeout: {p:?}");
+    let mut out = Vec::new();
+    for id in [2, 3, 5] {
+        c.on_vote(&yes(p[0].1.epoch, id), s(3.5), &mut out);
+    }
+    let cs = commits(&out);
+    assert!(cs.iter().all(|(d, _)| *d != PeerId::Uav(4)), "the commit goes to the graph's members only");
+    let second = cs[0].1.clone();
+    assert_eq!((second.epoch, second.switch_at), (2, s(6.8)));
+    for t in [4.0, 5.0, 6.0] {
+        others(&mut c, t, 1);
+        c.step(s(t), paper()[0].1, &mut Vec::new());
+    }
+    assert!(!m4.silent(s(7.0)).is_empty(), "uav4's epoch-1 sources stopped sending to it");
+    (c, m4, second)
+}
+
+#[test]
+fn a_member_left_out_of_the_graph_that_refuses_gets_the_committed_graph_and_rejoins() {
+    // Without the commit of the graph it was left out of, uav4 would judge silence against epoch 1
+    // and refuse every graph that makes it hear anyone: a livelock (seen after burst loss).
+    let (mut c, mut m4, second) = left_out();
+    for id in [2, 3, 5] {
+        c.on_report(&report(id, paper()[id as usize - 1].1, 2), s(7.0));
+    }
+    c.on_report(&report(4, paper()[3].1, 1), s(7.0));
+    let mut out = Vec::new();
+    c.step(s(7.0), paper()[0].1, &mut out);
+    assert!(commits(&out).is_empty(), "7.0 s is within vote_timeout of the switch: no catch-up yet");
+    let p = prepares(&out);
+    assert_eq!(p.len(), 4, "the rejoin is proposed to uav4 too");
+    // The first graph after the one it missed: uav4 takes it (it missed a round), but uav2 refuses.
+    assert!(m4.on_prepare(&p[0].1, s(7.1)).accept);
+    let mut out = Vec::new();
+    c.on_vote(&TopologyVote { epoch: p[0].1.epoch, id: 2, accept: false }, s(7.2), &mut out);
+    assert!(commits(&out).is_empty(), "uav2 flies the committed graph: no catch-up for it");
+    // The next round follows the one uav4 voted on: it judges silence against epoch 1 and refuses.
+    c.on_report(&report(4, paper()[3].1, 1), s(7.9));
+    let mut out = Vec::new();
+    c.step(s(8.0), paper()[0].1, &mut out);
+    let p = prepares(&out);
+    assert_eq!(p.len(), 4);
+    let vote = m4.on_prepare(&p[0].1, s(8.1));
+    assert!(!vote.accept, "uav4 refuses: it would hear sources silent in its own (old) graph");
+    let mut out = Vec::new();
+    c.on_vote(&vote, s(8.2), &mut out);
+    assert_eq!(commits(&out), vec![(PeerId::Uav(4), second.clone())], "the refusal gets it the committed graph");
+    m4.on_commit(&second);
+    assert!(m4.advance(s(8.3)), "the switch time is past: at once");
+    assert_eq!((m4.epoch().number, m4.sources()), (2, vec![]));
+    c.on_report(&report(4, paper()[3].1, 2), s(8.8));
+    let mut out = Vec::new();
+    c.step(s(9.0), paper()[0].1, &mut out);
+    let p = prepares(&out);
+    assert_eq!(p.len(), 4);
+    assert!(m4.on_prepare(&p[0].1, s(9.1)).accept, "judged against the graph the others fly, nothing is silent");
+    let mut out = Vec::new();
+    for id in [2, 3, 5] {
+        c.on_vote(&yes(p[0].1.epoch, id), s(9.2), &mut out);
+    }
+    c.on_vote(&yes(p[0].1.epoch, 4), s(9.3), &mut out);
+    let cs = commits(&out);
+    assert_eq!(cs.len(), 5, "committed with uav4 back in");
+    assert_eq!(cs[0].1.arcs.len(), 9);
+}
+
+#[test]
+fn a_member_still_behind_long_after_the_switch_is_sent_the_committed_graph() {
+    let (mut c, _m4, second) = left_out();
+    // Reported at 9.4 s, after switch (6.8 s) + vote timeout (2.5 s): it was sent after the switch.
+    for t in [7.0, 8.0, 9.4] {
+        for id in [2, 3, 5] {
+            c.on_report(&report(id, paper()[id as usize - 1].1, 2), s(t));
+        }
+    }
+    c.on_report(&report(4, paper()[3].1, 1), s(9.4));
+    let mut out = Vec::new();
+    c.step(s(9.4), paper()[0].1, &mut out);
+    assert!(commits(&out).contains(&(PeerId::Uav(4), second)), "{out:?}");
+    // Members that fly the committed graph are never sent it again.
+    assert!(commits(&out).iter().all(|(d, _)| *d == PeerId::Uav(4)));
 }

@@ -20,6 +20,12 @@ pub struct Negotiation {
     /// graph is recomputed without it, s. Must exceed the round-trip delay bound.
     #[serde(default = "default_vote_timeout")]
     pub vote_timeout_s: f64,
+    /// A member whose vote has not come back within `vote_timeout_s` is sent the prepare again
+    /// (with a switch time `switch_delay_s` from then) up to this many times before it is treated
+    /// as failed: on a lossy link a lost prepare or vote is not a failed member. With loss-free
+    /// links every vote is back within the vote timeout, so no retry is ever sent. 0..=10.
+    #[serde(default = "default_vote_retries")]
+    pub vote_retries: u32,
     /// A committed graph takes effect this long after its prepare was sent, s: the votes and the
     /// commit must have crossed their links by then (vote timeout plus one delay bound).
     #[serde(default = "default_switch_delay")]
@@ -40,6 +46,7 @@ impl Default for Negotiation {
             report_period_s: default_report_period(),
             member_timeout_s: default_member_timeout(),
             vote_timeout_s: default_vote_timeout(),
+            vote_retries: default_vote_retries(),
             switch_delay_s: default_switch_delay(),
             hysteresis: default_hysteresis(),
             silent_link_timeout_s: default_silent_link_timeout(),
@@ -55,6 +62,9 @@ fn default_member_timeout() -> f64 {
 }
 fn default_vote_timeout() -> f64 {
     2.5
+}
+fn default_vote_retries() -> u32 {
+    2
 }
 fn default_switch_delay() -> f64 {
     3.8

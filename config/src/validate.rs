@@ -337,6 +337,9 @@ fn negotiation(s: &Scenario) -> Check {
     ] {
         positive(key, v)?;
     }
+    if n.vote_retries > 10 {
+        return fail("negotiation.vote_retries", format!("must be in 0..=10 (got {})", n.vote_retries));
+    }
     if !(0.0..1.0).contains(&n.hysteresis) {
         return fail("negotiation.hysteresis", format!("must be in [0, 1) (got {})", n.hysteresis));
     }

@@ -33,6 +33,8 @@ struct Known {
     /// When the newest report arrived (for the planned initial positions: t = 0).
     received: SimTime,
     silent: Vec<u16>,
+    /// The epoch the member said it flies.
+    epoch: u64,
 }
 
 /// A switch being agreed.
@@ -41,6 +43,9 @@ struct Round {
     epoch: u64,
     reason: Reason,
     started: SimTime,
+    /// When the prepare was last sent (the vote timeout runs from here) and how often it was resent.
+    sent: SimTime,
+    retries: u32,
     switch_at: SimTime,
     arcs: BTreeSet<Arc>,
     members: BTreeSet<u16>,
@@ -54,6 +59,14 @@ struct Committed {
     epoch: u64,
     arcs: BTreeSet<Arc>,
     members: BTreeSet<u16>,
+    switch_at: SimTime,
+}
+
+impl Committed {
+    /// The commit of this graph, as first sent (a catch-up resends it).
+    fn commit(&self) -> TopologyCommit {
+        TopologyCommit { epoch: self.epoch, switch_at: self.switch_at, arcs: self.arcs.iter().copied().collect() }
+    }
 }
 
 pub struct Coordinator {
@@ -64,6 +77,7 @@ pub struct Coordinator {
     period: SimTime,
     member_timeout: SimTime,
     vote_timeout: SimTime,
+    vote_retries: u32,
     switch_delay: SimTime,
     hysteresis: f64,
     known: BTreeMap<u16, Known>,
@@ -92,7 +106,7 @@ impl Coordinator {
     ) -> Self {
         let known = planned
             .iter()
-            .map(|&(id, position)| (id, Known { position, received: SimTime::ZERO, silent: Vec::new() }))
+            .map(|&(id, position)| (id, Known { position, received: SimTime::ZERO, silent: Vec::new(), epoch: 0 }))
             .collect();
         Coordinator {
             leader,
@@ -102,6 +116,7 @@ impl Coordinator {
             period: SimTime::from_secs_f64(cfg.report_period_s),
             member_timeout: SimTime::from_secs_f64(cfg.member_timeout_s),
             vote_timeout: SimTime::from_secs_f64(cfg.vote_timeout_s),
+            vote_retries: cfg.vote_retries,
             switch_delay: SimTime::from_secs_f64(cfg.switch_delay_s),
             hysteresis: cfg.hysteresis,
             known,
@@ -136,14 +151,14 @@ impl Coordinator {
     ) -> Self {
         let mut c = Coordinator::new(leader, mode, world, range_m, cfg, &[]);
         for &(id, position) in known {
-            c.known.insert(id, Known { position, received: now, silent: Vec::new() });
+            c.known.insert(id, Known { position, received: now, silent: Vec::new(), epoch: highest_epoch });
         }
         // The members include the lost: the first decision sees a peer loss and switches.
         let mut members: BTreeSet<u16> = flown.iter().flat_map(|a| [a.listener, a.source]).collect();
         members.insert(leader);
         let arcs: BTreeSet<Arc> =
             flown.into_iter().filter(|a| !gone.contains(&a.listener) && !gone.contains(&a.source)).collect();
-        c.committed = Some(Committed { epoch: highest_epoch, arcs, members });
+        c.committed = Some(Committed { epoch: highest_epoch, arcs, members, switch_at: now });
         c.gone = gone.clone();
         c.next_epoch = highest_epoch + 1;
         c.next_decision = first_decision;
@@ -174,8 +189,10 @@ impl Coordinator {
         if r.id == self.leader || self.gone.contains(&r.id) {
             return; // the coordinator's own state is passed to `step`; the lost stay lost
         }
-        self.known
-            .insert(r.id, Known { position: Vector3::from(r.position_m), received: now, silent: r.silent.clone() });
+        self.known.insert(
+            r.id,
+            Known { position: Vector3::from(r.position_m), received: now, silent: r.silent.clone(), epoch: r.epoch },
+        );
         // Silence is judged against the member's own epoch: a member still flying an older graph
         // (it missed a switch, e.g. behind a partition) misses sources that were told to stop.
         let current = self.committed.as_ref().map_or(0, |c| c.epoch);
@@ -202,6 +219,13 @@ impl Coordinator {
                 detail: format!("epoch={} refused_by=uav{}", round.epoch, v.id),
             });
             self.round = None;
+            // A refusal from a member that flies an older graph is most likely judged against
+            // that graph: send it the committed one now rather than after the next report.
+            if let Some(c) = &self.committed
+                && self.known.get(&v.id).is_some_and(|k| k.epoch < c.epoch)
+            {
+                out.push(Outgoing { dst: PeerId::Uav(v.id), body: Body::TopologyCommit(c.commit()) });
+            }
             return;
         }
         round.votes.insert(v.id);
@@ -229,7 +253,12 @@ impl Coordinator {
                     arcs_text(&round.arcs)
                 ),
             });
-            self.committed = Some(Committed { epoch: round.epoch, arcs: round.arcs, members: round.members });
+            self.committed = Some(Committed {
+                epoch: round.epoch,
+                arcs: round.arcs,
+                members: round.members,
+                switch_at: round.switch_at,
+            });
         }
     }
 
@@ -237,9 +266,34 @@ impl Coordinator {
     /// Prepares go to the other members; the leader's own vote is implicit, and the leader learns
     /// the commit through `out` like everyone else (the caller loops it back).
     pub fn step(&mut self, now: SimTime, own_position: Vector3<f64>, out: &mut Vec<Outgoing>) {
-        self.known.insert(self.leader, Known { position: own_position, received: now, silent: Vec::new() });
+        let epoch = self.committed.as_ref().map_or(0, |c| c.epoch);
+        self.known.insert(self.leader, Known { position: own_position, received: now, silent: Vec::new(), epoch });
+        if let Some(round) = self.round.as_mut()
+            && now >= round.sent + self.vote_timeout
+            && round.retries < self.vote_retries
+        {
+            // Ask again whoever has not answered, with a switch time far enough ahead for the
+            // new round trip; those who voted learn the new switch time from the commit.
+            let missing: Vec<u16> = round.members.difference(&round.votes).copied().collect();
+            round.retries += 1;
+            round.sent = now;
+            round.switch_at = now + self.switch_delay;
+            let prepare = TopologyPrepare {
+                epoch: round.epoch,
+                switch_at: round.switch_at,
+                arcs: round.arcs.iter().copied().collect(),
+            };
+            for &m in &missing {
+                out.push(Outgoing { dst: PeerId::Uav(m), body: Body::TopologyPrepare(prepare.clone()) });
+            }
+            self.events.push(PeerEvent {
+                time: now,
+                kind: "topology_retry".to_string(),
+                detail: format!("epoch={} retry={} to={}", round.epoch, round.retries, ids_text(&missing)),
+            });
+        }
         if let Some(round) = &self.round
-            && now >= round.started + self.vote_timeout
+            && now >= round.sent + self.vote_timeout
         {
             let missing: Vec<u16> = round.members.difference(&round.votes).copied().collect();
             self.events.push(PeerEvent {
@@ -276,8 +330,27 @@ impl Coordinator {
             .collect()
     }
 
+    /// A member that still flies an older graph than the committed one long after its switch (it
+    /// was left out of the graph while it was cut off, or it missed the commit) is sent that
+    /// commit again. Without it such a member judges silence against a graph the others have
+    /// left, refuses every new graph that makes it hear them, and never rejoins (a livelock seen
+    /// after burst loss in docs/experiments.md). A report received `vote_timeout` after the
+    /// switch (longer than any one-way delay) was sent after it, so healthy members are never
+    /// sent one.
+    fn catch_up(&self, alive: &BTreeSet<u16>, out: &mut Vec<Outgoing>) {
+        let Some(c) = &self.committed else { return };
+        let behind = alive.iter().filter(|&&m| m != self.leader).filter(|m| {
+            self.known.get(m).is_some_and(|k| k.epoch < c.epoch && k.received > c.switch_at + self.vote_timeout)
+        });
+        let commit = c.commit();
+        for &m in behind {
+            out.push(Outgoing { dst: PeerId::Uav(m), body: Body::TopologyCommit(commit.clone()) });
+        }
+    }
+
     fn decide(&mut self, now: SimTime, out: &mut Vec<Outgoing>) {
         let alive = self.alive(now);
+        self.catch_up(&alive, out);
         let silent_pairs: BTreeSet<(u16, u16)> =
             alive.iter().flat_map(|&l| self.known[&l].silent.iter().map(move |&s| (l.min(s), l.max(s)))).collect();
         let down: BTreeSet<u16> = self.known.keys().filter(|id| !alive.contains(id)).copied().collect();
@@ -345,6 +418,8 @@ impl Coordinator {
             epoch,
             reason,
             started: now,
+            sent: now,
+            retries: 0,
             switch_at,
             arcs,
             members: alive,

@@ -21,6 +21,8 @@ pub struct Member {
     pending: Option<(u64, SimTime, BTreeSet<Arc>)>,
     /// The highest epoch this member voted on: a late or repeated prepare of an older epoch is refused.
     voted: u64,
+    /// The answer given on epoch `voted`: a prepare sent again (the vote was lost) gets it again.
+    last_accept: bool,
     /// When the newest sample of each source arrived (kept by the caller: only newer samples count).
     last_heard: BTreeMap<u16, SimTime>,
     silent_timeout: SimTime,
@@ -34,6 +36,7 @@ impl Member {
             current: Epoch { number: 0, arcs: bootstrap, since: SimTime::ZERO },
             pending: None,
             voted: 0,
+            last_accept: false,
             last_heard: BTreeMap::new(),
             silent_timeout,
         }
@@ -91,8 +94,13 @@ impl Member {
         TopologyReport { id: self.id, epoch: self.current.number, position_m, silent: self.silent(now) }
     }
 
-    /// Votes yes on a newer epoch unless it makes this UAV listen to a source it finds silent.
+    /// Votes yes on a newer epoch unless it makes this UAV listen to a source it finds silent. A
+    /// prepare of the epoch it last voted on (sent again: the vote or the prepare was lost) gets
+    /// the same answer again.
     pub fn on_prepare(&mut self, p: &TopologyPrepare, now: SimTime) -> TopologyVote {
+        if p.epoch == self.voted && p.epoch > self.current.number {
+            return TopologyVote { epoch: p.epoch, id: self.id, accept: self.last_accept };
+        }
         let silent = self.silent(now);
         let newer = p.epoch > self.current.number && p.epoch > self.voted;
         // A member that missed a round (a partition, lost prepares) judges silence against a graph
@@ -103,6 +111,7 @@ impl Member {
         let accept = newer && !hears_silent;
         if newer {
             self.voted = p.epoch;
+            self.last_accept = accept;
         }
         TopologyVote { epoch: p.epoch, id: self.id, accept }
     }
