@@ -457,7 +457,7 @@ fn sweep(
 }
 
 fn print_table(s: &Summary) {
-    let clearance = s.min_obstacle_clearance_m.map_or("none".to_string(), |c| format!("{c:.3}"));
+    let clearance = s.min_obstacle_clearance_m.map_or("none (no obstacles)".to_string(), |c| format!("{c:.3} m"));
     let rows = [
         (
             "scenario",
@@ -466,7 +466,7 @@ fn print_table(s: &Summary) {
         ("sim time / wall time", format!("{:.1} s / {:.2} s", s.sim_time_s, s.wall_time_s)),
         ("formation rms error (final hover)", format!("{:.4} m", s.formation_rms_error_m)),
         ("min inter-UAV distance", format!("{:.3} m", s.min_inter_uav_distance_m)),
-        ("min obstacle clearance", format!("{clearance} m")),
+        ("min obstacle clearance", clearance),
         ("leader velocity tracking corr", format!("{:.4}", s.leader_velocity_tracking_corr)),
         ("max feedback force", format!("{:.3} N", s.max_feedback_force_n)),
         ("passed obstacles", s.passed_obstacles.to_string()),

@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
 """Markdown table of the per-fault figures of a `teleswarm sweep` CSV (docs/experiments.md).
 
-    python3 tools/recovery_table.py SWEEP.csv COLUMN [--fault N] [--label TEXT]
+    python3 tools/recovery_table.py SWEEP.csv COLUMN... [--fault N] [--label TEXT]...
 
-One row per value of COLUMN (a swept `--set` key, as the CSV header names it), in the CSV's order;
-every figure is the median over the seeds of that value, with the range (min..max) beside it.
+One row per combination of the COLUMNs' values (swept `--set` keys, as the CSV header names them),
+in the CSV's order; every figure is the median over the seeds of that value, with the range (min..max) beside it.
 `faults.N.*` are the figures of fault N (default 0) in summary.json (docs/summary.md, "faults").
 A recovery time that is empty in a row (the error never got back under 0.1 m) is counted as
 "never" and left out of the median. Standard library only.
@@ -38,27 +38,31 @@ def cell(values, digits):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("csv")
-    ap.add_argument("column")
+    ap.add_argument("column", nargs="+")
     ap.add_argument("--fault", type=int, default=0)
-    ap.add_argument("--label", default=None)
+    ap.add_argument("--label", action="append", default=[], help="a header per COLUMN, in order")
     args = ap.parse_args()
     with open(args.csv, newline="") as f:
         rows = list(csv.DictReader(f))
     if not rows:
         sys.exit(f"{args.csv}: no runs")
-    if args.column not in rows[0]:
-        sys.exit(f"{args.csv}: no column `{args.column}` (swept keys come right after `seed`)")
+    for c in args.column:
+        if c not in rows[0]:
+            sys.exit(f"{args.csv}: no column `{c}` (swept keys come right after `seed`)")
+    if len(args.label) > len(args.column):
+        sys.exit("more --label than COLUMNs")
     prefix = f"faults.{args.fault}."
     if prefix + "peak_formation_error_m" not in rows[0]:
         sys.exit(f"{args.csv}: no fault {args.fault} in the summaries")
     groups = {}
     for r in rows:
-        groups.setdefault(r[args.column], []).append(r)
-    head = [args.label or args.column, "seeds"] + [h for _, h, _ in FIGURES] + ["never recovered"]
+        groups.setdefault(tuple(r[c] for c in args.column), []).append(r)
+    labels = args.label + args.column[len(args.label):]
+    head = labels + ["seeds"] + [h for _, h, _ in FIGURES] + ["never recovered"]
     print("| " + " | ".join(head) + " |")
     print("|" + "|".join(" --- " for _ in head) + "|")
     for value, rs in groups.items():
-        cells = [value, str(len(rs))]
+        cells = list(value) + [str(len(rs))]
         for key, _, digits in FIGURES:
             vals = [float(r[prefix + key]) for r in rs if r.get(prefix + key, "") != ""]
             cells.append(cell(vals, digits))

@@ -175,6 +175,10 @@ fn negotiation_timeouts_are_checked_against_the_delay_bounds() {
     assert_mentions(&msg, &["negotiation.member_timeout_s", "must be > 2.200 s"]);
     let msg = error_after("silent_link_timeout_s = 1.5", "silent_link_timeout_s = 1.0");
     assert_mentions(&msg, &["negotiation.silent_link_timeout_s", "must be > 1.200 s"]);
+    let msg = error_after("vote_retries = 2", "vote_retries = 11");
+    assert_mentions(&msg, &["negotiation.vote_retries", "0..=10", "11"]);
+    let msg = error_after("vote_retries = 2", "vote_retries = -1");
+    assert_mentions(&msg, &["negotiation.vote_retries"]);
     let msg = error_after("hysteresis = 0.1", "hysteresis = 1.0");
     assert_mentions(&msg, &["negotiation.hysteresis", "[0, 1)"]);
     let msg = error_after("report_period_s = 1.0", "report_period_s = 0.0");
