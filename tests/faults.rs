@@ -31,7 +31,7 @@ fn zenoh(clock: ClockMode) -> RunMode {
 const KILL_UAV3: &str = "[[faults]]\nkind = \"kill\"\npeer = \"uav3\"\nat_s = 60.0\n";
 
 #[test]
-fn a_killed_follower_is_dropped_and_a_graph_of_3n_minus_9_links_is_committed_within_2_s() {
+fn a_killed_follower_is_dropped_and_a_graph_of_3n_minus_9_links_is_committed_within_2_s_in_both_drivers() {
     let tmp = tempfile::tempdir().unwrap();
     let (s, events) = run_inproc(&scenario_with(&[], KILL_UAV3), tmp.path());
     // Every survivor hears of the loss from netem one physics step after the kill.
@@ -54,6 +54,18 @@ fn a_killed_follower_is_dropped_and_a_graph_of_3n_minus_9_links_is_committed_wit
     let arcs = epoch.split("arcs=").nth(1).unwrap();
     assert_eq!(arcs.split_whitespace().count(), 6, "{epoch}");
     assert!(!arcs.contains('3'), "uav3 is out of the graph: {epoch}");
+    // The same over Zenoh, with a real SIGKILL of the uav3 process mid-scenario: the others
+    // finish it, and everything above holds because every figure is the in-process one.
+    let (z, dir) =
+        run_scenario(&scenario_with(&[], KILL_UAV3), &tmp.path().join("zenoh"), zenoh(ClockMode::Virtual), |_| {})
+            .unwrap();
+    assert_eq!((z.transport, z.killed.clone()), ("zenoh", vec!["uav3".to_string()]));
+    assert_eq!(z.trace_sha256, s.trace_sha256, "the drivers disagree under a kill");
+    let json = |v: &Summary| serde_json::to_value(&v.faults).unwrap();
+    assert_eq!(json(&z), json(&s), "per-fault figures");
+    assert_eq!((z.formation_rms_error_m, z.passed_obstacles), (s.formation_rms_error_m, s.passed_obstacles));
+    let z_events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    assert_eq!(z_events.replacen("transport zenoh", "transport inproc", 1), events, "events.csv");
 }
 
 #[test]

@@ -57,13 +57,36 @@ struct PeerProcessReport {
     rejected: Rejects,
 }
 
+/// The samples of an `--obs-log` file, in order. A cut-off last record is what a SIGKILL in the
+/// middle of a write leaves: accepted (and dropped) only when the peer was killed.
+fn read_obs_log(path: &Path, killed: bool) -> anyhow::Result<Vec<(SimTime, Observation)>> {
+    let bytes = std::fs::read(path).with_context(|| format!("no observation log at {}", path.display()))?;
+    let mut out = Vec::new();
+    let mut rest = &bytes[..];
+    while !rest.is_empty() {
+        let whole = rest.len() >= 4 && {
+            let n = u32::from_le_bytes(rest[..4].try_into().expect("4 bytes")) as usize;
+            rest.len() >= 4 + n
+        };
+        if !whole {
+            if killed {
+                break;
+            }
+            bail!("{}: the last record is cut off", path.display());
+        }
+        let n = u32::from_le_bytes(rest[..4].try_into().expect("4 bytes")) as usize;
+        let sample = decode_obs_sample(&zenoh::bytes::ZBytes::from(rest[4..4 + n].to_vec()))
+            .with_context(|| format!("{}: record {} does not decode", path.display(), out.len()))?;
+        out.push(sample);
+        rest = &rest[4 + n..];
+    }
+    Ok(out)
+}
+
 fn read_report(path: &Path) -> anyhow::Result<PeerProcessReport> {
     let text = std::fs::read_to_string(path).with_context(|| format!("no report at {}", path.display()))?;
     serde_json::from_str(&text).with_context(|| format!("{} is not a valid report", path.display()))
 }
-
-/// How long the recorder waits, after the last peer ended, for observation samples still queued.
-const OBS_DRAIN_LIMIT: Duration = Duration::from_secs(30);
 
 struct Supervised {
     peer: PeerId,
@@ -322,7 +345,16 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     };
     // Each peer reports its counters and events (for events.csv) here when it ends.
     let report_of = |p: PeerId| z.log_dir.join(format!("{p}.json"));
-    let report_arg = |p: PeerId| ["--report".to_string(), report_of(p).display().to_string()];
+    // And every observation sample it publishes here, for the figures.
+    let obs_log_of = |p: PeerId| z.log_dir.join(format!("{p}.obs"));
+    let report_arg = |p: PeerId| {
+        [
+            "--report".to_string(),
+            report_of(p).display().to_string(),
+            "--obs-log".to_string(),
+            obs_log_of(p).display().to_string(),
+        ]
+    };
     let op_log = z.log_dir.join("operator.log");
     children.push(Supervised {
         peer: PeerId::Operator,
@@ -371,8 +403,8 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             .callback(move |sample| {
                 let peer = Keys::last_peer(sample.key_expr().as_str()).filter(|p| observed.contains(p));
                 match (peer, decode_obs_sample(sample.payload())) {
-                    (Some(peer), Ok(obs)) if obs.1.peer() == peer => {
-                        let _ = tx.send((peer, obs));
+                    (Some(peer), Ok((t, obs))) if obs.peer() == peer => {
+                        let _ = tx.send((peer, t));
                     }
                     (_, Err(e)) => counter.count(KeyFamily::Obs, Cause::of(&e)),
                     (_, Ok(_)) => counter.count(KeyFamily::Obs, Cause::WrongKey),
@@ -413,29 +445,23 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         let expected_at = |t: SimTime| peers.iter().filter(|p| alive_at(p, t)).count();
         let mut sim_now = SimTime::ZERO;
         let mut netem_killed: Option<(String, Instant)> = None;
-        // Samples of one instant from every peer, recorded in peer order as the in-process driver does.
-        let mut pending: BTreeMap<SimTime, BTreeMap<PeerId, Observation>> = BTreeMap::new();
         let end = s.end_time().as_secs_f64().max(1e-9);
         let started = Instant::now();
         // Progress is the slowest peer's latest sample, not the last complete instant: the obs
         // stream drops samples under load (Drop congestion control), and one lost sample must not
         // freeze the progress until the end.
         let mut latest: BTreeMap<PeerId, SimTime> = BTreeMap::new();
-        // Samples taken from `obs` per peer, checked at the end against what each peer published.
-        let mut received: BTreeMap<PeerId, u64> = BTreeMap::new();
         let mut shown = SimTime::ZERO;
         loop {
-            while let Ok((peer, (t, obs))) = rx.try_recv() {
+            while let Ok((peer, t)) = rx.try_recv() {
                 if !alive_at(&peer, t) {
                     continue; // a killed peer's samples from its last instants
                 }
-                *received.entry(peer).or_default() += 1;
                 let l = latest.entry(peer).or_insert(t);
                 *l = (*l).max(t);
                 if z.clock == ClockMode::Wall {
                     sim_now = sim_now.max(t);
                 }
-                pending.entry(t).or_default().insert(peer, obs);
             }
             while let Ok(t) = tick_rx.try_recv() {
                 sim_now = sim_now.max(t);
@@ -486,13 +512,6 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             {
                 shown = slowest;
                 progress(slowest.as_secs_f64() / end);
-            }
-            while let Some(entry) = pending.first_entry() {
-                if entry.get().len() < expected_at(*entry.key()) {
-                    break;
-                }
-                let (t, by_peer) = entry.remove_entry();
-                recorder.record(t, peers.iter().filter_map(|p| by_peer.get(p).cloned()));
             }
             // Children: all done, or one failed.
             let mut all_done = true;
@@ -545,40 +564,31 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             }
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
-        // Samples still in flight when the last peer exited: a flooded recorder can be seconds
-        // behind. Wait until every surviving peer's count is in (its report says how many it
-        // published); in virtual time every sample is part of the run and a missing one is an error.
-        let published: BTreeMap<PeerId, u64> = peers
-            .iter()
-            .filter(|p| !killed.iter().any(|(k, _)| k == *p))
-            .map(|&p| (p, read_report(&report_of(p)).map(|r| r.observed).unwrap_or(0)))
-            .collect();
-        let missing = |received: &BTreeMap<PeerId, u64>| -> Vec<(PeerId, u64, u64)> {
-            published
-                .iter()
-                .map(|(p, &n)| (*p, received.get(p).copied().unwrap_or(0), n))
-                .filter(|(_, got, n)| got < n)
-                .collect()
-        };
-        let drained_by =
-            Instant::now() + if z.clock == ClockMode::Virtual { OBS_DRAIN_LIMIT } else { Duration::from_secs(1) };
-        while !missing(&received).is_empty() && Instant::now() < drained_by {
-            tokio::time::sleep(Duration::from_millis(20)).await;
-            while let Ok((peer, (t, obs))) = rx.try_recv() {
-                if alive_at(&peer, t) {
-                    *received.entry(peer).or_default() += 1;
-                    pending.entry(t).or_default().insert(peer, obs);
+        // The figures come from the peers' observation logs (`--obs-log`), not from the live
+        // stream, which is for the progress bar and for observers: a sample the stream loses (a
+        // link closed under load, a peer's death rerouting the mesh) must not change a figure.
+        // Samples of one instant are recorded in peer order, as the in-process driver does; a
+        // killed peer's log holds what it published before the kill (each sample is written
+        // before it is published), its last instants are dropped as in process.
+        let mut pending: BTreeMap<SimTime, BTreeMap<PeerId, Observation>> = BTreeMap::new();
+        for &p in &peers {
+            let was_killed = killed.iter().any(|(k, _)| *k == p);
+            let samples = read_obs_log(&obs_log_of(p), was_killed)?;
+            if !was_killed {
+                let published = read_report(&report_of(p)).with_context(|| format!("{p}'s report"))?.observed;
+                if published != samples.len() as u64 {
+                    bail!(
+                        "{p} published {published} observation samples but its log {} holds {}",
+                        obs_log_of(p).display(),
+                        samples.len()
+                    );
                 }
             }
-        }
-        let short = missing(&received);
-        if !short.is_empty() {
-            let list: Vec<String> = short.iter().map(|(p, got, n)| format!("{p} {got} of {n}")).collect();
-            let what = format!("the recorder did not get every observation sample ({})", list.join(", "));
-            if z.clock == ClockMode::Virtual {
-                bail!("{what} within {} s of the end; the figures would be wrong", OBS_DRAIN_LIMIT.as_secs());
+            for (t, obs) in samples.into_iter().filter(|(t, _)| alive_at(&p, *t)) {
+                pending.entry(t).or_default().insert(p, obs);
             }
-            eprintln!("warning: {what}; wall time drops samples under load, the figures use the rest");
+            // Read: an intermediate file (one sample per control step of the peer).
+            let _ = std::fs::remove_file(obs_log_of(p));
         }
         for (t, by_peer) in pending {
             recorder.record(t, peers.iter().filter_map(|p| by_peer.get(p).cloned()));

@@ -41,6 +41,8 @@ pub struct PeerRunOptions {
     pub control_rate_hz: u32,
     pub trace_rate_hz: u32,
     pub trace_dir: PathBuf,
+    /// Where to write every observation sample too (`--obs-log`, proto/src/driver/process.rs).
+    pub obs_log: Option<PathBuf>,
     /// Give up when netem has not been seen for this long.
     pub netem_timeout: Duration,
 }
@@ -75,6 +77,9 @@ struct Wiring {
     tx: HashMap<PeerId, Publisher<'static>>,
     done: Publisher<'static>,
     obs: Publisher<'static>,
+    /// The `--obs-log` file: each sample is written before it is published, unbuffered, so that
+    /// what a killed peer published before its kill is on disk.
+    obs_log: Option<std::fs::File>,
     rejects: Arc<RejectCounter>,
 }
 
@@ -162,7 +167,17 @@ async fn wire_up(
         .await
         .map_err(DriverError::zenoh)?;
     let obs = session.declare_publisher(keys.obs(me)).congestion_control(cc).await.map_err(DriverError::zenoh)?;
-    Ok(Wiring { events, _subscribers: subs, _liveliness: liveliness, _token: token, tx, done, obs, rejects })
+    Ok(Wiring {
+        events,
+        _subscribers: subs,
+        _liveliness: liveliness,
+        _token: token,
+        tx,
+        done,
+        obs,
+        obs_log: None,
+        rejects,
+    })
 }
 
 async fn publisher_for<'a>(
@@ -195,6 +210,7 @@ pub async fn run_peer(
 ) -> Result<PeerReport, DriverError> {
     let me = peer.id();
     let mut w = wire_up(session, keys, me, opts.clock, opts.run_id).await?;
+    w.obs_log = opts.obs_log.as_ref().map(std::fs::File::create).transpose()?;
     let mut trace = TraceWriter::create(&opts.trace_dir, peer.as_ref())?;
     let result = match opts.clock {
         ClockMode::Virtual => run_virtual(session, keys, peer.as_mut(), opts, &mut w, &mut trace).await,
@@ -256,7 +272,14 @@ async fn step_and_publish(
     }
     report.sent += sent as u64;
     if schedules.0.fire(now) {
-        w.obs.put(encode_obs_sample(now, &peer.observe())).await.map_err(DriverError::zenoh)?;
+        let sample = encode_obs_sample(now, &peer.observe());
+        if let Some(f) = w.obs_log.as_mut() {
+            use std::io::Write;
+            let bytes = sample.to_bytes();
+            f.write_all(&(bytes.len() as u32).to_le_bytes())?;
+            f.write_all(&bytes)?;
+        }
+        w.obs.put(sample).await.map_err(DriverError::zenoh)?;
         report.observed += 1;
     }
     if schedules.1.fire(now) {

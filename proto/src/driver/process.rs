@@ -54,6 +54,11 @@ pub struct PeerProcessArgs {
     /// Write a JSON report of this peer's run here when it ends.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Also write every observation sample published on `obs` to this file, as it is published
+    /// (each one a u32 little-endian length, then the sample's bytes as on the wire): the
+    /// recorder of `teleswarm run` takes its figures from these files, not from the live stream.
+    #[arg(long)]
+    pub obs_log: Option<PathBuf>,
 }
 
 impl PeerProcessArgs {
@@ -118,6 +123,7 @@ pub fn run_peer_process(
         control_rate_hz: timing.control_rate_hz,
         trace_rate_hz: timing.trace_rate_hz,
         trace_dir: args.trace_dir.clone(),
+        obs_log: args.obs_log.clone(),
         netem_timeout: args.timeout(),
     };
     let rt = runtime().map_err(|e| format!("cannot start the runtime: {e}"))?;
