@@ -11,8 +11,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use teleswarm_config::Scenario;
-use teleswarm_proto::PeerId;
 use teleswarm_proto::driver::ClockMode;
+use teleswarm_proto::{PeerEvent, PeerId, SimTime};
 
 /// How to run: which transport and which clock.
 #[derive(Clone, Debug)]
@@ -91,6 +91,28 @@ pub fn run_scenario(
     }
     let hash = crate::run_dir::trace_sha256_except(&staged.trace_dir(), &killed)?;
 
+    let usage = crate::link_usage::link_usage(&staged.trace_dir(), &scenario.uav_ids())?;
+    let summary = Summary::new(scenario, &result, transport, clock, wall, hash, usage);
+
+    // The run's events, and the instant each fault's formation error got back under 0.1 m
+    // (source `recorder`, after everything else at that instant).
+    let mut rows: Vec<(String, PeerEvent)> = result.events.clone();
+    for f in &summary.faults {
+        if let Some(r) = f.recovery_time_s {
+            rows.push((
+                "recorder".to_string(),
+                PeerEvent {
+                    time: SimTime::from_secs_f64(f.at_s + r),
+                    kind: "fault_recovered".to_string(),
+                    detail: format!(
+                        "fault={} recovery_time_s={r:.3} peak_formation_error_m={:.4}",
+                        f.index, f.peak_formation_error_m
+                    ),
+                },
+            ));
+        }
+    }
+    rows.sort_by_key(|(_, e)| e.time);
     let mut events = std::io::BufWriter::new(std::fs::File::create(staged.path().join("events.csv"))?);
     writeln!(events, "t_s,source,kind,detail")?;
     writeln!(
@@ -98,14 +120,12 @@ pub fn run_scenario(
         "0.000000000,driver,run_start,scenario {} seed {} transport {transport} clock {clock}",
         scenario.name, scenario.seed
     )?;
-    for (src, e) in &result.events {
+    for (src, e) in &rows {
         writeln!(events, "{},{},{},{}", e.time, src, e.kind, e.detail.replace(',', ";"))?;
     }
     writeln!(events, "{},driver,run_end,", result.sim_time)?;
     events.flush()?;
 
-    let usage = crate::link_usage::link_usage(&staged.trace_dir(), &scenario.uav_ids())?;
-    let summary = Summary::new(scenario, &result, transport, clock, wall, hash, usage);
     std::fs::write(staged.path().join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")?;
     let dir = staged.commit()?;
     Ok((summary, dir))

@@ -44,7 +44,10 @@ fn a_killed_follower_is_dropped_and_a_graph_of_3n_minus_9_links_is_committed_wit
     let t = f.time_to_topology_s.unwrap();
     assert!(t > 0.0 && t < 2.0, "committed {t} s after the kill");
     assert!(f.detection_latency_s.unwrap() <= 0.001 + 1e-9);
-    assert!(f.recovery_time_s.is_some(), "the formation of the four closes up under 0.1 m: {f:?}");
+    let recovery = f.recovery_time_s.expect("the formation of the four closes up under 0.1 m");
+    let row = events.lines().find(|l| l.contains(",recorder,fault_recovered,fault=0 ")).expect("a fault_recovered row");
+    let t: f64 = row.split(',').next().unwrap().parse().unwrap();
+    assert!((t - (60.0 + recovery)).abs() < 1e-6, "{row} vs recovery {recovery}");
     assert!(s.formation_rms_error_m < 0.1, "final hover: {}", s.formation_rms_error_m);
     assert!(s.passed_obstacles, "the survivors pass both obstacles");
     assert!(s.min_inter_uav_distance_m > 0.6 && s.min_obstacle_clearance_m.unwrap() > 0.2);
@@ -84,6 +87,18 @@ fn a_killed_leader_hands_the_operator_over_and_the_formation_keeps_following() {
     // uav2 leads: the tracking figure pools uav1 before the kill and uav2 after it.
     assert!(s.leader_velocity_tracking_corr > 0.9, "tracking {}", s.leader_velocity_tracking_corr);
     assert!(s.passed_obstacles && s.formation_rms_error_m < 0.1, "{s:?}");
+    // Over Zenoh (the first 75 s: the kill and the hand-over), the SIGKILLed leader's hand-over
+    // is the in-process one, trace for trace and event for event.
+    let short = [("duration_s = 170.0", "duration_s = 75.0")];
+    let (inproc, in_events) = run_inproc(&scenario_with(&short, kill), &tmp.path().join("short"));
+    let (z, dir) =
+        run_scenario(&scenario_with(&short, kill), &tmp.path().join("zenoh"), zenoh(ClockMode::Virtual), |_| {})
+            .unwrap();
+    assert_eq!(z.killed, vec!["uav1".to_string()]);
+    assert_eq!(z.trace_sha256, inproc.trace_sha256, "the drivers disagree on a leader kill");
+    let z_events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    assert_eq!(z_events.replacen("transport zenoh", "transport inproc", 1), in_events, "events.csv");
+    assert!(z_events.contains(",operator,handover_accept,from=uav1 to=uav2"), "{z_events}");
 }
 
 #[test]

@@ -347,12 +347,16 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     let report_of = |p: PeerId| z.log_dir.join(format!("{p}.json"));
     // And every observation sample it publishes here, for the figures.
     let obs_log_of = |p: PeerId| z.log_dir.join(format!("{p}.obs"));
+    // And its events as they are raised: what a killed peer raised before the kill.
+    let events_log_of = |p: PeerId| z.log_dir.join(format!("{p}.events"));
     let report_arg = |p: PeerId| {
         [
             "--report".to_string(),
             report_of(p).display().to_string(),
             "--obs-log".to_string(),
             obs_log_of(p).display().to_string(),
+            "--events-log".to_string(),
+            events_log_of(p).display().to_string(),
         ]
     };
     let op_log = z.log_dir.join("operator.log");
@@ -614,8 +618,19 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         ("recorder".to_string(), recorder_rejects.snapshot()),
     ]);
     for &p in &peers {
-        if killed.iter().any(|(k, _)| *k == p) {
-            continue; // killed: it wrote no report
+        if let Some(&(_, at)) = killed.iter().find(|(k, _)| *k == p) {
+            // Killed: no report, but its events log holds what it raised before the kill (a
+            // line cut off by the SIGKILL is dropped).
+            let text = std::fs::read_to_string(events_log_of(p)).unwrap_or_default();
+            let whole = text.rfind('\n').map_or("", |i| &text[..i]);
+            for line in whole.lines() {
+                let e: teleswarm_proto::PeerEvent = serde_json::from_str(line)
+                    .with_context(|| format!("{p}'s events log {}", events_log_of(p).display()))?;
+                if e.time < at {
+                    events.push((p.to_string(), e));
+                }
+            }
+            continue;
         }
         let path = report_of(p);
         let report = read_report(&path).with_context(|| format!("{p}'s report"))?;

@@ -43,6 +43,8 @@ pub struct PeerRunOptions {
     pub trace_dir: PathBuf,
     /// Where to write every observation sample too (`--obs-log`, proto/src/driver/process.rs).
     pub obs_log: Option<PathBuf>,
+    /// Where to write every event too, as it is raised (`--events-log`).
+    pub events_log: Option<PathBuf>,
     /// Give up when netem has not been seen for this long.
     pub netem_timeout: Duration,
 }
@@ -80,6 +82,8 @@ struct Wiring {
     /// The `--obs-log` file: each sample is written before it is published, unbuffered, so that
     /// what a killed peer published before its kill is on disk.
     obs_log: Option<std::fs::File>,
+    /// The `--events-log` file, one JSON line per event, unbuffered like the obs log.
+    events_log: Option<std::fs::File>,
     rejects: Arc<RejectCounter>,
 }
 
@@ -176,6 +180,7 @@ async fn wire_up(
         done,
         obs,
         obs_log: None,
+        events_log: None,
         rejects,
     })
 }
@@ -211,6 +216,7 @@ pub async fn run_peer(
     let me = peer.id();
     let mut w = wire_up(session, keys, me, opts.clock, opts.run_id).await?;
     w.obs_log = opts.obs_log.as_ref().map(std::fs::File::create).transpose()?;
+    w.events_log = opts.events_log.as_ref().map(std::fs::File::create).transpose()?;
     let mut trace = TraceWriter::create(&opts.trace_dir, peer.as_ref())?;
     let result = match opts.clock {
         ClockMode::Virtual => run_virtual(session, keys, peer.as_mut(), opts, &mut w, &mut trace).await,
@@ -260,7 +266,16 @@ async fn step_and_publish(
 ) -> Result<u32, DriverError> {
     out.clear();
     peer.step(now, inbox, out);
+    let raised = report.events.len();
     peer.drain_events(&mut report.events);
+    if let Some(f) = w.events_log.as_mut() {
+        use std::io::Write;
+        for e in &report.events[raised..] {
+            let mut line = serde_json::to_vec(e).map_err(|e| DriverError::Protocol(e.to_string()))?;
+            line.push(b'\n');
+            f.write_all(&line)?;
+        }
+    }
     report.ticks += 1;
     report.received += inbox.len() as u64;
     let mut sent = 0u32;

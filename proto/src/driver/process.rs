@@ -59,6 +59,10 @@ pub struct PeerProcessArgs {
     /// recorder of `teleswarm run` takes its figures from these files, not from the live stream.
     #[arg(long)]
     pub obs_log: Option<PathBuf>,
+    /// Also write every event this peer raises to this file as it is raised, one JSON object per
+    /// line (the report has them too, but a killed peer writes no report).
+    #[arg(long)]
+    pub events_log: Option<PathBuf>,
 }
 
 impl PeerProcessArgs {
@@ -124,6 +128,7 @@ pub fn run_peer_process(
         trace_rate_hz: timing.trace_rate_hz,
         trace_dir: args.trace_dir.clone(),
         obs_log: args.obs_log.clone(),
+        events_log: args.events_log.clone(),
         netem_timeout: args.timeout(),
     };
     let rt = runtime().map_err(|e| format!("cannot start the runtime: {e}"))?;
