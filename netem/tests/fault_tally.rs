@@ -3,21 +3,12 @@
 //! link's loss model, dropped by a fault, or to or from a lost peer, including what was queued for
 //! the peer when it was lost).
 
+mod common;
+use common::envelope;
 use std::collections::BTreeMap;
 use teleswarm_config::{Fault, LossModel, default_scenario};
 use teleswarm_netem::{Relay, Submitted, WindowMessages};
-use teleswarm_proto::{Body, Envelope, LeaderFeedback, PROTOCOL_VERSION, PeerId, SimTime};
-
-fn envelope(src: PeerId, seq: u64, sent_at: SimTime) -> Envelope {
-    Envelope {
-        version: PROTOCOL_VERSION,
-        run_id: 1,
-        src,
-        seq,
-        sent_at,
-        body: Body::LeaderFeedback(LeaderFeedback { velocity_m_s: [0.0; 3] }),
-    }
-}
+use teleswarm_proto::{PeerId, SimTime};
 
 #[test]
 fn each_fault_window_counts_the_messages_sent_in_it_by_fate() {

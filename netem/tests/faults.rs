@@ -2,21 +2,12 @@
 //! they select, Gilbert-Elliott loss matches its chain's statistics, delay spikes add their extra
 //! delay, and no fault moves another link's random draws.
 
+mod common;
+use common::envelope;
 use std::collections::BTreeMap;
 use teleswarm_config::{DelayProcess, Fault, LinkSpec, LossModel as SpecLoss, Scenario, default_scenario};
 use teleswarm_netem::{GeParams, LinkLoss, LinkModel, LossModel, Relay, Submitted};
-use teleswarm_proto::{Body, Envelope, LeaderFeedback, PROTOCOL_VERSION, PeerId, SimTime};
-
-fn envelope(src: PeerId, seq: u64, sent_at: SimTime) -> Envelope {
-    Envelope {
-        version: PROTOCOL_VERSION,
-        run_id: 1,
-        src,
-        seq,
-        sent_at,
-        body: Body::LeaderFeedback(LeaderFeedback { velocity_m_s: [seq as f64, 0.0, 0.0] }),
-    }
-}
+use teleswarm_proto::{Envelope, PeerId, SimTime};
 
 /// The paper's traffic for `until_ms`: every UAV to every other at 200 Hz (UAV states), the
 /// operator to the leader at 30 Hz, the leader to the operator at 200 Hz; one sequence counter per

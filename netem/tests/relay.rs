@@ -1,21 +1,12 @@
 //! The relay: links of a scenario, delivery order, reordering, rejection, accounting.
 
+mod common;
+use common::envelope;
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::Write;
 use teleswarm_config::{DelayProcess, LinkOverride, LinkSpec, LossModel, Scenario, default_scenario};
 use teleswarm_netem::{NetemError, Relay, Submitted};
-use teleswarm_proto::{Body, Envelope, LeaderFeedback, PROTOCOL_VERSION, PeerId, SimTime};
-
-fn envelope(src: PeerId, seq: u64, sent_at: SimTime) -> Envelope {
-    Envelope {
-        version: PROTOCOL_VERSION,
-        run_id: 1,
-        src,
-        seq,
-        sent_at,
-        body: Body::LeaderFeedback(LeaderFeedback { velocity_m_s: [seq as f64, 0.0, 0.0] }),
-    }
-}
+use teleswarm_proto::{Envelope, PeerId, SimTime};
 
 fn constant(value_s: f64) -> LinkSpec {
     LinkSpec { delay: DelayProcess::Constant { value_s }, delay_bound_s: 1.2, loss: LossModel::None }
