@@ -297,31 +297,29 @@ fn failsafe(s: &Scenario) -> Check {
     let ids = s.uav_ids();
     let command = ids.iter().map(|&i| s.link_spec(PeerId::Operator, PeerId::Uav(i)).delay_bound_s).fold(0.0, f64::max)
         + 1.0 / s.time.command_rate_hz.max(1) as f64;
-    if f.command_timeout_s <= command {
-        return fail(
-            "failsafe.command_timeout_s",
-            format!(
-                "must be > {command:.3} s (the operator -> leader delay bound plus one command period; got {})",
-                f.command_timeout_s
-            ),
-        );
-    }
+    above(
+        "failsafe.command_timeout_s",
+        f.command_timeout_s,
+        command,
+        "the operator -> leader delay bound plus one command period",
+    )?;
     let neighbour = ids
         .iter()
         .flat_map(|&a| ids.iter().filter(move |&&b| b != a).map(move |&b| (a, b)))
         .map(|(a, b)| s.link_spec(PeerId::Uav(a), PeerId::Uav(b)).delay_bound_s)
         .fold(0.0, f64::max)
         + 1.0 / s.time.control_rate_hz.max(1) as f64;
-    if f.neighbour_timeout_s <= neighbour {
-        return fail(
-            "failsafe.neighbour_timeout_s",
-            format!(
-                "must be > {neighbour:.3} s (the largest UAV link delay bound plus one control period; got {})",
-                f.neighbour_timeout_s
-            ),
-        );
-    }
-    Ok(())
+    above(
+        "failsafe.neighbour_timeout_s",
+        f.neighbour_timeout_s,
+        neighbour,
+        "the largest UAV link delay bound plus one control period",
+    )
+}
+
+/// A timeout `v` (s) that must exceed `min`, the delay it must not mistake for silence (`why`).
+fn above(key: &str, v: f64, min: f64, why: &str) -> Check {
+    if v > min { Ok(()) } else { fail(key, format!("must be > {min:.3} s ({why}; got {v})")) }
 }
 
 /// Every timeout of the negotiation against the delay bounds of the coordinator's links: a
@@ -358,28 +356,26 @@ fn negotiation(s: &Scenario) -> Check {
         .flat_map(|&a| ids.iter().filter(move |&&b| b != a).map(move |&b| (a, b)))
         .map(|(a, b)| bound(PeerId::Uav(a), PeerId::Uav(b)))
         .fold(0.0, f64::max);
-    let need = |key: &str, v: f64, min: f64, why: &str| {
-        if v > min { Ok(()) } else { fail(key, format!("must be > {min:.3} s ({why}; got {v})")) }
-    };
-    need(
+
+    above(
         "negotiation.member_timeout_s",
         n.member_timeout_s,
         n.report_period_s + up,
         "the report period plus the members' delay bound to the coordinator",
     )?;
-    need(
+    above(
         "negotiation.vote_timeout_s",
         n.vote_timeout_s,
         up + down,
         "the round-trip delay bound coordinator -> member -> coordinator",
     )?;
-    need(
+    above(
         "negotiation.switch_delay_s",
         n.switch_delay_s,
         n.vote_timeout_s + down,
         "the vote timeout plus the coordinator's delay bound to the members, so that the commit arrives before the switch",
     )?;
-    need(
+    above(
         "negotiation.silent_link_timeout_s",
         n.silent_link_timeout_s,
         any_uav_link,

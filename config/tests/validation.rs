@@ -175,6 +175,11 @@ fn negotiation_timeouts_are_checked_against_the_delay_bounds() {
     assert_mentions(&msg, &["negotiation.member_timeout_s", "must be > 2.200 s"]);
     let msg = error_after("silent_link_timeout_s = 1.5", "silent_link_timeout_s = 1.0");
     assert_mentions(&msg, &["negotiation.silent_link_timeout_s", "must be > 1.200 s"]);
+    // The failsafes against the delays they must not mistake for silence.
+    let msg = error_after("command_timeout_s = 1.0", "command_timeout_s = 0.7");
+    assert_mentions(&msg, &["failsafe.command_timeout_s", "must be > 0.733 s", "one command period", "got 0.7"]);
+    let msg = error_after("neighbour_timeout_s = 1.5", "neighbour_timeout_s = 1.2");
+    assert_mentions(&msg, &["failsafe.neighbour_timeout_s", "must be > 1.205 s", "one control period"]);
     let msg = error_after("vote_retries = 2", "vote_retries = 11");
     assert_mentions(&msg, &["negotiation.vote_retries", "0..=10", "11"]);
     let msg = error_after("vote_retries = 2", "vote_retries = -1");
