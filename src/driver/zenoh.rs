@@ -2,8 +2,9 @@
 //!
 //! The supervisor starts netem (listening on a free loopback port), the operator and every agent
 //! (connecting to it) as child processes of this same executable (`teleswarm netem|operator|agent`),
-//! follows the run on the `obs` stream (the same ground truth the in-process driver records), and
-//! watches the children: a peer that dies is reported with its exit status and the tail of its
+//! shows the progress from the live `obs` stream, takes the figures from each peer's observation
+//! log (`--obs-log`: the same ground truth the in-process driver records, which a stream could
+//! lose under load), and watches the children: a peer that dies is reported with its exit status and the tail of its
 //! stderr, the others are stopped, and no process is left behind.
 //!
 //! With `network.endpoints` in the scenario the peers use those endpoints instead of loopback, and
