@@ -48,6 +48,9 @@ pub struct Summary {
     pub killed: Vec<String>,
     /// What the receivers dropped from the wire (docs/wire.md, "Bad input"); all zero in process.
     pub rejected: RejectSummary,
+    /// The topology negotiation's requests (prepare, commit) and replies (votes): over Zenoh, the
+    /// queries netem's proxies carried; in process, the same bookkeeping without queries.
+    pub negotiation_queries: teleswarm_netem::proxy::QueryCounts,
     pub trace_sha256: String,
 }
 
@@ -184,6 +187,7 @@ impl Summary {
             faults: crate::fault_report::fault_reports(s, r),
             killed: r.killed.iter().map(|(p, _)| p.to_string()).collect(),
             rejected: RejectSummary::new(&r.rejected),
+            negotiation_queries: r.queries,
             trace_sha256,
         }
     }

@@ -64,6 +64,8 @@ fn a_killed_follower_is_dropped_and_a_graph_of_3n_minus_9_links_is_committed_wit
             .unwrap();
     assert_eq!((z.transport, z.killed.clone()), ("zenoh", vec!["uav3".to_string()]));
     assert_eq!(z.trace_sha256, s.trace_sha256, "the drivers disagree under a kill");
+    assert_eq!(z.negotiation_queries, s.negotiation_queries, "the negotiation's queries");
+    assert!(s.negotiation_queries.requests > 0, "{:?}", s.negotiation_queries);
     let json = |v: &Summary| serde_json::to_value(&v.faults).unwrap();
     assert_eq!(json(&z), json(&s), "per-fault figures");
     assert_eq!((z.formation_rms_error_m, z.passed_obstacles), (s.formation_rms_error_m, s.passed_obstacles));
@@ -96,6 +98,7 @@ fn a_killed_leader_hands_the_operator_over_and_the_formation_keeps_following() {
             .unwrap();
     assert_eq!(z.killed, vec!["uav1".to_string()]);
     assert_eq!(z.trace_sha256, inproc.trace_sha256, "the drivers disagree on a leader kill");
+    assert_eq!(z.negotiation_queries, inproc.negotiation_queries, "the negotiation's queries");
     let z_events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
     assert_eq!(z_events.replacen("transport zenoh", "transport inproc", 1), in_events, "events.csv");
     assert!(z_events.contains(",operator,handover_accept,from=uav1 to=uav2"), "{z_events}");

@@ -213,6 +213,39 @@ impl Attacker {
     }
 }
 
+impl Attacker {
+    /// One round of bad queries: on netem's proxies `net/<src>/<dst>` and on every peer's
+    /// `ctl/<id>/topology`. A valid envelope of the run that is no negotiation request (a UAV
+    /// state, a master command) is on the wrong key there.
+    fn query_round(&mut self, keys: &Keys, peers: &[PeerId]) -> Vec<(String, String, Kind, Vec<u8>)> {
+        let mut out = Vec::new();
+        let mut push = |family: &str, key: String, kind: Kind, bytes: Vec<u8>| {
+            out.push((family.to_string(), key, kind, bytes));
+        };
+        for &src in peers {
+            let dst = other(src);
+            let key = keys.net(src, dst);
+            let valid = self.ours(src);
+            push("net", key.clone(), Kind::Garbage, self.garbage(0));
+            push("net", key.clone(), Kind::Truncated, self.truncated(&valid, 0));
+            push("net", key.clone(), Kind::WrongVersion, self.wrong_version(&valid));
+            push("net", key.clone(), Kind::WrongRun, self.foreign(src));
+            push("net", key, Kind::WrongKey, valid);
+            let key = keys.ctl_topology(src);
+            let valid = self.ours(dst);
+            push("ctl/topology", key.clone(), Kind::Garbage, self.garbage(0));
+            push("ctl/topology", key.clone(), Kind::Truncated, self.truncated(&valid, 0));
+            push("ctl/topology", key.clone(), Kind::WrongVersion, self.wrong_version(&valid));
+            push("ctl/topology", key.clone(), Kind::WrongRun, self.foreign(dst));
+            push("ctl/topology", key, Kind::WrongKey, valid);
+        }
+        for (family, _, kind, _) in &out {
+            *self.sent.entry((family.clone(), *kind)).or_default() += 1;
+        }
+        out
+    }
+}
+
 fn summary(dir: &Path) -> serde_json::Value {
     let path = dir.join("summary.json");
     serde_json::from_str(&std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
@@ -282,6 +315,10 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
                 for (_, key, _, bytes) in attacker.round(&keys, &peers) {
                     session.put(key, bytes).await.unwrap();
                 }
+                for (_, key, _, bytes) in attacker.query_round(&keys, &peers) {
+                    // No reply is expected: the receiver drops a bad query, which ends it.
+                    session.get(key).payload(bytes).timeout(Duration::from_secs(2)).callback(|_| {}).await.unwrap();
+                }
                 rounds += 1;
                 tokio::time::sleep(Duration::from_millis(25)).await;
             }
@@ -345,6 +382,7 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
     let mut expected: Vec<(String, &str, Vec<&str>)> = vec![
         ("netem".into(), "tx", envelope_causes.to_vec()),
         ("netem".into(), "clock/done", vec!["malformed", "wrong_version", "wrong_key"]),
+        ("netem".into(), "net", envelope_causes.to_vec()),
         ("recorder".into(), "obs", vec!["malformed", "wrong_version", "wrong_key"]),
     ];
     for p in &peers {
@@ -352,6 +390,7 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
         expected.push((p.to_string(), "clock/tick", vec!["malformed", "wrong_version"]));
         expected.push((p.to_string(), "clock/start", vec!["malformed", "wrong_version"]));
         expected.push((p.to_string(), "clock/end", vec!["malformed"]));
+        expected.push((p.to_string(), "ctl/topology", envelope_causes.to_vec()));
     }
     for (peer, family, causes) in &expected {
         for cause in causes {

@@ -27,6 +27,11 @@ fn zenoh_virtual_time_gives_the_in_process_traces_bit_for_bit() {
     // Nothing on the wire of a clean run is dropped; every receiver is listed, as in process.
     assert_eq!(zenoh.rejected.all.total, 0, "a clean run rejected: {:?}", zenoh.rejected);
     assert_eq!(inproc.rejected, zenoh.rejected);
+    // The negotiation went over netem's query proxies: 2 epochs, each a prepare and a commit to
+    // each of the 4 members; every prepare was answered by its vote, no commit has a reply.
+    let q = teleswarm_netem::proxy::QueryCounts { requests: 16, forwarded: 16, replied: 8, unanswered: 8, dropped: 0 };
+    assert_eq!(zenoh.negotiation_queries, q);
+    assert_eq!(inproc.negotiation_queries, q, "the in-process bookkeeping counts the same");
     assert!(dir.join("logs/netem.log").exists());
 }
 
@@ -88,4 +93,30 @@ fn a_peer_killed_mid_run_ends_the_run_naming_it_and_no_process_is_left() {
         assert!(!alive(*pid), "left behind: {pid} {cmd}");
     }
     assert!(!out_dir.exists(), "a failed run writes no results");
+}
+
+/// Wall time: the same peers on the monotonic clock. Nothing here is timed (the figures of a
+/// wall-time run depend on the machine); what must hold is the protocol: the first topology is
+/// negotiated over netem's query proxies, every link reports its measured delays, and nothing is
+/// rejected.
+#[test]
+fn wall_time_negotiates_over_the_proxies_and_measures_every_link() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut s = default_scenario();
+    s.duration_s = 8.0;
+    s.metrics.final_hover_s = 2.0;
+    let mode = RunMode { peer_exe: Some(env!("CARGO_BIN_EXE_teleswarm").into()), ..RunMode::zenoh(ClockMode::Wall) };
+    let (summary, dir) = run_scenario(&s, &tmp.path().join("wall"), mode, |_| {}).unwrap();
+    assert_eq!((summary.transport, summary.clock), ("zenoh", "wall"));
+    // Epoch 1: a prepare and a commit to each of the 4 members, every prepare answered.
+    let q = teleswarm_netem::proxy::QueryCounts { requests: 8, forwarded: 8, replied: 4, unanswered: 4, dropped: 0 };
+    assert_eq!(summary.negotiation_queries, q);
+    let events = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    assert!(events.contains(",uav1,topology_epoch,epoch=1 reason=initial links=9 weight_m=45.934"), "{events}");
+    assert_eq!(summary.rejected.all.total, 0, "{:?}", summary.rejected);
+    assert_eq!(summary.links.len(), 22);
+    for (link, stats) in &summary.links {
+        let e = stats.wall_delay_error_ms.as_ref().unwrap_or_else(|| panic!("{link}: no measured delays"));
+        assert_eq!(e.count, stats.delivered, "{link}: every delivery measured");
+    }
 }

@@ -3,8 +3,11 @@
 //! t on `rx/<dst>`, then `clock/tick/<dst>` naming them in (due, source, sequence) order; it waits
 //! for every peer's `clock/done/<peer>` and the envelopes it announced on `tx/<peer>/*`, submits
 //! them to the relay, and moves to the next tick. The relay is the same code the in-process driver
-//! uses, so the two produce the same deliveries.
+//! uses, so the two produce the same deliveries. Negotiation requests come as queries on
+//! `net/<src>/<dst>` and leave as queries to `ctl/<dst>/topology` ([`crate::proxy`]); they are
+//! counted, ordered and delivered like the envelopes on `tx`.
 
+use crate::proxy::{self, Delivery, Forwarded, Proxies, Route};
 use crate::{LinkStats, Relay, Submitted};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
@@ -15,7 +18,7 @@ use teleswarm_proto::keys::Keys;
 use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects, accept_envelope};
 use teleswarm_proto::wire::encode_envelope_zbytes;
 use teleswarm_proto::{Envelope, PeerId, SimTime};
-use tokio::sync::mpsc::{UnboundedReceiver, unbounded_channel};
+use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
 use zenoh::Session;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
@@ -71,17 +74,51 @@ pub struct ConductorReport {
     pub events: Vec<teleswarm_proto::PeerEvent>,
     /// Per fault, in scenario order: the messages sent in its window and their fates.
     pub fault_messages: Vec<crate::WindowMessages>,
+    /// What the negotiation's queries did on netem's proxies.
+    pub queries: proxy::QueryCounts,
 }
 
 enum Event {
-    Tx { src: PeerId, dst: PeerId, env: Envelope },
-    Done { src: PeerId, t: SimTime, sent: u32 },
-    Alive { peer: PeerId, present: bool },
+    Tx {
+        src: PeerId,
+        dst: PeerId,
+        env: Envelope,
+        route: Route,
+    },
+    Done {
+        src: PeerId,
+        t: SimTime,
+        sent: u32,
+    },
+    Alive {
+        peer: PeerId,
+        present: bool,
+    },
+    /// A forwarded request's query ended (`replied`: a reply came, and is on its way as a Tx).
+    ForwardEnded {
+        request: proxy::MessageKey,
+        replied: bool,
+    },
+}
+
+impl Event {
+    /// What a forwarded query brings back, as conductor events.
+    fn forwarded(f: Forwarded) -> Event {
+        match f {
+            Forwarded::Reply { dst, env, answers } => {
+                Event::Tx { src: env.src, dst, env, route: Route::Reply { answers } }
+            }
+            Forwarded::Ended { request, replied } => Event::ForwardEnded { request, replied },
+        }
+    }
 }
 
 struct Wiring {
     events: UnboundedReceiver<Event>,
+    /// For the callbacks of the queries netem forwards.
+    send: UnboundedSender<Event>,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
+    _proxy: zenoh::query::Queryable<()>,
     _token: zenoh::liveliness::LivelinessToken,
     rx: BTreeMap<PeerId, Publisher<'static>>,
     tick: BTreeMap<PeerId, Publisher<'static>>,
@@ -117,13 +154,27 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
             .declare_subscriber(keys.tx_all())
             .callback(move |sample| match accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known) {
                 Ok((dst, env)) => {
-                    let _ = s.send(Event::Tx { src: env.src, dst, env });
+                    let _ = s.send(Event::Tx { src: env.src, dst, env, route: Route::Publish });
                 }
                 Err(cause) => r.count(KeyFamily::Tx, cause),
             })
             .await
             .map_err(DriverError::zenoh)?,
     );
+    let s = send.clone();
+    let r = Arc::clone(&rejects);
+    let known = peers.to_vec();
+    let proxy = session
+        .declare_queryable(keys.net_all())
+        .callback(move |query| match proxy::accept_request(&query, run_id, &known) {
+            Ok((dst, env)) => {
+                let _ = s.send(Event::Tx { src: env.src, dst, env, route: Route::Request(Box::new(query)) });
+            }
+            // Dropping the query ends it without a reply.
+            Err(cause) => r.count(KeyFamily::Net, cause),
+        })
+        .await
+        .map_err(DriverError::zenoh)?;
     let s = send.clone();
     let r = Arc::clone(&rejects);
     let known = peers.to_vec();
@@ -148,7 +199,7 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
             .await
             .map_err(DriverError::zenoh)?,
     );
-    let s = send;
+    let s = send.clone();
     subs.push(
         session
             .liveliness()
@@ -184,7 +235,7 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
         rx.insert(p, pub_rx);
         tick.insert(p, pub_tick);
     }
-    Ok(Wiring { events, _subs: subs, _token: token, rx, tick, rejects })
+    Ok(Wiring { events, send, _subs: subs, _proxy: proxy, _token: token, rx, tick, rejects })
 }
 
 /// Waits until every expected peer's liveliness token is present.
@@ -231,7 +282,8 @@ pub async fn run_virtual(
     let steps = opts.end.as_nanos() / h;
     let mut due = Vec::new();
     let mut per_dst: BTreeMap<PeerId, Vec<Envelope>> = peers.iter().map(|&p| (p, Vec::new())).collect();
-    let mut sent: BTreeMap<PeerId, Vec<(PeerId, Envelope)>> = BTreeMap::new();
+    let mut sent: BTreeMap<PeerId, Vec<(PeerId, Envelope, Route)>> = BTreeMap::new();
+    let mut proxies: Proxies = Proxies::default();
     let mut done: BTreeMap<PeerId, u32> = BTreeMap::new();
     // Peers still in the run, and the killed whose token has not gone yet.
     let mut active: Vec<PeerId> = peers.to_vec();
@@ -254,13 +306,32 @@ pub async fn run_virtual(
         for (dst, env) in due.drain(..) {
             match per_dst.get_mut(&dst) {
                 Some(v) => v.push(env),
-                None => w.rejects.count(KeyFamily::Tx, Cause::WrongKey),
+                None => {
+                    proxies.drop_undelivered((env.src, env.seq));
+                    w.rejects.count(KeyFamily::Tx, Cause::WrongKey)
+                }
             }
         }
         for (&p, envs) in per_dst.iter_mut() {
             let order: Vec<(PeerId, u64)> = envs.iter().map(|e| (e.src, e.seq)).collect();
             for env in envs.drain(..) {
-                w.rx[&p].put(encode_envelope_zbytes(&env)).await.map_err(DriverError::zenoh)?;
+                match proxies.deliver((env.src, env.seq)) {
+                    Delivery::Publish => {
+                        w.rx[&p].put(encode_envelope_zbytes(&env)).await.map_err(DriverError::zenoh)?
+                    }
+                    Delivery::Forward => {
+                        let s = w.send.clone();
+                        proxy::forward(session, keys, p, &env, &w.rejects, move |f| {
+                            let _ = s.send(Event::forwarded(f));
+                        })
+                        .await
+                        .map_err(DriverError::zenoh)?
+                    }
+                    Delivery::Reply(query) => query
+                        .reply(query.key_expr().clone(), encode_envelope_zbytes(&env))
+                        .await
+                        .map_err(DriverError::zenoh)?,
+                }
                 report.relayed += 1;
             }
             w.tick[&p].put(encode_tick(&Tick { t: now, deliveries: order })).await.map_err(DriverError::zenoh)?;
@@ -268,7 +339,7 @@ pub async fn run_virtual(
         // Collect every peer's answer and the envelopes it announced.
         sent.clear();
         done.clear();
-        let complete = |sent: &BTreeMap<PeerId, Vec<(PeerId, Envelope)>>, done: &BTreeMap<PeerId, u32>| {
+        let complete = |sent: &BTreeMap<PeerId, Vec<(PeerId, Envelope, Route)>>, done: &BTreeMap<PeerId, u32>| {
             active.iter().all(|p| done.get(p).is_some_and(|&n| sent.get(p).map_or(0, Vec::len) == n as usize))
         };
         while !complete(&sent, &done) || !dying.is_empty() {
@@ -279,10 +350,14 @@ pub async fn run_virtual(
                     dying.remove(&peer);
                     gone.insert(peer);
                 }
-                Ok(Some(Event::Tx { src, dst, env })) if env.sent_at == now => {
-                    sent.entry(src).or_default().push((dst, env));
+                Ok(Some(Event::Tx { src, dst, env, route })) if env.sent_at == now => {
+                    sent.entry(src).or_default().push((dst, env, route));
                 }
-                Ok(Some(Event::Tx { .. })) => w.rejects.count(KeyFamily::Tx, Cause::WrongTime),
+                Ok(Some(Event::ForwardEnded { request, replied })) => proxies.forward_ended(request, replied),
+                Ok(Some(Event::Tx { route, .. })) => {
+                    let family = if matches!(route, Route::Publish) { KeyFamily::Tx } else { KeyFamily::Net };
+                    w.rejects.count(family, Cause::WrongTime)
+                }
                 Ok(Some(Event::Done { src, t, sent: n })) if t == now => {
                     done.insert(src, n);
                 }
@@ -311,11 +386,19 @@ pub async fn run_virtual(
         // Gilbert-Elliott chain is stepped in (other fates do not depend on the order).
         for p in &active {
             if let Some(mut envs) = sent.remove(p) {
-                envs.sort_by_key(|(_, e)| e.seq);
-                for (dst, env) in envs {
-                    // Off the known links (a key naming no link of the run): counted, dropped.
-                    if relay.submit(dst, env) == Submitted::Rejected {
-                        w.rejects.count(KeyFamily::Tx, Cause::WrongKey);
+                envs.sort_by_key(|(_, e, _)| e.seq);
+                for (dst, env, route) in envs {
+                    let key = (env.src, env.seq);
+                    let family = if matches!(route, Route::Publish) { KeyFamily::Tx } else { KeyFamily::Net };
+                    proxies.hold(key, route);
+                    match relay.submit(dst, env) {
+                        Submitted::Queued { .. } => {}
+                        Submitted::Lost | Submitted::DroppedByFault => proxies.drop_undelivered(key),
+                        // Off the known links (a key naming no link of the run): counted, dropped.
+                        Submitted::Rejected => {
+                            proxies.drop_undelivered(key);
+                            w.rejects.count(family, Cause::WrongKey);
+                        }
                     }
                 }
             }
@@ -325,6 +408,13 @@ pub async fn run_virtual(
     session.put(keys.end(), Vec::<u8>::new()).await.map_err(DriverError::zenoh)?;
     // Let the end reach every peer before netem's liveliness token goes away with its session.
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    // The ends of the last forwarded queries may come after their receivers' last Done.
+    while let Ok(ev) = w.events.try_recv() {
+        if let Event::ForwardEnded { request, replied } = ev {
+            proxies.forward_ended(request, replied);
+        }
+    }
+    report.queries = proxies.counts();
     report.rejects = w.rejects.snapshot();
     report.rejected = report.rejects.total;
     report.links = relay.stats();

@@ -18,6 +18,7 @@ mod histogram;
 mod link;
 mod loss;
 pub mod process;
+pub mod proxy;
 mod relay;
 pub mod scheduler;
 mod stream;

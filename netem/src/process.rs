@@ -26,6 +26,9 @@ pub struct NetemReport {
     /// Per fault, in scenario order: the messages sent in its window and their fates.
     #[serde(default)]
     pub fault_messages: Vec<crate::WindowMessages>,
+    /// What the negotiation's queries did on netem's proxies.
+    #[serde(default)]
+    pub queries: crate::proxy::QueryCounts,
     /// Wall time only: lateness of deliveries against their due instants, in seconds.
     pub delivery_lateness_p50_s: Option<f64>,
     pub delivery_lateness_p99_s: Option<f64>,
@@ -74,6 +77,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
         links: c.links.into_iter().map(|(a, b, s)| (format!("{a}->{b}"), s)).collect(),
         events: c.events,
         fault_messages: c.fault_messages,
+        queries: c.queries,
         delivery_lateness_p50_s: lateness.map(|l| l.p50.as_secs_f64()),
         delivery_lateness_p99_s: lateness.map(|l| l.p99.as_secs_f64()),
         delivery_lateness_max_s: lateness.map(|l| l.max.as_secs_f64()),

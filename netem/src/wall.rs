@@ -1,8 +1,11 @@
 //! The netem peer in wall time: envelopes arrive on `tx/*/*` whenever peers send them; the relay
 //! decides their fate and queues them; a dedicated delivery thread ([`DeliveryScheduler`]) wakes at
-//! each due instant of the monotonic clock and publishes what is due on `rx/<dst>`.
+//! each due instant of the monotonic clock and publishes what is due on `rx/<dst>`. Negotiation
+//! requests and replies take the same path through [`crate::proxy`]: queued like envelopes, then
+//! forwarded or replied on the delivery thread.
 
 use crate::conductor::{ConductorOptions, ConductorReport};
+use crate::proxy::{self, Delivery, Forwarded, Proxies, Route};
 use crate::scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerStats, ShutdownMode};
 use crate::{DelayError, Relay, Submitted};
 use std::collections::{BTreeMap, BTreeSet};
@@ -21,8 +24,18 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 
 enum Event {
-    Tx(PeerId, Envelope),
+    Tx(PeerId, Envelope, Route),
     Alive(PeerId, bool),
+    ForwardEnded(proxy::MessageKey, bool),
+}
+
+impl Event {
+    fn forwarded(f: Forwarded) -> Event {
+        match f {
+            Forwarded::Reply { dst, env, answers } => Event::Tx(dst, env, Route::Reply { answers }),
+            Forwarded::Ended { request, replied } => Event::ForwardEnded(request, replied),
+        }
+    }
 }
 
 /// Per directed link, measured - modelled delay of each delivery, ns.
@@ -56,14 +69,27 @@ pub async fn run_wall(
         .callback(move |sample| {
             match crate::conductor::accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known) {
                 Ok((dst, env)) => {
-                    let _ = s.send(Event::Tx(dst, env));
+                    let _ = s.send(Event::Tx(dst, env, Route::Publish));
                 }
                 Err(cause) => r.count(KeyFamily::Tx, cause),
             }
         })
         .await
         .map_err(DriverError::zenoh)?;
-    let s = send;
+    let s = send.clone();
+    let r = Arc::clone(&rejects);
+    let known = peers.to_vec();
+    let _proxy = session
+        .declare_queryable(keys.net_all())
+        .callback(move |query| match proxy::accept_request(&query, run_id, &known) {
+            Ok((dst, env)) => {
+                let _ = s.send(Event::Tx(dst, env, Route::Request(Box::new(query))));
+            }
+            Err(cause) => r.count(KeyFamily::Net, cause),
+        })
+        .await
+        .map_err(DriverError::zenoh)?;
+    let s = send.clone();
     let _alive = session
         .liveliness()
         .declare_subscriber(keys.alive_all())
@@ -114,6 +140,9 @@ pub async fn run_wall(
 
     let relay = Arc::new(Mutex::new(relay));
     let deliver_relay = Arc::clone(&relay);
+    let proxies: Arc<Mutex<Proxies>> = Arc::default();
+    let deliver_proxies = Arc::clone(&proxies);
+    let (forward_session, forward_keys, forward_rejects) = (session.clone(), keys.clone(), Arc::clone(&rejects));
     // Per link, measured - modelled delay of each delivery, ns (crate::DelayError says how).
     let errors: Arc<Mutex<LinkErrors>> = Arc::default();
     let record_errors = Arc::clone(&errors);
@@ -125,8 +154,30 @@ pub async fn run_wall(
             deliver_relay.lock().expect("relay lock").deliver_due_timed(due, &mut batch);
             for (dst, env, env_due) in batch.drain(..) {
                 if let Some(p) = rx.get(&dst) {
-                    // On the delivery thread, off the async runtime: the blocking form is right here.
-                    let _ = p.put(encode_envelope_zbytes(&env)).wait();
+                    // On the delivery thread, off the async runtime: the blocking forms are right here.
+                    let delivery = deliver_proxies.lock().expect("proxies lock").deliver((env.src, env.seq));
+                    match delivery {
+                        Delivery::Publish => {
+                            let _ = p.put(encode_envelope_zbytes(&env)).wait();
+                        }
+                        Delivery::Forward => {
+                            let s = send.clone();
+                            let _ = proxy::forward(
+                                &forward_session,
+                                &forward_keys,
+                                dst,
+                                &env,
+                                &forward_rejects,
+                                move |f| {
+                                    let _ = s.send(Event::forwarded(f));
+                                },
+                            )
+                            .wait();
+                        }
+                        Delivery::Reply(query) => {
+                            let _ = query.reply(query.key_expr().clone(), encode_envelope_zbytes(&env)).wait();
+                        }
+                    }
                     let published = Instant::now();
                     let modelled = start + Duration::from_nanos(env_due.as_nanos());
                     let error_ns = match published.checked_duration_since(modelled) {
@@ -146,16 +197,28 @@ pub async fn run_wall(
     loop {
         match tokio::time::timeout_at(stop.into(), events.recv()).await {
             Err(_) | Ok(None) => break,
-            Ok(Some(Event::Tx(dst, env))) => {
+            Ok(Some(Event::Tx(dst, env, route))) => {
+                let key = (env.src, env.seq);
+                let family = if matches!(route, Route::Publish) { KeyFamily::Tx } else { KeyFamily::Net };
+                // Held before the relay has it, so that the delivery thread finds it.
+                proxies.lock().expect("proxies lock").hold(key, route);
                 let submitted = relay.lock().expect("relay lock").submit(dst, env);
                 match submitted {
                     Submitted::Queued { due } => {
                         let _ = scheduler.schedule(start + Duration::from_nanos(due.as_nanos()), due);
                         report.conductor.relayed += 1;
                     }
-                    Submitted::Lost | Submitted::DroppedByFault => {}
-                    Submitted::Rejected => rejects.count(KeyFamily::Tx, Cause::WrongKey),
+                    Submitted::Lost | Submitted::DroppedByFault => {
+                        proxies.lock().expect("proxies lock").drop_undelivered(key);
+                    }
+                    Submitted::Rejected => {
+                        proxies.lock().expect("proxies lock").drop_undelivered(key);
+                        rejects.count(family, Cause::WrongKey);
+                    }
                 }
+            }
+            Ok(Some(Event::ForwardEnded(request, replied))) => {
+                proxies.lock().expect("proxies lock").forward_ended(request, replied);
             }
             // A peer the scenario kills: its token is gone, the others hear of it one step later.
             Ok(Some(Event::Alive(p, false)))
@@ -184,6 +247,7 @@ pub async fn run_wall(
     report.conductor.rejected = report.conductor.rejects.total;
     report.conductor.links = relay.stats();
     report.conductor.fault_messages = relay.fault_messages();
+    report.conductor.queries = proxies.lock().expect("proxies lock").counts();
     let mut errors = errors.lock().expect("errors lock");
     for (from, to, stats) in &mut report.conductor.links {
         stats.wall_delay_error_ms = errors.get_mut(&(*from, *to)).and_then(|e| DelayError::from_errors_ns(e));

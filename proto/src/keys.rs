@@ -63,6 +63,18 @@ impl Keys {
     pub fn alive_all(&self) -> String {
         format!("{}/alive/**", self.prefix)
     }
+    /// Netem's proxy for queries from `src` to `dst` (the topology negotiation): a query on this
+    /// key crosses the emulated link src -> dst, its reply the link dst -> src.
+    pub fn net(&self, src: PeerId, dst: PeerId) -> String {
+        format!("{}/net/{src}/{dst}", self.prefix)
+    }
+    pub fn net_all(&self) -> String {
+        format!("{}/net/*/*", self.prefix)
+    }
+    /// The queryable of peer `id` that netem forwards negotiation requests to.
+    pub fn ctl_topology(&self, id: PeerId) -> String {
+        format!("{}/ctl/{id}/topology", self.prefix)
+    }
     /// Ground truth of a peer, for recorders; never impaired.
     pub fn obs(&self, peer: PeerId) -> String {
         format!("{}/obs/{peer}", self.prefix)
@@ -93,6 +105,10 @@ mod tests {
         assert_eq!(Keys::second_last_peer(&tx), Some(PeerId::Uav(1)));
         assert_eq!(Keys::last_peer(&tx), Some(PeerId::Operator));
         assert_eq!(k.alive(PeerId::Uav(3)), "teleswarm/r1/alive/uav/uav3");
+        let net = k.net(PeerId::Uav(1), PeerId::Uav(4));
+        assert_eq!(net, "teleswarm/r1/net/uav1/uav4");
+        assert_eq!((Keys::second_last_peer(&net), Keys::last_peer(&net)), (Some(PeerId::Uav(1)), Some(PeerId::Uav(4))));
+        assert_eq!(k.ctl_topology(PeerId::Uav(2)), "teleswarm/r1/ctl/uav2/topology");
         assert!(Keys::new("a/b").is_err() && Keys::new("").is_err() && Keys::new("x*").is_err());
     }
 }

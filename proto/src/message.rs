@@ -37,6 +37,20 @@ pub enum Body {
     HandoverAccept(Handover),
 }
 
+impl Body {
+    /// A request travels as a Zenoh query through netem's proxy (`net/<src>/<dst>`), not as a
+    /// publication on `tx` (DESIGN.md, "Topology"): the coordinator's prepare and commit.
+    pub fn is_request(&self) -> bool {
+        matches!(self, Body::TopologyPrepare(_) | Body::TopologyCommit(_))
+    }
+
+    /// Whether this body is the reply to `request`: a vote answers the prepare of its epoch. A
+    /// commit has no reply (its query ends without one).
+    pub fn answers(&self, request: &Body) -> bool {
+        matches!((self, request), (Body::TopologyVote(v), Body::TopologyPrepare(p)) if v.epoch == p.epoch)
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct PeerLost {
     pub peer: PeerId,

@@ -65,10 +65,15 @@ pub enum KeyFamily {
     Done,
     Start,
     End,
+    /// Queries on netem's proxies `net/<src>/<dst>` (netem), and the replies they bring back to
+    /// the querier (the coordinator).
+    Net,
+    /// Queries on a peer's `ctl/<id>/topology` queryable, and their replies to netem.
+    Ctl,
 }
 
 impl KeyFamily {
-    pub const ALL: [KeyFamily; 7] = [
+    pub const ALL: [KeyFamily; 9] = [
         KeyFamily::Tx,
         KeyFamily::Rx,
         KeyFamily::Obs,
@@ -76,6 +81,8 @@ impl KeyFamily {
         KeyFamily::Done,
         KeyFamily::Start,
         KeyFamily::End,
+        KeyFamily::Net,
+        KeyFamily::Ctl,
     ];
 
     /// The family's keys after `teleswarm/<run>/`, without their peer chunks.
@@ -88,6 +95,8 @@ impl KeyFamily {
             KeyFamily::Done => "clock/done",
             KeyFamily::Start => "clock/start",
             KeyFamily::End => "clock/end",
+            KeyFamily::Net => "net",
+            KeyFamily::Ctl => "ctl/topology",
         }
     }
 }

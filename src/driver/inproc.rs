@@ -8,11 +8,12 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use teleswarm_agents::AgentPeer;
 use teleswarm_config::Scenario;
-use teleswarm_netem::{LinkStats, Relay};
+use teleswarm_netem::proxy::{Delivery, MessageKey, Proxies, QueryCounts, Route};
+use teleswarm_netem::{LinkStats, Relay, Submitted};
 use teleswarm_operator::OperatorPeer;
 use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::trace::TraceWriter;
-use teleswarm_proto::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule, SimTime};
+use teleswarm_proto::{Body, Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule, SimTime};
 
 pub struct RunResult {
     pub metrics: MetricsRecorder,
@@ -27,6 +28,9 @@ pub struct RunResult {
     /// What each receiver dropped from the wire (`netem`, `operator`, `uav<N>`, `recorder`), by key
     /// and cause. In process nothing crosses a wire, so every count is zero.
     pub rejected: BTreeMap<String, Rejects>,
+    /// The negotiation's requests and replies as netem's proxies carried them (over Zenoh) or as
+    /// the same bookkeeping counts them here.
+    pub queries: QueryCounts,
 }
 
 /// Every receiver of a run with no rejects: what the in-process driver reports.
@@ -100,6 +104,10 @@ impl InProcessDriver {
             PeerId::Netem => None,
         };
         let mut inboxes: Vec<Vec<Envelope>> = vec![Vec::new(); self.peers.len()];
+        // The negotiation's requests: what netem's proxies do over Zenoh, without the queries.
+        let mut proxies: Proxies<()> = Proxies::default();
+        // Per peer, the requests delivered this step: (sender, request, its key).
+        let mut held: Vec<Vec<(PeerId, Body, MessageKey)>> = vec![Vec::new(); self.peers.len()];
         let mut due = Vec::new();
         let mut out: Vec<Outgoing> = Vec::new();
         let mut events = Vec::new();
@@ -143,6 +151,14 @@ impl InProcessDriver {
             self.relay.deliver_due(now, &mut due);
             for (dst, env) in due.drain(..) {
                 if let Some(i) = index_of(dst).filter(|&i| i < inboxes.len()) {
+                    let key = (env.src, env.seq);
+                    if dead[i] {
+                        proxies.drop_undelivered(key);
+                        continue;
+                    }
+                    if let Delivery::Forward = proxies.deliver(key) {
+                        held[i].push((env.src, env.body.clone(), key));
+                    }
                     inboxes[i].push(env);
                 }
             }
@@ -163,7 +179,23 @@ impl InProcessDriver {
                         body: o.body,
                     };
                     self.next_seq[i] += 1;
-                    self.relay.submit(o.dst, env);
+                    let key = (env.src, env.seq);
+                    let route = if env.body.is_request() {
+                        Route::Request(())
+                    } else if let Some(r) =
+                        held[i].iter().position(|(src, req, _)| *src == o.dst && env.body.answers(req))
+                    {
+                        Route::Reply { answers: held[i].remove(r).2 }
+                    } else {
+                        Route::Publish
+                    };
+                    proxies.hold(key, route);
+                    if !matches!(self.relay.submit(o.dst, env), Submitted::Queued { .. }) {
+                        proxies.drop_undelivered(key);
+                    }
+                }
+                for (_, _, key) in held[i].drain(..) {
+                    proxies.forward_ended(key, false);
                 }
                 let mut evs = Vec::new();
                 peer.drain_events(&mut evs);
@@ -200,6 +232,7 @@ impl InProcessDriver {
             sim_time: end,
             killed,
             rejected: no_rejects(s),
+            queries: proxies.counts(),
         })
     }
 }

@@ -656,5 +656,6 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         sim_time: s.end_time(),
         killed,
         rejected,
+        queries: netem_report.queries,
     })
 }

@@ -7,6 +7,7 @@
 
 mod peer_runner;
 pub mod process;
+pub mod queries;
 mod session;
 
 pub use peer_runner::{ClockMode, PeerReport, PeerRunOptions, run_peer};

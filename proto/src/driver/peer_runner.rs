@@ -5,10 +5,14 @@
 //! peer, publishes what it sends on `tx/<me>/<dst>`, then `clock/done/<me>` with the count. Samples
 //! and the tick may arrive in any order across keys; the counts make that harmless.
 //!
+//! The negotiation's requests and replies travel as Zenoh queries through netem's proxies
+//! ([`super::queries`]); a forwarded request and a returned reply are deliveries like the others.
+//!
 //! Wall time: the runner steps the peer on the physics grid of a monotonic clock whose zero is the
 //! start instant netem announces, handing it everything that arrived since the last tick.
 
 use super::DriverError;
+use super::queries::{self, HeldRequest};
 use crate::clock::{Done, Tick, decode_start, decode_tick, encode_done, encode_obs_sample};
 use crate::keys::Keys;
 use crate::reject::{Cause, KeyFamily, RejectCounter, Rejects, accept_envelope};
@@ -24,6 +28,7 @@ use zenoh::Session;
 use zenoh::bytes::ZBytes;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
+use zenoh::query::Query;
 use zenoh::sample::SampleKind;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -51,6 +56,8 @@ pub struct PeerRunOptions {
 
 enum Event {
     Rx(Envelope),
+    /// A negotiation request netem forwarded to `ctl/<me>/topology`, with its open query.
+    Request(Envelope, Query),
     Tick(Tick),
     Start(u64),
     End,
@@ -73,6 +80,9 @@ pub struct PeerReport {
 
 struct Wiring {
     events: UnboundedReceiver<Event>,
+    /// For the reply callbacks of the requests this peer sends.
+    send: UnboundedSender<Event>,
+    _ctl: zenoh::query::Queryable<()>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     _liveliness: zenoh::pubsub::Subscriber<()>,
     _token: zenoh::liveliness::LivelinessToken,
@@ -145,7 +155,12 @@ async fn wire_up(
         })
         .await?,
     ];
-    let s = send;
+    let s = send.clone();
+    let ctl = queries::declare_ctl_queryable(session, keys, me, run_id, r, move |env, query| {
+        let _ = s.send(Event::Request(env, query));
+    })
+    .await?;
+    let s = send.clone();
     let liveliness = session
         .liveliness()
         .declare_subscriber(keys.alive(PeerId::Netem))
@@ -173,6 +188,8 @@ async fn wire_up(
     let obs = session.declare_publisher(keys.obs(me)).congestion_control(cc).await.map_err(DriverError::zenoh)?;
     Ok(Wiring {
         events,
+        send,
+        _ctl: ctl,
         _subscribers: subs,
         _liveliness: liveliness,
         _token: token,
@@ -261,6 +278,7 @@ async fn step_and_publish(
     schedules: &mut (RateSchedule, RateSchedule),
     now: SimTime,
     inbox: &[Envelope],
+    held: &mut Vec<HeldRequest>,
     out: &mut Vec<Outgoing>,
     report: &mut PeerReport,
 ) -> Result<u32, DriverError> {
@@ -281,10 +299,22 @@ async fn step_and_publish(
     let mut sent = 0u32;
     for o in out.drain(..) {
         let (dst, env) = stamper.stamp(now, o);
-        let p = publisher_for(&mut w.tx, session, keys, stamper.src, dst, opts.clock).await?;
-        p.put(encode_envelope_zbytes(&env)).await.map_err(DriverError::zenoh)?;
+        if env.body.is_request() {
+            let s = w.send.clone();
+            queries::send_request(session, keys, dst, &env, &w.rejects, move |answer| {
+                let _ = s.send(Event::Rx(answer));
+            })
+            .await?;
+        } else if let Some(query) = queries::take_answered(held, dst, &env.body) {
+            queries::reply(&query, &env).await?;
+        } else {
+            let p = publisher_for(&mut w.tx, session, keys, stamper.src, dst, opts.clock).await?;
+            p.put(encode_envelope_zbytes(&env)).await.map_err(DriverError::zenoh)?;
+        }
         sent += 1;
     }
+    // Requests the state machine did not answer: their queries end here, without a reply.
+    held.clear();
     report.sent += sent as u64;
     if schedules.0.fire(now) {
         let sample = encode_obs_sample(now, &peer.observe());
@@ -316,6 +346,9 @@ async fn run_virtual(
     let mut schedules =
         (RateSchedule::new(opts.control_rate_hz, opts.step), RateSchedule::new(opts.trace_rate_hz, opts.step));
     let mut pending: BTreeMap<(PeerId, u64), Envelope> = BTreeMap::new();
+    // The open queries of forwarded requests in `pending`, by the same key.
+    let mut open: HashMap<(PeerId, u64), Query> = HashMap::new();
+    let mut held = Vec::new();
     let mut report = PeerReport::default();
     let mut out = Vec::new();
     let mut inbox = Vec::new();
@@ -335,11 +368,19 @@ async fn run_virtual(
             Some(Event::Rx(env)) => {
                 pending.insert((env.src, env.seq), env);
             }
+            Some(Event::Request(env, query)) => {
+                open.insert((env.src, env.seq), query);
+                pending.insert((env.src, env.seq), env);
+            }
             Some(Event::Tick(tick)) => {
                 // Wait for the tick's deliveries; they may still be on their way on rx/<me>.
                 while !tick.deliveries.iter().all(|k| pending.contains_key(k)) {
                     match tokio::time::timeout(opts.netem_timeout, w.events.recv()).await {
                         Ok(Some(Event::Rx(env))) => {
+                            pending.insert((env.src, env.seq), env);
+                        }
+                        Ok(Some(Event::Request(env, query))) => {
+                            open.insert((env.src, env.seq), query);
                             pending.insert((env.src, env.seq), env);
                         }
                         Ok(Some(Event::NetemLost)) => {
@@ -357,6 +398,11 @@ async fn run_virtual(
                 }
                 inbox.clear();
                 inbox.extend(tick.deliveries.iter().filter_map(|k| pending.remove(k)));
+                for env in &inbox {
+                    if let Some(query) = open.remove(&(env.src, env.seq)) {
+                        held.push(HeldRequest { src: env.src, request: env.body.clone(), query });
+                    }
+                }
                 let sent = step_and_publish(
                     session,
                     keys,
@@ -368,6 +414,7 @@ async fn run_virtual(
                     &mut schedules,
                     tick.t,
                     &inbox,
+                    &mut held,
                     &mut out,
                     &mut report,
                 )
@@ -413,6 +460,7 @@ async fn run_wall(
     let steps = opts.end.as_nanos() / h;
     let mut out = Vec::new();
     let mut inbox = Vec::new();
+    let mut held = Vec::new();
     let mut k = 0u64;
     while k <= steps {
         let due = start + Duration::from_nanos(k * h);
@@ -422,6 +470,10 @@ async fn run_wall(
         while let Ok(ev) = w.events.try_recv() {
             match ev {
                 Event::Rx(env) => inbox.push(env),
+                Event::Request(env, query) => {
+                    held.push(HeldRequest { src: env.src, request: env.body.clone(), query });
+                    inbox.push(env);
+                }
                 Event::NetemLost => return Err(DriverError::LostNetem(format!("{me} lost netem at tick {k}"))),
                 Event::End => return Ok(report),
                 Event::Tick(_) | Event::Start(_) => {}
@@ -432,7 +484,10 @@ async fn run_wall(
         let elapsed = Instant::now().saturating_duration_since(start).as_nanos() as u64;
         let target = (elapsed / h).clamp(k, steps);
         while k <= target {
-            let delivered: &[Envelope] = if k == target { &inbox } else { &[] };
+            // The requests go with their deliveries, to the last step.
+            let mut none = Vec::new();
+            let (delivered, requests): (&[Envelope], _) =
+                if k == target { (&inbox, &mut held) } else { (&[], &mut none) };
             step_and_publish(
                 session,
                 keys,
@@ -444,6 +499,7 @@ async fn run_wall(
                 &mut schedules,
                 SimTime::from_nanos(k * h),
                 delivered,
+                requests,
                 &mut out,
                 &mut report,
             )

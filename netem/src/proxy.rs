@@ -1,0 +1,216 @@
+//! Netem's proxies for the topology negotiation (DESIGN.md, "The network path": `net/<src>/<dst>`).
+//!
+//! A peer sends a negotiation request (a prepare, a commit) as a query on `net/<src>/<dst>`. Netem
+//! submits the request's envelope to the link model src -> dst like any other message and keeps
+//! the query open. At the delivery instant it forwards the request as a query to
+//! `ctl/<dst>/topology`; the receiver's reply (a vote) is submitted to the link dst -> src, and at
+//! its delivery instant it becomes the reply to the sender's query. A request or a reply that the
+//! link loses, or that a fault drops, ends the sender's query without a reply: the emulated links
+//! apply to the negotiation exactly as to the state streams, and the relay decides the same fates
+//! in the same order as when the negotiation travelled on `tx`.
+//!
+//! [`Proxies`] is the bookkeeping, generic over the query handle: the conductor (virtual time) and
+//! the wall-time relay hold Zenoh queries and do the Zenoh calls; the in-process driver holds `()`
+//! and runs the same bookkeeping, so both report the same [`QueryCounts`].
+
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use teleswarm_proto::driver::queries::QUERY_TIMEOUT;
+use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, accept_envelope};
+use teleswarm_proto::wire::encode_envelope_zbytes;
+use teleswarm_proto::{Envelope, Keys, PeerId};
+use zenoh::Session;
+use zenoh::handlers::Callback;
+use zenoh::query::{ConsolidationMode, Query, QueryTarget, Reply};
+use zenoh::session::SessionGetBuilder;
+
+/// A message by its source and sequence number, as the relay and the ticks name it.
+pub type MessageKey = (PeerId, u64);
+
+/// How a message came to netem, so that it leaves the same way.
+/// (Queries are boxed: a Zenoh query is a few hundred bytes, an event should not be.)
+pub enum Route<Q = Box<Query>> {
+    /// Published on `tx/<src>/<dst>`; delivered on `rx/<dst>`.
+    Publish,
+    /// A request, with the sender's open query on `net/<src>/<dst>`.
+    Request(Q),
+    /// The reply to the request `answers`, brought back by the query netem forwarded.
+    Reply { answers: MessageKey },
+}
+
+/// What to do with a message at its delivery instant.
+pub enum Delivery<Q = Box<Query>> {
+    /// Publish it on `rx/<dst>`.
+    Publish,
+    /// Forward the request to `ctl/<dst>/topology` ([`forward`]).
+    Forward,
+    /// Reply it on the sender's query of the request it answers.
+    Reply(Q),
+}
+
+/// What a forwarded query brings back.
+pub enum Forwarded {
+    /// The receiver's reply: `env` from the receiver, to the request's sender `dst`.
+    Reply { dst: PeerId, env: Envelope, answers: MessageKey },
+    /// The forwarded query of `request` is over; `replied` says whether a reply came.
+    Ended { request: MessageKey, replied: bool },
+}
+
+/// What the proxies carried in a run (`summary.json` `negotiation_queries`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct QueryCounts {
+    /// Requests received on `net/<src>/<dst>` and submitted to their link.
+    pub requests: u64,
+    /// Requests delivered: forwarded to `ctl/<dst>/topology`.
+    pub forwarded: u64,
+    /// Replies delivered on the sender's query.
+    pub replied: u64,
+    /// Forwarded requests their receiver did not answer (every commit; a prepare of a member
+    /// that was no longer listening to the sender).
+    pub unanswered: u64,
+    /// Requests and replies the link lost or a fault dropped, or to a peer no longer in the run.
+    pub dropped: u64,
+}
+
+pub struct Proxies<Q = Box<Query>> {
+    /// Requests on their link: the sender's open query.
+    in_flight: HashMap<MessageKey, Q>,
+    /// Requests forwarded to their receiver: the sender's query, waiting for the reply.
+    forwarded: HashMap<MessageKey, Q>,
+    /// Replies on their link: the request each answers.
+    replies: HashMap<MessageKey, MessageKey>,
+    counts: QueryCounts,
+}
+
+impl<Q> Default for Proxies<Q> {
+    fn default() -> Self {
+        Proxies {
+            in_flight: HashMap::new(),
+            forwarded: HashMap::new(),
+            replies: HashMap::new(),
+            counts: QueryCounts::default(),
+        }
+    }
+}
+
+impl<Q> Proxies<Q> {
+    /// Keeps what `route` needs until the message `key` is delivered or dropped.
+    pub fn hold(&mut self, key: MessageKey, route: Route<Q>) {
+        match route {
+            Route::Publish => {}
+            Route::Request(query) => {
+                self.counts.requests += 1;
+                self.in_flight.insert(key, query);
+            }
+            Route::Reply { answers } => {
+                self.replies.insert(key, answers);
+            }
+        }
+    }
+
+    /// The link lost `key`, a fault dropped it, or its receiver is gone: the sender's query ends
+    /// without a reply.
+    pub fn drop_undelivered(&mut self, key: MessageKey) {
+        let request = self.in_flight.remove(&key).is_some();
+        let reply = self.replies.remove(&key).inspect(|r| drop(self.forwarded.remove(r))).is_some();
+        if request || reply {
+            self.counts.dropped += 1;
+        }
+    }
+
+    /// `key` is due for delivery now.
+    pub fn deliver(&mut self, key: MessageKey) -> Delivery<Q> {
+        if let Some(query) = self.in_flight.remove(&key) {
+            self.counts.forwarded += 1;
+            self.forwarded.insert(key, query);
+            return Delivery::Forward;
+        }
+        match self.replies.remove(&key).and_then(|request| self.forwarded.remove(&request)) {
+            Some(query) => {
+                self.counts.replied += 1;
+                Delivery::Reply(query)
+            }
+            // A reply whose sender's query is gone (it timed out): it is delivered on rx instead.
+            None => Delivery::Publish,
+        }
+    }
+
+    /// A forwarded query ended: without a reply (a commit, an unanswered prepare) the sender's
+    /// query ends too; with one, the reply is on its link and [`Self::deliver`] ends it.
+    pub fn forward_ended(&mut self, request: MessageKey, replied: bool) {
+        if !replied && self.forwarded.remove(&request).is_some() {
+            self.counts.unanswered += 1;
+        }
+    }
+
+    pub fn counts(&self) -> QueryCounts {
+        self.counts
+    }
+}
+
+/// A query on `net/<src>/<dst>`, checked: its payload is an envelope of this run from the key's
+/// `src`, a peer of the run, and a request; `dst` is a peer the key names (whether src -> dst is a
+/// link is the relay's to say).
+pub fn accept_request(query: &Query, run_id: u64, peers: &[PeerId]) -> Result<(PeerId, Envelope), Cause> {
+    let payload = query.payload().ok_or(Cause::Malformed)?;
+    let (dst, env) = crate::conductor::accept_tx(query.key_expr().as_str(), payload, run_id, peers)?;
+    if !env.body.is_request() {
+        return Err(Cause::WrongKey);
+    }
+    Ok((dst, env))
+}
+
+/// Sets `replied` when its callback saw a reply and reports the end when the callback is dropped
+/// (Zenoh drops it after the query's final answer).
+struct EndGuard<F: Fn(Forwarded)> {
+    request: MessageKey,
+    replied: AtomicBool,
+    report: Arc<F>,
+}
+
+impl<F: Fn(Forwarded)> Drop for EndGuard<F> {
+    fn drop(&mut self) {
+        (self.report)(Forwarded::Ended { request: self.request, replied: self.replied.load(Ordering::Relaxed) });
+    }
+}
+
+/// The query that forwards the request `env` to `ctl/<dst>/topology`; run it with `.await` or
+/// `.wait()`. A reply that is an envelope of this run from `dst` answering `env` goes to `report`
+/// as [`Forwarded::Reply`]; anything else is counted under `ctl/topology`.
+pub fn forward<'a, F>(
+    session: &'a Session,
+    keys: &Keys,
+    dst: PeerId,
+    env: &Envelope,
+    rejects: &Arc<RejectCounter>,
+    report: F,
+) -> SessionGetBuilder<'a, 'static, Callback<Reply>>
+where
+    F: Fn(Forwarded) + Send + Sync + 'static,
+{
+    let request = env.body.clone();
+    let key = (env.src, env.seq);
+    let (run_id, sender) = (env.run_id, env.src);
+    let rejects = Arc::clone(rejects);
+    let report = Arc::new(report);
+    let guard = EndGuard { request: key, replied: AtomicBool::new(false), report: Arc::clone(&report) };
+    session
+        .get(keys.ctl_topology(dst))
+        .payload(encode_envelope_zbytes(env))
+        .target(QueryTarget::All)
+        .consolidation(ConsolidationMode::None)
+        .timeout(QUERY_TIMEOUT)
+        .callback(move |reply: Reply| {
+            let Ok(sample) = reply.result() else { return };
+            match accept_envelope(sample.payload(), run_id) {
+                Ok(answer) if answer.src == dst && answer.body.answers(&request) => {
+                    guard.replied.store(true, Ordering::Relaxed);
+                    report(Forwarded::Reply { dst: sender, env: answer, answers: guard.request });
+                }
+                Ok(_) => rejects.count(KeyFamily::Ctl, Cause::WrongKey),
+                Err(cause) => rejects.count(KeyFamily::Ctl, cause),
+            }
+        })
+}
