@@ -8,7 +8,7 @@
 //! /proc (Linux; USER_HZ = 100 assumed).
 //!
 //! ```text
-//! cargo run --release -p teleswarm-netem --example scheduler_accuracy [-- --spin-us 300]
+//! cargo run --release -p teleswarm-netem --example scheduler_accuracy [-- --spin-us 300] [--realtime 10]
 //! ```
 
 use std::hint::black_box;
@@ -29,10 +29,12 @@ struct Args {
     max_delay_ms: u64,
     spin_us: u64,
     seed: u64,
+    /// SCHED_FIFO priority of the delivery thread (0: the normal policy), as netem asks in wall time.
+    realtime: u64,
 }
 
 fn parse_args() -> Args {
-    let mut args = Args { rate: 5_000, secs: 10, max_delay_ms: 800, spin_us: 300, seed: 0x7e1e };
+    let mut args = Args { rate: 5_000, secs: 10, max_delay_ms: 800, spin_us: 300, seed: 0x7e1e, realtime: 0 };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
         let value = it.next().and_then(|v| v.parse::<u64>().ok());
@@ -42,6 +44,7 @@ fn parse_args() -> Args {
             "--max-delay-ms" => &mut args.max_delay_ms,
             "--spin-us" => &mut args.spin_us,
             "--seed" => &mut args.seed,
+            "--realtime" => &mut args.realtime,
             _ => usage(&flag),
         };
         *slot = value.unwrap_or_else(|| usage(&flag));
@@ -54,7 +57,7 @@ fn parse_args() -> Args {
 
 fn usage(flag: &str) -> ! {
     eprintln!(
-        "bad argument {flag:?}\nusage: scheduler_accuracy [--rate N/s] [--secs N] [--max-delay-ms N] [--spin-us N] [--seed N]"
+        "bad argument {flag:?}\nusage: scheduler_accuracy [--rate N/s] [--secs N] [--max-delay-ms N] [--spin-us N] [--seed N] [--realtime PRIORITY]"
     );
     std::process::exit(2)
 }
@@ -117,13 +120,21 @@ fn main() {
     );
     println!("load average before: {}, cores: {}", loadavg(), thread::available_parallelism().map_or(0, |n| n.get()));
 
-    let config =
-        SchedulerConfig { thread_name: THREAD_NAME.to_owned(), spin_window: Duration::from_micros(args.spin_us) };
+    let config = SchedulerConfig {
+        thread_name: THREAD_NAME.to_owned(),
+        spin_window: Duration::from_micros(args.spin_us),
+        realtime_priority: (args.realtime > 0).then_some(args.realtime as i32),
+    };
     // The callback stands in for a publish: it only touches the payload.
     let scheduler = DeliveryScheduler::new(config, |msg: u64, lateness: Duration| {
         black_box((msg, lateness));
     })
     .expect("spawn the delivery thread");
+    match scheduler.realtime() {
+        None => println!("delivery thread: normal scheduling policy"),
+        Some(Ok(())) => println!("delivery thread: SCHED_FIFO priority {}", args.realtime),
+        Some(Err(why)) => println!("delivery thread: SCHED_FIFO {} refused ({why}), normal policy", args.realtime),
+    }
     let worker_dir = thread_dir(THREAD_NAME);
     let worker_stat = worker_dir.as_ref().map(|d| format!("{d}/stat"));
 

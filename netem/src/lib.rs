@@ -19,6 +19,7 @@ mod link;
 mod loss;
 pub mod process;
 pub mod proxy;
+pub mod realtime;
 mod relay;
 pub mod scheduler;
 mod stream;

@@ -33,6 +33,9 @@ pub struct NetemReport {
     pub delivery_lateness_p50_s: Option<f64>,
     pub delivery_lateness_p99_s: Option<f64>,
     pub delivery_lateness_max_s: Option<f64>,
+    /// Wall time only: whether the delivery thread ran under SCHED_FIFO (netem/src/realtime.rs).
+    #[serde(default)]
+    pub delivery_realtime: Option<bool>,
 }
 
 pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
@@ -63,7 +66,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
             }
             ClockMode::Wall => wall::run_wall(&session, &keys, relay, &peers, args.run_id(), &opts, max_delay)
                 .await
-                .map(|w| (w.conductor, Some(w.lateness))),
+                .map(|w| (w.conductor, Some((w.lateness, w.realtime)))),
         };
         let _ = session.close().await;
         result.map_err(|e| e.to_string())
@@ -78,9 +81,10 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
         events: c.events,
         fault_messages: c.fault_messages,
         queries: c.queries,
-        delivery_lateness_p50_s: lateness.map(|l| l.p50.as_secs_f64()),
-        delivery_lateness_p99_s: lateness.map(|l| l.p99.as_secs_f64()),
-        delivery_lateness_max_s: lateness.map(|l| l.max.as_secs_f64()),
+        delivery_lateness_p50_s: lateness.map(|(l, _)| l.p50.as_secs_f64()),
+        delivery_lateness_p99_s: lateness.map(|(l, _)| l.p99.as_secs_f64()),
+        delivery_lateness_max_s: lateness.map(|(l, _)| l.max.as_secs_f64()),
+        delivery_realtime: lateness.map(|(_, rt)| rt),
     };
     if let Some(path) = &args.report {
         let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;

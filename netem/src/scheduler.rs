@@ -59,11 +59,18 @@ pub struct SchedulerConfig {
     /// cover the OS wake-up latency (timer slack, 50 us by default on Linux, plus scheduling
     /// delay); a larger window is more robust under load and costs more CPU.
     pub spin_window: Duration,
+    /// Run the worker under SCHED_FIFO at this priority (1..=99; crate::realtime), if the process
+    /// may; `None` keeps the normal policy.
+    pub realtime_priority: Option<i32>,
 }
 
 impl Default for SchedulerConfig {
     fn default() -> Self {
-        Self { thread_name: "netem-delivery".to_owned(), spin_window: Duration::from_micros(300) }
+        Self {
+            thread_name: "netem-delivery".to_owned(),
+            spin_window: Duration::from_micros(300),
+            realtime_priority: None,
+        }
     }
 }
 
@@ -297,6 +304,8 @@ impl<T: Send + 'static> SchedulerHandle<T> {
 pub struct DeliveryScheduler<T: Send + 'static> {
     handle: SchedulerHandle<T>,
     thread: Option<JoinHandle<()>>,
+    /// What became of [`SchedulerConfig::realtime_priority`]: `None` if none was asked for.
+    realtime: Option<Result<(), String>>,
 }
 
 impl<T: Send + 'static> DeliveryScheduler<T> {
@@ -315,9 +324,15 @@ impl<T: Send + 'static> DeliveryScheduler<T> {
         });
         let worker_shared = Arc::clone(&shared);
         let spin_window = config.spin_window;
-        let thread =
-            thread::Builder::new().name(config.thread_name).spawn(move || run(&worker_shared, spin_window, deliver))?;
-        Ok(Self { handle: SchedulerHandle { shared }, thread: Some(thread) })
+        let priority = config.realtime_priority;
+        let (told, policy) = std::sync::mpsc::sync_channel(1);
+        let thread = thread::Builder::new().name(config.thread_name).spawn(move || {
+            let _ =
+                told.send(priority.map(|p| crate::realtime::make_current_thread_fifo(p).map_err(|e| e.to_string())));
+            run(&worker_shared, spin_window, deliver)
+        })?;
+        let realtime = policy.recv().unwrap_or(None);
+        Ok(Self { handle: SchedulerHandle { shared }, thread: Some(thread), realtime })
     }
 
     /// Queues `item` for delivery at `due` (at once if `due` has passed) and returns its
@@ -347,6 +362,12 @@ impl<T: Send + 'static> DeliveryScheduler<T> {
     /// Number of items waiting for their due instant.
     pub fn pending(&self) -> usize {
         self.handle.pending()
+    }
+
+    /// Whether the worker runs under SCHED_FIFO: `None` if it was not asked to, else the
+    /// outcome (the error says why the normal policy was kept).
+    pub fn realtime(&self) -> Option<&Result<(), String>> {
+        self.realtime.as_ref()
     }
 
     /// Stops and joins the worker thread. With [`ShutdownMode::Drain`] this blocks until every

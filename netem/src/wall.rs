@@ -46,7 +46,13 @@ pub struct WallReport {
     pub conductor: ConductorReport,
     /// Lateness of deliveries against their due instants on the monotonic clock.
     pub lateness: SchedulerStats,
+    /// Whether the delivery thread got SCHED_FIFO ([`DELIVERY_PRIORITY`]).
+    pub realtime: bool,
 }
+
+/// The SCHED_FIFO priority netem asks for its delivery thread (crate::realtime): above every
+/// normal thread, low among real-time ones (the kernel's own run at 50 and above).
+pub const DELIVERY_PRIORITY: i32 = 10;
 
 /// Relays from the announced start instant until `end` plus the largest delay bound.
 pub async fn run_wall(
@@ -148,7 +154,11 @@ pub async fn run_wall(
     let record_errors = Arc::clone(&errors);
     let mut batch = Vec::new();
     let scheduler = DeliveryScheduler::new(
-        SchedulerConfig { thread_name: "netem-delivery".into(), ..SchedulerConfig::default() },
+        SchedulerConfig {
+            thread_name: "netem-delivery".into(),
+            realtime_priority: Some(DELIVERY_PRIORITY),
+            ..SchedulerConfig::default()
+        },
         move |due: SimTime, _lateness| {
             batch.clear();
             deliver_relay.lock().expect("relay lock").deliver_due_timed(due, &mut batch);
@@ -189,9 +199,17 @@ pub async fn run_wall(
             }
         },
     )?;
+    let mut report = WallReport::default();
+    match scheduler.realtime() {
+        Some(Ok(())) => report.realtime = true,
+        Some(Err(why)) => eprintln!(
+            "netem: the delivery thread keeps the normal scheduling policy (SCHED_FIFO {DELIVERY_PRIORITY} refused: \
+             {why}); delivery delays will be less accurate under load"
+        ),
+        None => {}
+    }
     session.put(keys.start(), encode_start(start_unix)).await.map_err(DriverError::zenoh)?;
 
-    let mut report = WallReport::default();
     let end_instant = start + Duration::from_nanos(opts.end.as_nanos());
     let stop = end_instant + Duration::from_nanos(max_delay.as_nanos()) + Duration::from_millis(50);
     loop {

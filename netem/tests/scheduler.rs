@@ -286,3 +286,34 @@ fn a_panicking_callback_closes_the_scheduler() {
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| scheduler.shutdown(ShutdownMode::Discard)));
     assert!(result.is_err(), "shutdown re-raises the callback's panic");
 }
+
+/// A real-time request is either granted, and the deliveries then run under SCHED_FIFO at that
+/// priority, or refused with a reason, and they run under the normal policy: never silently
+/// something else.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_realtime_worker_runs_under_sched_fifo_or_says_why_not() {
+    let (tx, rx) = mpsc::channel();
+    let config = SchedulerConfig { realtime_priority: Some(10), ..config("sched-rt") };
+    let scheduler = DeliveryScheduler::new(config, move |(), _| {
+        let policy = unsafe { libc::sched_getscheduler(0) };
+        let mut param = libc::sched_param { sched_priority: -1 };
+        let rc = unsafe { libc::sched_getparam(0, &mut param) };
+        let _ = tx.send((policy, rc, param.sched_priority));
+    })
+    .expect("spawn scheduler thread");
+    scheduler.schedule(Instant::now(), ()).unwrap();
+    let (policy, rc, priority) = rx.recv_timeout(SANITY).expect("one delivery");
+    assert_eq!(rc, 0);
+    match scheduler.realtime() {
+        Some(Ok(())) => assert_eq!((policy, priority), (libc::SCHED_FIFO, 10)),
+        Some(Err(why)) => {
+            assert!(!why.is_empty());
+            assert_eq!((policy, priority), (libc::SCHED_OTHER, 0), "refused ({why}) but not normal");
+        }
+        None => panic!("a priority was asked for: the outcome must be reported"),
+    }
+    // Without a request the worker is left alone.
+    let (plain, _) = recording::<()>("sched-plain");
+    assert!(plain.realtime().is_none());
+}
