@@ -1,7 +1,8 @@
 //! The topology algorithms (section 4 as corrected by ERRATA) against the paper's numbers, brute force,
-//! closed forms and an independent dense rank (nalgebra's SVD), plus property tests on random swarms.
+//! closed forms, an independent dense rank (singular values by one-sided Jacobi) and an exact rank
+//! (modulo a prime), plus property tests on random swarms.
 
-use nalgebra::{DMatrix, SVD, Vector3};
+use nalgebra::{DMatrix, Vector3};
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -38,13 +39,14 @@ fn position(uavs: &[(u16, V)], id: u16) -> V {
     uavs.iter().find(|u| u.0 == id).expect("known id").1
 }
 
-/// The rigidity matrix built here, independently of the crate, with unit rows when `unit`.
+/// The rigidity matrix built here, independently of the crate, with unit rows when `unit` (the row of a
+/// zero-length edge stays zero: it constrains nothing).
 fn dense_matrix(uavs: &[(u16, V)], edges: &[(u16, u16)], unit: bool) -> DMatrix<f64> {
     let col = |id: u16| 3 * uavs.iter().position(|u| u.0 == id).expect("known id");
     let mut m = DMatrix::zeros(edges.len(), 3 * uavs.len());
     for (r, &(a, b)) in edges.iter().enumerate() {
         let d = position(uavs, a) - position(uavs, b);
-        let s = if unit { 1.0 / d.norm() } else { 1.0 };
+        let s = if unit && d.norm() > 0.0 { 1.0 / d.norm() } else { 1.0 };
         for k in 0..3 {
             m[(r, col(a) + k)] = s * d[k];
             m[(r, col(b) + k)] = -s * d[k];
@@ -53,15 +55,213 @@ fn dense_matrix(uavs: &[(u16, V)], edges: &[(u16, u16)], unit: bool) -> DMatrix<
     m
 }
 
-/// Numerical rank by SVD, relative threshold 1e-8 (deliberately not the crate's rule).
+// The oracles' thresholds. They have the values of the crate's documented tolerance (`RANK_TOLERANCE`,
+// `NOISE_FACTOR` in `topology::rigidity`) but are written out here, so that changing the crate's constants
+// does not move the oracle with them.
+
+/// A quantity within this factor of its rounding error counts as zero.
+const ROUNDING_FACTOR: f64 = 1000.0;
+/// Sine of the angle below which the crate refuses a row however far above rounding it is.
+const ANGLE_TOLERANCE: f64 = 1e-9;
+
+/// Numerical rank by SVD of the unit-row rigidity matrix (the crate's test is invariant under scaling a
+/// row, so unit rows are its dense counterpart): singular values above `ROUNDING_FACTOR * EPSILON *
+/// sigma_max` count. A backward-stable SVD of a rank-deficient matrix returns its zero singular values at
+/// about `EPSILON * sigma_max` (the six trivial motions of a complete graph come out at 4e-15 to 7e-15,
+/// with sigma_max 4.7 to 6.2, in `ill_conditioned_rigid_swarms`), so this is where a dependent row shows.
+///
+/// Deliberately not a condition-number cut: an earlier version counted singular values above
+/// `1e-8 * sigma_max` of the raw matrix, and it called exactly rigid graphs flexible. About one random
+/// swarm in 750 of the property tests' distribution (22 to 39 UAVs in the cases found) gets a
+/// minimum-weight graph with a near-flex: the smallest singular value of its unit-row matrix is 4e-10
+/// to 2e-8 of sigma_max where that cut failed, the next one 1e-6 to 2e-2. Its rows are exactly
+/// independent (the exact rank below is full), and in the five such seeds examined every row had been
+/// accepted at a sine of 3.7e-6 or more: an angle per row does not bound the smallest singular value.
+/// Such a singular value is still more than 2000 times this cut.
 fn dense_rank(uavs: &[(u16, V)], edges: &[(u16, u16)]) -> usize {
     if edges.is_empty() {
         return 0;
     }
-    let m = dense_matrix(uavs, edges, false);
-    let svd = SVD::new(m, false, false);
-    let top = svd.singular_values.iter().cloned().fold(0.0, f64::max);
-    svd.singular_values.iter().filter(|&&s| s > 1e-8 * top).count()
+    let s = singular_values(uavs, edges);
+    s.iter().filter(|&&x| x > rounding_threshold(&s)).count()
+}
+
+/// Singular values of the unit-row rigidity matrix, descending, by one-sided Jacobi (Hestenes): rotate
+/// pairs of rows (of columns, when there are fewer) until every pair is orthogonal to working precision;
+/// their norms are then the singular values. Not nalgebra's SVD: that one is occasionally inaccurate (nalgebra issue #1172). On
+/// a 9 x 15 matrix of the grid test below its factors missed the matrix by 1.1e-2 (largest entry) and a
+/// singular value came out 0.60261 from the matrix but 0.60251 from its transpose. Jacobi is backward
+/// stable; here it converges in 8 to 15 sweeps.
+fn singular_values(uavs: &[(u16, V)], edges: &[(u16, u16)]) -> Vec<f64> {
+    let m = dense_matrix(uavs, edges, true);
+    let m = if m.nrows() > m.ncols() { m.transpose() } else { m };
+    let mut rows: Vec<Vec<f64>> = m.row_iter().map(|r| r.iter().copied().collect()).collect();
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    // Stop rotating a pair when its cosine is at the rounding level of a dot product of this length (the
+    // tolerance of LAPACK's one-sided Jacobi, dgesvj) or when the pair is negligible outright: a row
+    // shorter than EPSILON * |A|_F, or an inner product below (EPSILON * |A|_F)^2, moves no singular
+    // value by more than about sqrt(rows) * EPSILON * |A|_F, far below the rank cut. A stricter rule
+    // (cosine below EPSILON) never stops on nearly dependent rows, whose inner products are rounding.
+    let cosine = m.ncols() as f64 * f64::EPSILON;
+    let negligible = f64::EPSILON * m.norm();
+    let mut converged = false;
+    for _sweep in 0..100 {
+        let mut rotated = false;
+        for i in 0..rows.len() {
+            for j in i + 1..rows.len() {
+                let (a, b, c) = (dot(&rows[i], &rows[i]), dot(&rows[j], &rows[j]), dot(&rows[i], &rows[j]));
+                if c.abs() <= cosine * (a * b).sqrt() || a.min(b).sqrt() <= negligible || c.abs() <= negligible.powi(2)
+                {
+                    continue;
+                }
+                rotated = true;
+                // The rotation that zeroes the off-diagonal of [[a, c], [c, b]].
+                let zeta = (b - a) / (2.0 * c);
+                let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
+                let cs = 1.0 / (1.0 + t * t).sqrt();
+                let sn = cs * t;
+                let (head, tail) = rows.split_at_mut(j);
+                for (x, y) in head[i].iter_mut().zip(tail[0].iter_mut()) {
+                    (*x, *y) = (cs * *x - sn * *y, sn * *x + cs * *y);
+                }
+            }
+        }
+        if !rotated {
+            converged = true;
+            break;
+        }
+    }
+    assert!(converged, "Jacobi did not converge for {} x {}", m.nrows(), m.ncols());
+    let mut s: Vec<f64> = rows.iter().map(|r| dot(r, r).sqrt()).collect();
+    s.sort_by(|a, b| b.total_cmp(a));
+    s
+}
+
+/// Where `dense_rank` cuts, for singular values `s` (descending).
+fn rounding_threshold(s: &[f64]) -> f64 {
+    ROUNDING_FACTOR * f64::EPSILON * s[0]
+}
+
+/// For each edge in order, the sine of the angle between its row and the span of the rows before it:
+/// the diagonal of R in a Householder QR of the unit rows (an independent computation of the crate's
+/// `RowTest::relative_residual` for the rows it accepted).
+fn acceptance_angles(uavs: &[(u16, V)], edges: &[(u16, u16)]) -> Vec<f64> {
+    let r = dense_matrix(uavs, edges, true).transpose().qr().r();
+    (0..edges.len()).map(|k| r[(k, k)].abs()).collect()
+}
+
+/// Exact rank over the rationals of the rigidity matrix at the positions as given, certified modulo the
+/// prime p = 2^61 - 1. Every f64 is an integer times a power of two, so the positions scaled by a common
+/// power of two are integers and the rows are integer vectors. The rank modulo p never exceeds the rank
+/// over the rationals, so full rank modulo p proves the rows exactly independent, with no tolerance at
+/// all; a rank that drops only modulo p needs p to divide every maximal minor (a chance of about 1/p).
+struct ExactRank {
+    /// The coordinates, scaled to integers, modulo p.
+    coords: Vec<[u64; 3]>,
+    /// Echelon rows `(pivot, row)`, each row zero at the pivots before it and 1 at its own.
+    rows: Vec<(usize, Vec<u64>)>,
+}
+
+impl ExactRank {
+    const P: u64 = (1 << 61) - 1;
+
+    fn mul(a: u64, b: u64) -> u64 {
+        ((a as u128 * b as u128) % Self::P as u128) as u64
+    }
+
+    fn pow(mut a: u64, mut e: u64) -> u64 {
+        let mut r = 1;
+        while e > 0 {
+            if e & 1 == 1 {
+                r = Self::mul(r, a);
+            }
+            a = Self::mul(a, a);
+            e >>= 1;
+        }
+        r
+    }
+
+    /// `x = sign * m * 2^e` exactly.
+    fn split(x: f64) -> (bool, u64, i32) {
+        let bits = x.to_bits();
+        let exponent = ((bits >> 52) & 0x7ff) as i32;
+        let fraction = bits & ((1 << 52) - 1);
+        let (m, e) = if exponent == 0 { (fraction, -1074) } else { (fraction | (1 << 52), exponent - 1075) };
+        (bits >> 63 == 1, m, e)
+    }
+
+    fn new(points: &[V]) -> Self {
+        let low = points.iter().flat_map(|p| p.iter()).map(|&x| Self::split(x)).filter(|s| s.1 != 0).map(|s| s.2).min();
+        let coords = points
+            .iter()
+            .map(|p| {
+                [0, 1, 2].map(|k| {
+                    let (negative, m, e) = Self::split(p[k]);
+                    let v = Self::mul(m % Self::P, Self::pow(2, (e - low.unwrap_or(e)) as u64));
+                    if negative && v != 0 { Self::P - v } else { v }
+                })
+            })
+            .collect();
+        Self { coords, rows: Vec::new() }
+    }
+
+    fn rank(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Adds the row of edge (i, j) (0-based vertices); returns whether the rank rose.
+    fn insert(&mut self, i: usize, j: usize) -> bool {
+        let p = Self::P;
+        let mut v = vec![0u64; 3 * self.coords.len()];
+        for k in 0..3 {
+            let d = (self.coords[i][k] + p - self.coords[j][k]) % p;
+            v[3 * i + k] = d;
+            v[3 * j + k] = (p - d) % p;
+        }
+        for (pivot, row) in &self.rows {
+            let f = v[*pivot];
+            if f != 0 {
+                v.iter_mut().zip(row).for_each(|(x, &y)| *x = (*x + p - Self::mul(f, y)) % p);
+            }
+        }
+        let Some(pivot) = v.iter().position(|&x| x != 0) else { return false };
+        let inv = Self::pow(v[pivot], p - 2);
+        v.iter_mut().for_each(|x| *x = Self::mul(*x, inv));
+        self.rows.push((pivot, v));
+        true
+    }
+}
+
+/// Exact rank of the edges' rigidity rows (see [`ExactRank`]).
+fn exact_rank(uavs: &[(u16, V)], edges: &[(u16, u16)]) -> usize {
+    let index = |id: u16| uavs.iter().position(|u| u.0 == id).expect("known id");
+    let mut r = ExactRank::new(&uavs.iter().map(|u| u.1).collect::<Vec<_>>());
+    for &(a, b) in edges {
+        r.insert(index(a), index(b));
+    }
+    r.rank()
+}
+
+/// The greedy of `min_weight_rigid_graph` (all edges usable, sorted by length then ids) with the exact
+/// rank in place of the numerical one: the edges it accepts, in order.
+fn exact_greedy(uavs: &[(u16, V)]) -> Vec<(u16, u16)> {
+    let mut q = uavs.to_vec();
+    q.sort_by_key(|u| u.0);
+    let n = q.len();
+    let mut candidates: Vec<(f64, usize, usize)> =
+        (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).map(|(i, j)| ((q[i].1 - q[j].1).norm(), i, j)).collect();
+    candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let mut rank = ExactRank::new(&q.iter().map(|u| u.1).collect::<Vec<_>>());
+    let mut accepted = Vec::new();
+    for (_, i, j) in candidates {
+        if rank.rank() == required_rank(n) {
+            break;
+        }
+        if rank.insert(i, j) {
+            accepted.push((q[i].0, q[j].0));
+        }
+    }
+    accepted
 }
 
 fn pairs(g: &RigidGraph) -> Vec<(u16, u16)> {
@@ -333,6 +533,7 @@ fn incremental_rank_agrees_with_svd_on_random_edge_sets() {
             basis.insert(&RigidityRow::new(i, j, &q[i].1, &q[j].1));
         }
         assert_eq!(basis.rank(), dense_rank(&q, &all), "trial {trial}");
+        assert_eq!(basis.rank(), exact_rank(&q, &all), "trial {trial}");
         assert!(basis.rank() <= required_rank(n));
     }
 }
@@ -373,6 +574,103 @@ fn large_random_swarms_are_minimally_rigid_and_orientable() {
         assert_eq!((g.edges.len(), g.rank), (894, 894));
         let p = orient(&g, 1).unwrap();
         check_orientation(&g, &p, 1);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Ill-conditioned swarms (regressions for the property tests)
+
+/// A swarm the property test drew with a random seed (leader uav7): its minimum-weight graph is exactly
+/// rigid (full exact rank), but the smallest singular value of its unit-row rigidity matrix is 1.3e-8
+/// (sigma_max 2.6, the next one 2.8e-3). The test's old dense rank (raw rows, cut at 1e-8 * sigma_max)
+/// said 101 where the incremental rank said 102 = 3n - 6.
+const PROPTEST_SWARM_36: [[f64; 3]; 36] = [
+    [-25.636109695092372, 29.469922774364125, 17.242194781215986],
+    [10.495394508404768, -23.272289484883583, -16.793326547143916],
+    [-0.2918613930842169, 27.43812408088379, -13.39949158967001],
+    [-14.648979250495046, 14.058055947275628, 2.5423159204300396],
+    [-13.793266656799771, 23.636147871724603, -4.703172221070332],
+    [26.458338790004174, 45.49901882832967, -19.06107791153206],
+    [21.988490733021365, -40.633132332115245, 45.016656123860095],
+    [-23.034817011240534, -47.5738797636556, 48.442045224330094],
+    [48.460135126761884, 13.77697148946782, 27.41682853622759],
+    [-35.57128577684042, 25.778816440846665, 27.78176308795078],
+    [-14.375397076584873, 41.50176114034191, -20.872089345236095],
+    [-21.4851473848947, 48.08228989337527, 43.40168265396653],
+    [-33.5347065586008, -39.3877679475565, -16.671974718392633],
+    [-28.297481142192492, 39.312897341662726, 47.536214471866636],
+    [12.746180276589662, 6.510136438910872, 49.9237069697962],
+    [-30.538486008664318, -33.579594170369305, 48.40165072478616],
+    [-10.301985120972459, 24.99534732003258, 49.19195264671713],
+    [-0.6002106802624471, 25.53755427701889, 7.826453945092213],
+    [-24.074262805356792, -9.034445629464205, -5.258675134091285],
+    [45.32196268196259, 25.574769360631645, 20.053808695843056],
+    [9.379045767348806, -9.359206881512442, -10.23045239652495],
+    [15.569278025280656, 44.54956259074556, -40.04505836087153],
+    [-40.093288690279074, 26.079676034375048, -46.49456862996096],
+    [-34.39153790352711, 38.381823534795, 13.878050732466576],
+    [23.113823529322463, -7.57158207379401, 28.63584987387032],
+    [-47.17374990720469, 46.14539500954346, 36.92675278345169],
+    [-22.049582975446132, -36.41005505952045, -48.87178963292458],
+    [32.501751775145564, -35.73360337612917, 15.34968378640828],
+    [-0.47430798441966937, 35.956325926313625, -1.8646044668642057],
+    [49.18186944559435, -24.530099331968533, -23.17994247399662],
+    [35.180317992459145, -6.034767587097727, -19.55212356657439],
+    [5.450255099017872, 29.73808464058432, -12.288406289468186],
+    [-20.709526408042215, -32.12974304970929, -47.06837660576069],
+    [-34.544963447380766, 8.61995179545763, -38.4177245951588],
+    [-38.4521178176966, 4.408026810100044, -31.254819080827843],
+    [-39.766721623630644, -16.50430250055257, 2.4133724631124167],
+];
+
+/// The property tests' distribution with a fixed generator: n in 8..40, coordinates uniform in [-50, 50).
+fn proptest_like_swarm(seed: u64) -> Vec<(u16, V)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n = rng.random_range(8..40u16);
+    (1..=n).map(|id| (id, V::from([(); 3].map(|_| rng.random_range(-50.0..50.0))))).collect()
+}
+
+/// Swarms whose graphs are rigid but nearly flexible: each has one singular value of the unit-row
+/// matrix far below the others, yet far above rounding. The incremental rank is right about them
+/// (every decision of the greedy is the exact one); the test's old oracles (a 1e-8 condition cut for the
+/// rank, fixed cuts of 1e-7 on the swap coefficients and 1e-8 on the span residual) were not.
+#[test]
+fn ill_conditioned_rigid_swarms() {
+    let mut cases = vec![("proptest n 36".to_string(), uavs(&PROPTEST_SWARM_36), 7)];
+    // Old failures: 1256 dense rank 59 of 60; 1756 a swap coefficient of 2.6e-7 that is exactly zero;
+    // 5157 (the smallest sigma_min / sigma_max, 4.4e-10, of seeds 0..20000) all three: dense rank 110
+    // of 111, a swap coefficient of 4.8e-4, a span residual of 5.7e-7.
+    for seed in [1256, 1756, 5157] {
+        cases.push((format!("seed {seed}"), proptest_like_swarm(seed), 1));
+    }
+    for (name, q, leader) in cases {
+        let (g, margins) = check_swarm(&q, leader).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let s = singular_values(&q, &pairs(&g));
+        let (top, low, next) = (s[0], s[s.len() - 1], s[s.len() - 2]);
+        println!(
+            "{name}: n {}, unit-row sigma max {top:.3e}, min {low:.3e}, next {next:.3e}, cut {:.3e}; {margins:?}",
+            q.len(),
+            rounding_threshold(&s)
+        );
+        // Still the hard case (a changed generator would make it an easy one) ...
+        assert!(low < 1e-5 * top, "{name}: sigma_min {low} is not small");
+        // ... and the gap: the near-flex is orders of magnitude above rounding, where the complete
+        // graph's six trivial motions (exact zeros) come out.
+        assert!(low > 1e3 * rounding_threshold(&s), "{name}: sigma_min {low} is near rounding");
+        let n = q.len() as u16;
+        let all: Vec<(u16, u16)> = (1..=n).flat_map(|a| (a + 1..=n).map(move |b| (a, b))).collect();
+        let full = singular_values(&q, &all);
+        let k = required_rank(q.len());
+        println!(
+            "  complete graph: sigma_max {:.3e}, sigma_{k} {:.3e}, sigma_{} {:.3e}",
+            full[0],
+            full[k - 1],
+            k + 1,
+            full[k]
+        );
+        assert!(full[k] < 0.1 * rounding_threshold(&full), "{name}: the trivial motions are at {:e}", full[k]);
+        assert_eq!(dense_rank(&q, &all), k);
+        assert_eq!(exact_greedy(&q), pairs(&g), "{name}: a decision differs from exact arithmetic");
     }
 }
 
@@ -639,33 +937,101 @@ fn hakimi_orientation_is_exact() {
 
 /// For every non-chosen edge e, its unit row's coordinates c in the chosen unit rows (the fundamental
 /// circuit of e). Replacing chosen f by e keeps full rank iff c_f != 0, so optimality is: c_f = 0
-/// whenever w(e) < w(f). A few such swaps are also checked directly by SVD.
-fn check_no_lighter_swap(q: &[(u16, V)], g: &RigidGraph) -> Result<(), TestCaseError> {
+/// whenever w(e) < w(f). A few such swaps are also checked directly, by the dense and the exact rank.
+///
+/// "Zero" is judged the way the crate judges a row, on the distance of e's unit row from the span of the
+/// rows that would remain: that distance is `|c_f| * d_f`, where `d_f` is the distance of f's unit row
+/// from the other chosen rows. It counts as zero when it is at most `max(ANGLE_TOLERANCE,
+/// ROUNDING_FACTOR * EPSILON * (1 + sum_k |c_k|))`, the crate's criterion for a unit row combined from
+/// unit rows with coefficients c (whose rounding error is about `EPSILON * (1 + sum_k |c_k|)`). The
+/// greedy guarantees the bound: when it refused e, e was within it of the span of the lighter accepted
+/// rows, which all stay. A fixed cut on c_f (this test used 1e-7, and 1e-8 on the span residual) fails
+/// on ill-conditioned graphs: with a near-flex the coefficients reach 3e8, and a c_f that is exactly
+/// zero (the swapped graph's exact rank is short by one) came out at up to 5e-4.
+///
+/// With B = QR (Householder; the chosen unit rows are the columns of B), c = R^-1 Q^T r and
+/// `d_f = 1 / |row f of R^-1|` (row f of the pseudo-inverse R^-1 Q^T has the same norm).
+fn check_no_lighter_swap(q: &[(u16, V)], g: &RigidGraph) -> Result<SwapMargins, TestCaseError> {
     let n = q.len() as u16;
     let chosen = pairs(g);
     let others: Vec<(u16, u16)> =
         (1..=n).flat_map(|a| (a + 1..=n).map(move |b| (a, b))).filter(|&(a, b)| !g.contains(a, b)).collect();
     let len = |(a, b): (u16, u16)| (position(q, a) - position(q, b)).norm();
+    let m = chosen.len();
     let bt = dense_matrix(q, &chosen, true).transpose();
     let rt = dense_matrix(q, &others, true).transpose();
-    let svd = SVD::new(bt.clone(), true, true);
-    let c = svd.solve(&rt, 1e-12).map_err(TestCaseError::fail)?;
-    let residual = (&bt * &c - &rt).abs().max();
-    prop_assert!(residual < 1e-8, "a non-chosen edge is outside the chosen span: {}", residual);
+    let qr = bt.clone().qr();
+    let (qm, r) = (qr.q(), qr.r());
+    let r_inv =
+        r.solve_upper_triangular(&DMatrix::identity(m, m)).ok_or_else(|| TestCaseError::fail("R is singular"))?;
+    let d: Vec<f64> = (0..m).map(|f| 1.0 / r_inv.row(f).norm()).collect();
+    // Back substitution, not R^-1 times: that is backward stable, an explicit inverse is not.
+    let c = r.solve_upper_triangular(&(qm.transpose() * &rt)).ok_or_else(|| TestCaseError::fail("R is singular"))?;
+    let residuals = &bt * &c - &rt;
+    let mut margins = SwapMargins::default();
     let mut direct = 0;
     for (col, &e) in others.iter().enumerate() {
+        let weight = 1.0 + c.column(col).abs().sum();
+        let zero = ANGLE_TOLERANCE.max(ROUNDING_FACTOR * f64::EPSILON * weight);
+        let residual = residuals.column(col).norm();
+        prop_assert!(residual <= zero, "non-chosen {:?} is outside the chosen span: {} > {}", e, residual, zero);
+        margins.residual = margins.residual.max(residual / zero);
         for (row, &f) in chosen.iter().enumerate() {
             if len(e) < len(f) {
-                prop_assert!(c[(row, col)].abs() < 1e-7, "swapping {:?} for lighter {:?} stays rigid", f, e);
+                let distance = c[(row, col)].abs() * d[row];
+                prop_assert!(
+                    distance <= zero,
+                    "swapping {:?} for lighter {:?} stays rigid: distance {} > {} (c_f {})",
+                    f,
+                    e,
+                    distance,
+                    zero,
+                    c[(row, col)]
+                );
+                margins.swap = margins.swap.max(distance / zero);
                 if direct < 4 {
                     direct += 1;
                     let swapped: Vec<(u16, u16)> = chosen.iter().map(|&x| if x == f { e } else { x }).collect();
                     prop_assert!(dense_rank(q, &swapped) < chosen.len());
+                    prop_assert!(exact_rank(q, &swapped) < chosen.len());
                 }
             }
         }
     }
-    Ok(())
+    margins.max_coefficient = c.abs().max();
+    Ok(margins)
+}
+
+/// How close `check_no_lighter_swap` came to its bounds (1 = at the bound).
+#[derive(Debug, Default)]
+struct SwapMargins {
+    residual: f64,
+    swap: f64,
+    max_coefficient: f64,
+}
+
+/// Every property of the minimum-weight graph of one swarm; returns the graph and the swap margins.
+fn check_swarm(q: &[(u16, V)], leader: u16) -> Result<(RigidGraph, SwapMargins), TestCaseError> {
+    let n = q.len();
+    let g = min_weight_rigid_graph(q, all_usable).unwrap();
+    prop_assert_eq!(g.edges.len(), 3 * n - 6);
+    prop_assert_eq!(g.rank, 3 * n - 6);
+    // No dependent row accepted: exactly (no tolerance), and by the singular values at the rounding level.
+    prop_assert_eq!(exact_rank(q, &pairs(&g)), 3 * n - 6);
+    prop_assert_eq!(dense_rank(q, &pairs(&g)), 3 * n - 6);
+    // No row accepted at an angle below the tolerance (half of it: the two computations round differently).
+    let angle = acceptance_angles(q, &pairs(&g)).into_iter().fold(f64::INFINITY, f64::min);
+    prop_assert!(angle > 0.5 * ANGLE_TOLERANCE, "a row was accepted at sine {}", angle);
+    let sum: f64 = g.edges.iter().map(|e| e.2).sum();
+    prop_assert!((sum - g.total_weight).abs() < 1e-9 * sum);
+    let p = orient(&g, leader).unwrap();
+    check_orientation(&g, &p, leader);
+    let margins = check_no_lighter_swap(q, &g)?;
+    // The input order does not matter.
+    let mut shuffled = q.to_vec();
+    shuffled.rotate_left(n / 3);
+    prop_assert_eq!(&min_weight_rigid_graph(&shuffled, all_usable).unwrap(), &g);
+    Ok((g, margins))
 }
 
 fn swarm() -> impl Strategy<Value = (Vec<(u16, V)>, u16)> {
@@ -676,31 +1042,27 @@ fn swarm() -> impl Strategy<Value = (Vec<(u16, V)>, u16)> {
     })
 }
 
+/// 24 cases from a fixed seed, so that CI runs the same swarms every time; `PROPTEST_CASES` and
+/// `PROPTEST_RNG_SEED` override both, to explore (for example `PROPTEST_CASES=2000 PROPTEST_RNG_SEED=7`).
+/// The rare ill-conditioned swarms on which the old oracles failed are kept as fixed regression cases
+/// (`ill_conditioned_rigid_swarms`) rather than left to a random seed to find: 24 random cases meet one
+/// with a chance of about 3 %, which would make CI red at random if an oracle regressed.
+fn swarm_config() -> ProptestConfig {
+    let env = ProptestConfig::default();
+    let set = |name: &str| std::env::var_os(name).is_some();
+    ProptestConfig {
+        cases: if set("PROPTEST_CASES") { env.cases } else { 24 },
+        rng_seed: if set("PROPTEST_RNG_SEED") { env.rng_seed } else { proptest::test_runner::RngSeed::Fixed(20261216) },
+        ..env
+    }
+}
+
 proptest! {
-    // A fixed seed: CI runs the same cases every time (a random seed once found a swarm where the
-    // incremental and the dense rank disagree by one; see the issue 4 notes).
-    #![proptest_config(ProptestConfig {
-        cases: 24,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20261216),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(swarm_config())]
 
     #[test]
     fn random_swarms_get_a_minimal_rigid_persistent_graph((q, leader) in swarm()) {
-        let n = q.len();
-        let g = min_weight_rigid_graph(&q, all_usable).unwrap();
-        prop_assert_eq!(g.edges.len(), 3 * n - 6);
-        prop_assert_eq!(g.rank, 3 * n - 6);
-        prop_assert_eq!(dense_rank(&q, &pairs(&g)), 3 * n - 6);
-        let sum: f64 = g.edges.iter().map(|e| e.2).sum();
-        prop_assert!((sum - g.total_weight).abs() < 1e-9 * sum);
-        let p = orient(&g, leader).unwrap();
-        check_orientation(&g, &p, leader);
-        check_no_lighter_swap(&q, &g)?;
-        // The input order does not matter.
-        let mut shuffled = q.clone();
-        shuffled.rotate_left(n / 3);
-        prop_assert_eq!(&min_weight_rigid_graph(&shuffled, all_usable).unwrap(), &g);
+        check_swarm(&q, leader)?;
     }
 
     #[test]
@@ -709,6 +1071,7 @@ proptest! {
         let (a, b, _) = base.edges[drop % base.edges.len()];
         let g = min_weight_rigid_graph(&q, |x, y| (x, y) != (a, b)).unwrap();
         prop_assert!(!g.contains(a, b));
+        prop_assert_eq!(exact_rank(&q, &pairs(&g)), 3 * q.len() - 6);
         prop_assert_eq!(dense_rank(&q, &pairs(&g)), 3 * q.len() - 6);
         prop_assert!(g.total_weight >= base.total_weight - 1e-9);
         let p = orient(&g, leader).unwrap();

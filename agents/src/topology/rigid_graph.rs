@@ -4,7 +4,9 @@
 //! matroid, so the greedy rule is optimal: sort the edges by (length, i, j), accept an edge iff its row
 //! raises the rank of the rows accepted so far ([`IncrementalRank`]), stop at [`required_rank`]`(n)`.
 //! The result has exactly that many edges (Lemma 2) and the least total length of all minimally rigid
-//! graphs on the usable edges.
+//! graphs on the usable edges. Rigid means full numerical rank under the tolerance documented in
+//! [`super::rigidity`]; a rigid graph can still be nearly flexible (one tiny singular value, see "Rank is
+//! not conditioning" there), which the weight does not see.
 //!
 //! Before building, the complete graph's rank is checked in closed form: the complete framework on n
 //! vertices is infinitesimally rigid in 3D iff its points affinely span min(n - 1, 3) dimensions

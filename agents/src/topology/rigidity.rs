@@ -35,6 +35,27 @@
 //! take a longer edge, never a dependent one. A zero row (an edge between coincident vertices) is
 //! always dependent.
 //!
+//! The floor matters for small swarms too. Replayed against an exact rank (modulo the prime 2^61 - 1,
+//! in `agents/tests/topology.rs`) on 20000 random swarms of 8 to 39 UAVs in [-50, 50]^3, all 2,170,645
+//! decisions of the greedy agreed with exact arithmetic. The exactly dependent rows had relative
+//! residuals up to 4.2e-9, above `RANK_TOLERANCE` (the angle test alone accepts one on the test's
+//! regression swarm "seed 5157"), but at most 0.071 times the floor's `EPSILON * (..)`; the independent
+//! rows had relative residuals of at least 3.7e-7 and at least 1.9e6 times `EPSILON * (..)`.
+//!
+//! # Rank is not conditioning
+//!
+//! The test is per row: every accepted row is at an angle above the tolerance to the rows accepted
+//! before it. That does not bound the smallest singular value of the accepted rows, which can be far
+//! smaller. About one random swarm in 750 of that distribution gets a minimum-weight graph that is
+//! exactly rigid but nearly flexible: the smallest singular value of its unit-row rigidity matrix is
+//! 4e-10 to 2e-8 of the largest, the next one 1e-6 to 2e-2, while (in the five such swarms examined)
+//! every row had been accepted at a sine of 3.7e-6 or more. The rank is right about such a graph, and
+//! the greedy's choice is the lightest rigid one, but its softest mode is nearly free; minimum weight
+//! does not see conditioning. A dense check of this rank must therefore cut singular values at the
+//! rounding level (about `EPSILON * sigma_max`; the trivial motions of a complete graph come out at 4
+//! to 5 times that), not at a condition number: a cut at `1e-8 * sigma_max` calls these rigid graphs
+//! flexible.
+//!
 //! # Cost
 //!
 //! Testing a row costs O(3n * rank): the first projection uses the row's six non-zeros for the
