@@ -56,6 +56,11 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
         await_recorder: args.await_recorder,
         kills: ConductorOptions::kills_of(&scenario),
     };
+    if ClockMode::from(args.clock) == ClockMode::Wall
+        && let Err(e) = crate::realtime::renice_current_thread(wall::NETEM_NICE)
+    {
+        eprintln!("netem: keeps its normal priority (nice {} refused: {e})", wall::NETEM_NICE);
+    }
     let rt = runtime().map_err(|e| format!("cannot start the runtime: {e}"))?;
     let report = rt.block_on(async {
         let session =

@@ -23,3 +23,20 @@ pub fn make_current_thread_fifo(priority: i32) -> std::io::Result<()> {
 pub fn make_current_thread_fifo(_priority: i32) -> std::io::Result<()> {
     Err(std::io::Error::new(std::io::ErrorKind::Unsupported, "SCHED_FIFO is only requested on Linux"))
 }
+
+/// Lowers the nice value of the calling thread, and so of every thread it creates afterwards, to
+/// `nice` (-20..=19): in wall time netem does this before it starts its runtime, so that Zenoh's
+/// own threads, which the delivery thread's publications go through, are not starved by a busy
+/// machine either. Needs CAP_SYS_NICE for a negative value.
+#[cfg(target_os = "linux")]
+pub fn renice_current_thread(nice: i32) -> std::io::Result<()> {
+    // SAFETY: setpriority takes plain integers; who = 0 with PRIO_PROCESS is the calling thread
+    // on Linux (nice values are per thread there).
+    let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) };
+    if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error()) }
+}
+
+#[cfg(not(target_os = "linux"))]
+pub fn renice_current_thread(_nice: i32) -> std::io::Result<()> {
+    Err(std::io::Error::new(std::io::ErrorKind::Unsupported, "renice is only requested on Linux"))
+}

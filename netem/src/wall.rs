@@ -53,6 +53,8 @@ pub struct WallReport {
 /// The SCHED_FIFO priority netem asks for its delivery thread (crate::realtime): above every
 /// normal thread, low among real-time ones (the kernel's own run at 50 and above).
 pub const DELIVERY_PRIORITY: i32 = 10;
+/// The nice value netem takes in wall time before it starts its threads (crate::realtime).
+pub const NETEM_NICE: i32 = -10;
 
 /// Relays from the announced start instant until `end` plus the largest delay bound.
 pub async fn run_wall(
