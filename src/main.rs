@@ -489,4 +489,10 @@ fn print_table(s: &Summary) {
         let v = format!("{:.3} / {:.3} / {:.3} ms ({name})", e.p50_ms, e.p99_ms, e.max_ms);
         println!("  {:<36} {v}", "delay error p50 / p99 / max, worst");
     }
+    if let Some(c) = &s.wall_clock {
+        let late: u64 = c.peers.values().map(|p| p.late_steps).sum();
+        let lag = c.peers.values().map(|p| p.max_step_lag_ms).fold(0.0, f64::max);
+        let v = format!("{:.2} s after the command; {late} late steps, max step lag {lag:.3} ms", c.start_after_s);
+        println!("  {:<36} {v}", "clock start, steps behind the clock");
+    }
 }

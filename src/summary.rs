@@ -51,7 +51,26 @@ pub struct Summary {
     /// The topology negotiation's requests (prepare, commit) and replies (votes): over Zenoh, the
     /// queries netem's proxies carried; in process, the same bookkeeping without queries.
     pub negotiation_queries: teleswarm_netem::proxy::QueryCounts,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_clock: Option<WallClock>,
     pub trace_sha256: String,
+}
+
+/// Wall time only: how the run kept to the clock (`summary.json` `wall_clock`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct WallClock {
+    /// From the command's start to simulated time 0 (netem's `clock/start` instant): starting
+    /// the processes, waiting for their liveliness, the 0.5 s lead.
+    pub start_after_s: f64,
+    /// Per peer that ran to the end: steps taken after the next one was already due, and the
+    /// largest lag of a step's start behind its due instant.
+    pub peers: BTreeMap<String, PeerClock>,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct PeerClock {
+    pub late_steps: u64,
+    pub max_step_lag_ms: f64,
 }
 
 /// The rejects of every receiver and their sum: `total`, each cause, `by_key`, then `peers`.
@@ -188,6 +207,7 @@ impl Summary {
             killed: r.killed.iter().map(|(p, _)| p.to_string()).collect(),
             rejected: RejectSummary::new(&r.rejected),
             negotiation_queries: r.queries,
+            wall_clock: r.wall_clock.clone(),
             trace_sha256,
         }
     }

@@ -115,6 +115,9 @@ fn wall_time_negotiates_over_the_proxies_and_measures_every_link() {
     assert!(events.contains(",uav1,topology_epoch,epoch=1 reason=initial links=9 weight_m=45.934"), "{events}");
     assert_eq!(summary.rejected.all.total, 0, "{:?}", summary.rejected);
     assert_eq!(summary.links.len(), 22);
+    let clock = summary.wall_clock.as_ref().expect("a wall-time run says how it kept to the clock");
+    assert!(clock.start_after_s > 0.0, "{clock:?}");
+    assert_eq!(clock.peers.len(), 6, "{clock:?}");
     for (link, stats) in &summary.links {
         let e = stats.wall_delay_error_ms.as_ref().unwrap_or_else(|| panic!("{link}: no measured delays"));
         assert_eq!(e.count, stats.delivered, "{link}: every delivery measured");

@@ -36,6 +36,9 @@ pub struct NetemReport {
     /// Wall time only: whether the delivery thread ran under SCHED_FIFO (netem/src/realtime.rs).
     #[serde(default)]
     pub delivery_realtime: Option<bool>,
+    /// Wall time only: the instant of simulated time 0, ns since the UNIX epoch.
+    #[serde(default)]
+    pub clock_start_unix_ns: Option<u64>,
 }
 
 pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
@@ -71,7 +74,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
             }
             ClockMode::Wall => wall::run_wall(&session, &keys, relay, &peers, args.run_id(), &opts, max_delay)
                 .await
-                .map(|w| (w.conductor, Some((w.lateness, w.realtime)))),
+                .map(|w| (w.conductor, Some((w.lateness, w.realtime, w.start_unix_ns)))),
         };
         let _ = session.close().await;
         result.map_err(|e| e.to_string())
@@ -86,10 +89,11 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
         events: c.events,
         fault_messages: c.fault_messages,
         queries: c.queries,
-        delivery_lateness_p50_s: lateness.map(|(l, _)| l.p50.as_secs_f64()),
-        delivery_lateness_p99_s: lateness.map(|(l, _)| l.p99.as_secs_f64()),
-        delivery_lateness_max_s: lateness.map(|(l, _)| l.max.as_secs_f64()),
-        delivery_realtime: lateness.map(|(_, rt)| rt),
+        delivery_lateness_p50_s: lateness.map(|(l, _, _)| l.p50.as_secs_f64()),
+        delivery_lateness_p99_s: lateness.map(|(l, _, _)| l.p99.as_secs_f64()),
+        delivery_lateness_max_s: lateness.map(|(l, _, _)| l.max.as_secs_f64()),
+        delivery_realtime: lateness.map(|(_, rt, _)| rt),
+        clock_start_unix_ns: lateness.map(|(_, _, start)| start),
     };
     if let Some(path) = &args.report {
         let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;

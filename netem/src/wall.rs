@@ -48,6 +48,8 @@ pub struct WallReport {
     pub lateness: SchedulerStats,
     /// Whether the delivery thread got SCHED_FIFO ([`DELIVERY_PRIORITY`]).
     pub realtime: bool,
+    /// The announced instant of simulated time 0, ns since the UNIX epoch.
+    pub start_unix_ns: u64,
 }
 
 /// The SCHED_FIFO priority netem asks for its delivery thread (crate::realtime): above every
@@ -201,7 +203,7 @@ pub async fn run_wall(
             }
         },
     )?;
-    let mut report = WallReport::default();
+    let mut report = WallReport { start_unix_ns: start_unix, ..WallReport::default() };
     match scheduler.realtime() {
         Some(Ok(())) => report.realtime = true,
         Some(Err(why)) => eprintln!(

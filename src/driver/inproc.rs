@@ -31,6 +31,8 @@ pub struct RunResult {
     /// The negotiation's requests and replies as netem's proxies carried them (over Zenoh) or as
     /// the same bookkeeping counts them here.
     pub queries: QueryCounts,
+    /// Wall time only (so never in process): how the run kept to the clock.
+    pub wall_clock: Option<crate::summary::WallClock>,
 }
 
 /// Every receiver of a run with no rejects: what the in-process driver reports.
@@ -233,6 +235,7 @@ impl InProcessDriver {
             killed,
             rejected: no_rejects(s),
             queries: proxies.counts(),
+            wall_clock: None,
         })
     }
 }

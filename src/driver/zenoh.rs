@@ -56,6 +56,9 @@ struct PeerProcessReport {
     observed: u64,
     #[serde(default)]
     rejected: Rejects,
+    /// Wall time: how the peer kept to the clock.
+    #[serde(flatten)]
+    clock: crate::summary::PeerClock,
 }
 
 /// The samples of an `--obs-log` file, in order. A cut-off last record is what a SIGKILL in the
@@ -265,6 +268,7 @@ fn signal(child: &Child, signal: &str) -> Result<()> {
 
 /// Runs the scenario with one process per peer; `progress` gets the fraction of simulated time done.
 pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<RunResult> {
+    let command_start = std::time::SystemTime::now();
     let exe = match &z.peer_exe {
         Some(exe) => exe.clone(),
         None => std::env::current_exe().context("cannot find the teleswarm executable")?,
@@ -614,6 +618,7 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     // As the in-process driver orders them: by time, and within one instant by peer, then netem's link-fault events, then the recorder.
     let mut events: Vec<(String, teleswarm_proto::PeerEvent)> =
         driver_events.into_iter().map(|e| ("driver".to_string(), e)).collect();
+    let mut clocks = BTreeMap::new();
     let mut rejected = BTreeMap::from([
         ("netem".to_string(), netem_report.rejects.clone()),
         ("recorder".to_string(), recorder_rejects.snapshot()),
@@ -637,7 +642,13 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         let report = read_report(&path).with_context(|| format!("{p}'s report"))?;
         events.extend(report.events.into_iter().map(|e| (p.to_string(), e)));
         rejected.insert(p.to_string(), report.rejected);
+        clocks.insert(p.to_string(), report.clock);
     }
+    let wall_clock = netem_report.clock_start_unix_ns.map(|start| {
+        let since_epoch = command_start.duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+        let start_after_s = (start as f64 - since_epoch.as_nanos() as f64) / 1e9;
+        crate::summary::WallClock { start_after_s, peers: clocks }
+    });
     events.extend(netem_report.events.into_iter().map(|e| ("netem".to_string(), e)));
     events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
     events.sort_by_key(|(_, e)| e.time);
@@ -657,5 +668,6 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         killed,
         rejected,
         queries: netem_report.queries,
+        wall_clock,
     })
 }

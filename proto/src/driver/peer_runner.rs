@@ -76,6 +76,11 @@ pub struct PeerReport {
     pub rejected: Rejects,
     /// What the peer raised for `events.csv`, in order.
     pub events: Vec<crate::PeerEvent>,
+    /// Wall time only: steps taken after the next one was already due (the peer fell behind the
+    /// clock and caught up without deliveries), and the largest lag of a step's start behind its
+    /// due instant.
+    pub late_steps: u64,
+    pub max_step_lag: Duration,
 }
 
 struct Wiring {
@@ -465,6 +470,7 @@ async fn run_wall(
     while k <= steps {
         let due = start + Duration::from_nanos(k * h);
         tokio::time::sleep_until(due.into()).await;
+        report.max_step_lag = report.max_step_lag.max(Instant::now().saturating_duration_since(due));
         // Everything that arrived so far is handed at this tick; the rest waits for the next.
         inbox.clear();
         while let Ok(ev) = w.events.try_recv() {
@@ -488,6 +494,7 @@ async fn run_wall(
             let mut none = Vec::new();
             let (delivered, requests): (&[Envelope], _) =
                 if k == target { (&inbox, &mut held) } else { (&[], &mut none) };
+            report.late_steps += u64::from(k < target);
             step_and_publish(
                 session,
                 keys,

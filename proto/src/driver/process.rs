@@ -145,6 +145,8 @@ pub fn run_peer_process(
             "sent": report.sent,
             "received": report.received,
             "observed": report.observed,
+            "late_steps": report.late_steps,
+            "max_step_lag_ms": report.max_step_lag.as_secs_f64() * 1e3,
             "rejected": report.rejected,
             "events": report.events,
         })
