@@ -162,19 +162,11 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
             .map_err(DriverError::zenoh)?,
     );
     let s = send.clone();
-    let r = Arc::clone(&rejects);
-    let known = peers.to_vec();
-    let proxy = session
-        .declare_queryable(keys.net_all())
-        .callback(move |query| match proxy::accept_request(&query, run_id, &known) {
-            Ok((dst, env)) => {
-                let _ = s.send(Event::Tx { src: env.src, dst, env, route: Route::Request(Box::new(query)) });
-            }
-            // Dropping the query ends it without a reply.
-            Err(cause) => r.count(KeyFamily::Net, cause),
-        })
-        .await
-        .map_err(DriverError::zenoh)?;
+    let proxy = proxy::declare_proxies(session, keys, run_id, peers, &rejects, move |dst, env, query| {
+        let _ = s.send(Event::Tx { src: env.src, dst, env, route: Route::Request(query) });
+    })
+    .await
+    .map_err(DriverError::zenoh)?;
     let s = send.clone();
     let r = Arc::clone(&rejects);
     let known = peers.to_vec();

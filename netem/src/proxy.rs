@@ -162,6 +162,28 @@ pub fn accept_request(query: &Query, run_id: u64, peers: &[PeerId]) -> Result<(P
     Ok((dst, env))
 }
 
+/// Declares netem's proxies `net/*/*`: each request [`accept_request`] takes goes to `on_request`
+/// (receiver, envelope, the sender's open query); anything else is counted under `net` and its
+/// query dropped, which ends it without a reply. The callback never blocks.
+pub async fn declare_proxies(
+    session: &Session,
+    keys: &Keys,
+    run_id: u64,
+    peers: &[PeerId],
+    rejects: &Arc<RejectCounter>,
+    on_request: impl Fn(PeerId, Envelope, Box<Query>) + Send + Sync + 'static,
+) -> zenoh::Result<zenoh::query::Queryable<()>> {
+    let rejects = Arc::clone(rejects);
+    let known = peers.to_vec();
+    session
+        .declare_queryable(keys.net_all())
+        .callback(move |query| match accept_request(&query, run_id, &known) {
+            Ok((dst, env)) => on_request(dst, env, Box::new(query)),
+            Err(cause) => rejects.count(KeyFamily::Net, cause),
+        })
+        .await
+}
+
 /// Sets `replied` when its callback saw a reply and reports the end when the callback is dropped
 /// (Zenoh drops it after the query's final answer).
 struct EndGuard<F: Fn(Forwarded)> {

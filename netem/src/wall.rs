@@ -87,18 +87,11 @@ pub async fn run_wall(
         .await
         .map_err(DriverError::zenoh)?;
     let s = send.clone();
-    let r = Arc::clone(&rejects);
-    let known = peers.to_vec();
-    let _proxy = session
-        .declare_queryable(keys.net_all())
-        .callback(move |query| match proxy::accept_request(&query, run_id, &known) {
-            Ok((dst, env)) => {
-                let _ = s.send(Event::Tx(dst, env, Route::Request(Box::new(query))));
-            }
-            Err(cause) => r.count(KeyFamily::Net, cause),
-        })
-        .await
-        .map_err(DriverError::zenoh)?;
+    let _proxy = proxy::declare_proxies(session, keys, run_id, peers, &rejects, move |dst, env, query| {
+        let _ = s.send(Event::Tx(dst, env, Route::Request(query)));
+    })
+    .await
+    .map_err(DriverError::zenoh)?;
     let s = send.clone();
     let _alive = session
         .liveliness()
