@@ -7,7 +7,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use teleswarm_proto::driver::{ClockMode, PeerProcessArgs, open_session, runtime};
 use teleswarm_proto::reject::Rejects;
-use teleswarm_proto::{Keys, PeerId, SimTime};
+use teleswarm_proto::{Keys, PeerId};
 
 /// What netem writes to `--report` at the end of a run (read by `teleswarm run`).
 #[derive(Debug, Serialize, serde::Deserialize)]
@@ -46,11 +46,6 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
     let relay = Relay::new(&scenario).map_err(|e| e.to_string())?;
     let peers: Vec<PeerId> =
         std::iter::once(PeerId::Operator).chain(scenario.uav_ids().into_iter().map(PeerId::Uav)).collect();
-    let max_delay = relay
-        .links()
-        .filter_map(|(a, b)| relay.link(a, b).map(|l| l.delay_model().bound()))
-        .max()
-        .unwrap_or(SimTime::ZERO);
     let keys = Keys::new(&args.run)?;
     let opts = ConductorOptions {
         step: scenario.physics_step(),
@@ -72,7 +67,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
             ClockMode::Virtual => {
                 conductor::run_virtual(&session, &keys, relay, &peers, args.run_id(), &opts).await.map(|c| (c, None))
             }
-            ClockMode::Wall => wall::run_wall(&session, &keys, relay, &peers, args.run_id(), &opts, max_delay)
+            ClockMode::Wall => wall::run_wall(&session, &keys, relay, &peers, args.run_id(), &opts)
                 .await
                 .map(|w| (w.conductor, Some((w.lateness, w.realtime, w.start_unix_ns)))),
         };

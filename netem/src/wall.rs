@@ -58,7 +58,9 @@ pub const DELIVERY_PRIORITY: i32 = 10;
 /// The nice value netem takes in wall time before it starts its threads (crate::realtime).
 pub const NETEM_NICE: i32 = -10;
 
-/// Relays from the announced start instant until `end` plus the largest delay bound.
+/// Relays from the announced start instant until `end` (plus a margin for the last step's
+/// messages to arrive). Every peer takes its last step at `end`, so a delivery due later would
+/// reach no one: as in virtual time, what is still on a link then counts as `in_flight`.
 pub async fn run_wall(
     session: &Session,
     keys: &Keys,
@@ -66,7 +68,6 @@ pub async fn run_wall(
     peers: &[PeerId],
     run_id: u64,
     opts: &ConductorOptions,
-    max_delay: SimTime,
 ) -> Result<WallReport, DriverError> {
     let (send, mut events) = unbounded_channel();
     let s = send.clone();
@@ -208,7 +209,7 @@ pub async fn run_wall(
     session.put(keys.start(), encode_start(start_unix)).await.map_err(DriverError::zenoh)?;
 
     let end_instant = start + Duration::from_nanos(opts.end.as_nanos());
-    let stop = end_instant + Duration::from_nanos(max_delay.as_nanos()) + Duration::from_millis(50);
+    let stop = end_instant + Duration::from_millis(50);
     loop {
         match tokio::time::timeout_at(stop.into(), events.recv()).await {
             Err(_) | Ok(None) => break,
