@@ -5,6 +5,7 @@
 //! opened only inside a multi-thread tokio runtime (the binaries build one), and callbacks that only
 //! decode and push into an unbounded channel, never block.
 
+mod metronome;
 mod peer_runner;
 pub mod process;
 pub mod queries;

@@ -9,7 +9,8 @@
 //! ([`super::queries`]); a forwarded request and a returned reply are deliveries like the others.
 //!
 //! Wall time: the runner steps the peer on the physics grid of a monotonic clock whose zero is the
-//! start instant netem announces, handing it everything that arrived since the last tick.
+//! start instant netem announces, handing it everything that arrived since the last tick; a
+//! [`super::metronome`] thread wakes it at each step's due instant.
 
 use super::DriverError;
 use super::queries::{self, HeldRequest};
@@ -466,10 +467,13 @@ async fn run_wall(
     let mut out = Vec::new();
     let mut inbox = Vec::new();
     let mut held = Vec::new();
+    let mut metronome = super::metronome::Metronome::start(start, Duration::from_nanos(h), steps)?;
     let mut k = 0u64;
     while k <= steps {
         let due = start + Duration::from_nanos(k * h);
-        tokio::time::sleep_until(due.into()).await;
+        if !metronome.until(k).await {
+            break;
+        }
         report.max_step_lag = report.max_step_lag.max(Instant::now().saturating_duration_since(due));
         // Everything that arrived so far is handed at this tick; the rest waits for the next.
         inbox.clear();
