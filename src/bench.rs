@@ -1,19 +1,24 @@
-//! `teleswarm bench lockstep`: what the virtual-time lockstep costs against what Zenoh itself costs.
+//! `teleswarm bench virtual` (also `bench lockstep`): what virtual time costs, windowed against
+//! the lockstep, beside what Zenoh itself costs.
 //!
 //! 1. The raw Zenoh round trip with the session options every peer uses (peer mode, explicit
 //!    loopback endpoints, no multicast scouting, Block + RealTime like the clock): two sessions in
 //!    this process, one publishes a ping, the other's callback hands it to a task that publishes the
 //!    pong (the peers' callback -> channel -> task pattern), N round trips after a warm-up.
-//! 2. The conducted step rate of `teleswarm run --transport zenoh --clock virtual` with N agents
-//!    (a grid formation, generated) and of the default scenario, timed between 20 % and 80 % of
-//!    simulated time on the recorder's progress, so that process start-up and shutdown are left out.
+//! 2. For each window mode (lookahead, step), the conducted run `teleswarm run --transport zenoh
+//!    --clock virtual` with N agents (a grid formation, generated) and of the default scenario,
+//!    timed between 20 % and 80 % of simulated time on the recorder's progress, so that process
+//!    start-up and shutdown are left out; with netem's window counts (`netem.json` `windows`).
+//! 3. The default scenario in process, both modes, whole runs.
 
+use crate::driver::Transport;
 use crate::run::{RunMode, run_scenario};
 use anyhow::{Context, Result};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use teleswarm_config::{Scenario, UavSpec, default_scenario};
+use teleswarm_netem::conductor::{Window, WindowStats};
 use teleswarm_proto::driver::{ClockMode, ZenohEndpoints, open_session, runtime};
 use zenoh::qos::{CongestionControl, Priority};
 
@@ -40,16 +45,27 @@ pub struct RoundTrip {
 #[derive(Clone, Debug, Serialize)]
 pub struct StepRate {
     pub scenario: String,
+    /// `zenoh` or `inproc`.
+    pub transport: String,
+    /// `lookahead` or `step`.
+    pub window: String,
     pub agents: usize,
     pub sim_s: f64,
-    /// Steps (of `time.physics_step_ms`) inside the timed window.
+    /// Physics steps (of `time.physics_step_ms`) inside the timed part of the run.
     pub steps: u64,
-    pub window_wall_s: f64,
+    /// Wall time of the timed part (20 % to 80 % of simulated time over Zenoh, the whole run in
+    /// process).
+    pub timed_wall_s: f64,
     pub steps_per_s: f64,
-    pub step_ms: f64,
-    /// Step time over the raw round trip's median.
-    pub step_over_round_trip: f64,
-    /// Simulated seconds per wall second inside the window.
+    /// Rounds of grants per simulated second, over the whole run.
+    pub rounds_per_sim_s: f64,
+    /// Physics steps per grant, over the whole run.
+    pub mean_window_steps: f64,
+    /// Messages per round over the whole run: grants, dones, deliveries and envelopes sent.
+    pub messages_per_round: f64,
+    /// Round time over the raw round trip's median (Zenoh only).
+    pub round_over_round_trip: Option<f64>,
+    /// Simulated seconds per wall second in the timed part.
     pub real_time_factor: f64,
     /// The whole run, start-up and shutdown included.
     pub total_wall_s: f64,
@@ -159,62 +175,106 @@ pub fn grid_scenario(n: usize, sim_s: f64) -> Scenario {
     s
 }
 
-/// Steps per second of a zenoh virtual-time run of `s`.
-fn step_rate(s: &Scenario, peer_exe: &std::path::Path, rtt_us: f64) -> Result<StepRate> {
+/// A virtual-time run of `s` with `transport` and `window`, timed.
+fn step_rate(
+    s: &Scenario,
+    transport: Transport,
+    window: Window,
+    peer_exe: &std::path::Path,
+    rtt_us: f64,
+) -> Result<StepRate> {
     // The supervisor's own checks run through the loader: a generated scenario must validate.
     let s = teleswarm_config::load_str(&s.to_toml(), &format!("<bench {}>", s.name), std::path::Path::new("."))
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let tmp = std::env::temp_dir().join(format!("teleswarm-bench-{}-{}", std::process::id(), s.name));
     let _ = std::fs::remove_dir_all(&tmp);
-    let mode = RunMode { peer_exe: Some(peer_exe.to_path_buf()), ..RunMode::zenoh(ClockMode::Virtual) };
+    let mode =
+        RunMode { peer_exe: Some(peer_exe.to_path_buf()), transport, window, ..RunMode::zenoh(ClockMode::Virtual) };
     let (mut t20, mut t80) = (None, None);
     let started = Instant::now();
-    let result = run_scenario(&s, &tmp, mode, |f| {
-        if f >= 0.2 && t20.is_none() {
-            t20 = Some((Instant::now(), f));
+    let windows = match transport {
+        // The driver itself: its window counts are not in summary.json.
+        Transport::Inproc => {
+            std::fs::create_dir_all(&tmp)?;
+            let r = crate::InProcessDriver::new(&s)?.with_window(window).run(&tmp, |_| {});
+            let _ = std::fs::remove_dir_all(&tmp);
+            r.with_context(|| format!("the {} run failed", s.name))?.windows
         }
-        if f >= 0.8 && t80.is_none() {
-            t80 = Some((Instant::now(), f));
+        Transport::Zenoh => {
+            let result = run_scenario(&s, &tmp, mode, |f| {
+                if f >= 0.2 && t20.is_none() {
+                    t20 = Some((Instant::now(), f));
+                }
+                if f >= 0.8 && t80.is_none() {
+                    t80 = Some((Instant::now(), f));
+                }
+            });
+            let windows = result.as_ref().ok().and_then(|(_, dir)| read_windows(dir));
+            let _ = std::fs::remove_dir_all(&tmp);
+            result.with_context(|| format!("the {} run failed", s.name))?;
+            windows
         }
-    });
+    };
     let total_wall_s = started.elapsed().as_secs_f64();
-    let _ = std::fs::remove_dir_all(&tmp);
-    result.with_context(|| format!("the {} run failed", s.name))?;
-    let ((a, fa), (b, fb)) = (t20.context("no progress seen")?, t80.context("no progress seen")?);
+    let w = windows.context("the run reported no window counts")?;
     let step_s = s.physics_step().as_secs_f64();
-    let sim = (fb - fa) * s.duration_s;
+    let (sim, timed) = match transport {
+        Transport::Zenoh => {
+            let ((a, fa), (b, fb)) = (t20.context("no progress seen")?, t80.context("no progress seen")?);
+            ((fb - fa) * s.duration_s, b.duration_since(a).as_secs_f64().max(1e-9))
+        }
+        Transport::Inproc => (s.duration_s, total_wall_s),
+    };
     let steps = (sim / step_s).round() as u64;
-    let window = b.duration_since(a).as_secs_f64().max(1e-9);
-    let steps_per_s = steps as f64 / window;
-    let step_ms = 1e3 / steps_per_s;
+    let rounds_per_sim_s = w.rounds as f64 / s.duration_s;
+    let round_ms = 1e3 * timed / (rounds_per_sim_s * sim).max(1e-9);
     Ok(StepRate {
         scenario: s.name.clone(),
+        transport: format!("{transport:?}").to_lowercase(),
+        window: format!("{window:?}").to_lowercase(),
         agents: s.uavs.len(),
         sim_s: s.duration_s,
         steps,
-        window_wall_s: window,
-        steps_per_s,
-        step_ms,
-        step_over_round_trip: step_ms * 1e3 / rtt_us,
-        real_time_factor: sim / window,
+        timed_wall_s: timed,
+        steps_per_s: steps as f64 / timed,
+        rounds_per_sim_s,
+        mean_window_steps: w.steps as f64 / w.grants.max(1) as f64,
+        messages_per_round: (2 * w.grants + w.deliveries + w.sent) as f64 / w.rounds.max(1) as f64,
+        round_over_round_trip: (transport == Transport::Zenoh).then(|| round_ms * 1e3 / rtt_us),
+        real_time_factor: sim / timed,
         total_wall_s,
     })
+}
+
+/// The conductor's counts of a finished Zenoh run, from netem's report.
+fn read_windows(dir: &std::path::Path) -> Option<WindowStats> {
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("netem.json")).ok()?).ok()?;
+    serde_json::from_value(json.get("windows")?.clone()).ok()
 }
 
 pub fn lockstep(o: &LockstepOptions, mut progress: impl FnMut(&str)) -> Result<LockstepReport> {
     progress(&format!("raw zenoh round trip x {}", o.round_trips));
     let round_trip = round_trip(o.round_trips)?;
+    let rtt = round_trip.median_us;
     let mut runs = Vec::new();
-    for &n in &o.agents {
-        let sim_s = o.sim_s.unwrap_or((50.0 / n as f64).clamp(1.0, 10.0));
-        progress(&format!("{n} agents, {sim_s} s simulated"));
-        runs.push(step_rate(&grid_scenario(n, sim_s), &o.peer_exe, round_trip.median_us)?);
-    }
-    progress(&format!("the default scenario, {} s simulated", o.default_sim_s));
     let mut paper = default_scenario();
     paper.duration_s = o.default_sim_s;
     paper.metrics.final_hover_s = paper.metrics.final_hover_s.min(o.default_sim_s);
-    runs.push(step_rate(&paper, &o.peer_exe, round_trip.median_us)?);
+    for window in [Window::Lookahead, Window::Step] {
+        for &n in &o.agents {
+            let sim_s = o.sim_s.unwrap_or((50.0 / n as f64).clamp(1.0, 10.0));
+            progress(&format!("{n} agents, {sim_s} s simulated, window {window:?}"));
+            runs.push(step_rate(&grid_scenario(n, sim_s), Transport::Zenoh, window, &o.peer_exe, rtt)?);
+        }
+        progress(&format!("the default scenario, {} s simulated, window {window:?}", o.default_sim_s));
+        runs.push(step_rate(&paper, Transport::Zenoh, window, &o.peer_exe, rtt)?);
+    }
+    let mut whole = default_scenario();
+    whole.name = "paper-170".into();
+    for window in [Window::Lookahead, Window::Step] {
+        progress(&format!("the default scenario in process, {} s simulated, window {window:?}", whole.duration_s));
+        runs.push(step_rate(&whole, Transport::Inproc, window, &o.peer_exe, rtt)?);
+    }
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     Ok(LockstepReport { command, cores, round_trip, runs })
@@ -227,24 +287,53 @@ pub fn table(r: &LockstepReport) -> String {
         rt.count, rt.median_us, rt.p99_us, rt.min_us
     );
     out.push_str(&format!(
-        "{:<10} {:>6} {:>6} {:>7} {:>9} {:>9} {:>8} {:>9} {:>6} {:>8}\n",
-        "scenario", "agents", "sim s", "steps", "window s", "steps/s", "step ms", "step/rtt", "rtf", "total s"
+        "{:<10} {:>6} {:>9} {:>6} {:>6} {:>8} {:>8} {:>9} {:>8} {:>9} {:>8} {:>8}\n",
+        "scenario",
+        "via",
+        "window",
+        "agents",
+        "sim s",
+        "timed s",
+        "rounds/s",
+        "steps/win",
+        "msg/rnd",
+        "rnd/rtt",
+        "rtf",
+        "total s"
     ));
     for x in &r.runs {
+        let per_rtt = x.round_over_round_trip.map_or("-".to_string(), |v| format!("{v:.1}"));
         out.push_str(&format!(
-            "{:<10} {:>6} {:>6.1} {:>7} {:>9.2} {:>9.1} {:>8.3} {:>9.1} {:>6.3} {:>8.1}\n",
+            "{:<10} {:>6} {:>9} {:>6} {:>6.1} {:>8.2} {:>8.1} {:>9.1} {:>8.1} {:>9} {:>8.3} {:>8.1}\n",
             x.scenario,
+            x.transport,
+            x.window,
             x.agents,
             x.sim_s,
-            x.steps,
-            x.window_wall_s,
-            x.steps_per_s,
-            x.step_ms,
-            x.step_over_round_trip,
+            x.timed_wall_s,
+            x.rounds_per_sim_s,
+            x.mean_window_steps,
+            x.messages_per_round,
+            per_rtt,
             x.real_time_factor,
             x.total_wall_s
         ));
     }
-    out.push_str(&format!("({} cores; rtf: simulated seconds per wall second)\n", r.cores));
+    for (scenario, via) in r.runs.iter().filter(|x| x.window == "lookahead").map(|x| (&x.scenario, &x.transport)) {
+        let rtf = |w: &str| {
+            r.runs
+                .iter()
+                .find(|x| &x.scenario == scenario && &x.transport == via && x.window == w)
+                .map(|x| x.real_time_factor)
+        };
+        if let (Some(a), Some(b)) = (rtf("lookahead"), rtf("step")) {
+            out.push_str(&format!("{scenario} via {via}: lookahead / step real-time factor = {:.2}\n", a / b));
+        }
+    }
+    out.push_str(&format!(
+        "({} cores; rounds/s: rounds of grants per simulated second; steps/win: physics steps per grant; \
+         rtf: simulated seconds per wall second)\n",
+        r.cores
+    ));
     out
 }

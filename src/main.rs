@@ -12,7 +12,7 @@ use teleswarm::summary::Summary;
 use teleswarm::topology_cmd::{self, read_positions};
 use teleswarm_config::{DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, Scenario, load_file_with, load_str_with};
 use teleswarm_proto::PeerId;
-use teleswarm_proto::driver::{ClockArg, PeerProcessArgs};
+use teleswarm_proto::driver::{ClockArg, PeerProcessArgs, WindowArg};
 
 #[derive(Parser)]
 #[command(name = "teleswarm", version, about = "Emulator of a bilaterally teleoperated UAV formation")]
@@ -48,6 +48,10 @@ enum Command {
         /// virtual: reproducible, as fast as the machine allows; wall: real time (zenoh only).
         #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
         clock: ClockArg,
+        /// virtual time: grant each peer time up to the lookahead, or one physics step at a time
+        /// (the lockstep: the same traces, slower; docs/architecture.md).
+        #[arg(long, value_enum, default_value_t = WindowArg::Lookahead)]
+        window: WindowArg,
         /// zenoh: every peer also connects to this endpoint, where an observer listens (repeatable).
         #[arg(long = "observer", value_name = "ENDPOINT")]
         observers: Vec<String>,
@@ -170,8 +174,10 @@ enum Command {
 
 #[derive(Subcommand)]
 enum Bench {
-    /// The raw Zenoh round trip against the conducted virtual-time step rate with N agents.
-    Lockstep {
+    /// The raw Zenoh round trip against the conducted virtual-time run with N agents, windowed
+    /// and in lockstep, and the default scenario in process (docs/performance.md).
+    #[command(alias = "lockstep")]
+    Virtual {
         /// Ping-pong round trips of the raw Zenoh measurement.
         #[arg(long, default_value_t = 2000)]
         round_trips: usize,
@@ -207,10 +213,18 @@ fn load(args: &ScenarioArgs, seed: Option<u64>) -> Result<(Scenario, String)> {
 fn main() {
     let cli = Cli::parse();
     let code = match cli.command {
-        Command::Run { scenario, out, seed, transport, clock, observers, peer_exec, recorder_listen } => {
+        Command::Run { scenario, out, seed, transport, clock, window, observers, peer_exec, recorder_listen } => {
             launchers(&peer_exec).and_then(|launchers| {
-                let mode =
-                    RunMode { transport, clock: clock.into(), observers, peer_exe: None, launchers, recorder_listen };
+                let window = window.into();
+                let mode = RunMode {
+                    transport,
+                    clock: clock.into(),
+                    observers,
+                    peer_exe: None,
+                    launchers,
+                    recorder_listen,
+                    window,
+                };
                 run(&scenario, out, seed, mode).map(|()| 0)
             })
         }
@@ -224,7 +238,7 @@ fn main() {
         Command::Plan { scenario, seed, hosts, addresses, port, run, clock, timeout_s, write_scenario } => {
             plan(&scenario, seed, hosts, addresses, port, run, clock, timeout_s, write_scenario).map(|()| 0)
         }
-        Command::Bench { what: Bench::Lockstep { round_trips, agents, sim_s, default_sim_s, out } } => {
+        Command::Bench { what: Bench::Virtual { round_trips, agents, sim_s, default_sim_s, out } } => {
             bench_lockstep(round_trips, agents, sim_s, default_sim_s, out).map(|()| 0)
         }
         Command::Check { scenario } => load(&scenario, None).map(|(s, source)| {

@@ -11,6 +11,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use teleswarm_config::Scenario;
+use teleswarm_netem::conductor::Window;
 use teleswarm_proto::driver::ClockMode;
 use teleswarm_proto::{PeerEvent, PeerId, SimTime};
 
@@ -28,6 +29,8 @@ pub struct RunMode {
     pub launchers: BTreeMap<PeerId, Vec<String>>,
     /// Zenoh only: where the recorder listens, see [`ZenohRun::recorder_listen`].
     pub recorder_listen: Option<String>,
+    /// Virtual time: grants up to the lookahead, or one physics step each (the same traces).
+    pub window: Window,
 }
 
 impl RunMode {
@@ -38,6 +41,7 @@ impl RunMode {
         peer_exe: None,
         launchers: BTreeMap::new(),
         recorder_listen: None,
+        window: Window::Lookahead,
     };
 
     pub fn zenoh(clock: ClockMode) -> Self {
@@ -62,7 +66,9 @@ pub fn run_scenario(
     std::fs::write(staged.path().join("scenario.toml"), scenario.to_toml()).context("cannot write scenario.toml")?;
     let started = Instant::now();
     let result = match mode.transport {
-        Transport::Inproc => InProcessDriver::new(scenario)?.run(&staged.trace_dir(), progress)?,
+        Transport::Inproc => {
+            InProcessDriver::new(scenario)?.with_window(mode.window).run(&staged.trace_dir(), progress)?
+        }
         Transport::Zenoh => {
             let z = ZenohRun {
                 clock: mode.clock,
@@ -74,6 +80,7 @@ pub fn run_scenario(
                 peer_exe: mode.peer_exe.clone(),
                 launchers: mode.launchers.clone(),
                 recorder_listen: mode.recorder_listen.clone(),
+                window: mode.window,
             };
             crate::driver::zenoh::run(scenario, &z, progress)?
         }

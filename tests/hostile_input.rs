@@ -16,7 +16,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
-use teleswarm_proto::clock::{Done, Tick, encode_done, encode_obs_sample, encode_start, encode_tick};
+use teleswarm_proto::clock::{Done, Grant, encode_done, encode_grant, encode_obs_sample, encode_start};
 use teleswarm_proto::driver::{ZenohEndpoints, open_session, runtime};
 use teleswarm_proto::wire::encode_envelope;
 use teleswarm_proto::{
@@ -160,9 +160,11 @@ impl Attacker {
             push("rx", key, Kind::WrongKey, self.ours(p));
             // clock/tick/<peer>
             let key = keys.tick(p);
-            let tick = encode_tick(&Tick {
-                t: SimTime::from_millis(self.seq),
-                deliveries: vec![(PeerId::Uav(2), self.seq), (PeerId::Operator, 3)],
+            let t = SimTime::from_millis(self.seq);
+            let tick = encode_grant(&Grant {
+                from: t,
+                to: t,
+                deliveries: vec![(t, PeerId::Uav(2), self.seq), (t, PeerId::Operator, 3)],
             })
             .to_bytes()
             .into_owned();
@@ -185,7 +187,8 @@ impl Attacker {
             push("obs", key, Kind::WrongKey, liar);
             // clock/done/<peer>
             let key = keys.done(p);
-            let done = encode_done(&Done { t: SimTime::from_millis(self.seq), sent: 2 }).to_bytes().into_owned();
+            let t = SimTime::from_millis(self.seq);
+            let done = encode_done(&Done { t, sent: 2, next_send: t }).to_bytes().into_owned();
             push("clock/done", key.clone(), Kind::Garbage, self.garbage(0));
             push("clock/done", key.clone(), Kind::Truncated, self.truncated(&done, 0));
             push("clock/done", key.clone(), Kind::WrongVersion, self.wrong_version(&done));

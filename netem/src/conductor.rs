@@ -1,56 +1,77 @@
-//! The netem peer behind Zenoh: it relays every envelope over the link models and, in virtual
-//! time, conducts the clock (DESIGN.md, "Time"): for each tick t it publishes the deliveries due at
-//! t on `rx/<dst>`, then `clock/tick/<dst>` naming them in (due, source, sequence) order; it waits
-//! for every peer's `clock/done/<peer>` and the envelopes it announced on `tx/<peer>/*`, submits
-//! them to the relay, and moves to the next tick. The relay is the same code the in-process driver
-//! uses, so the two produce the same deliveries. Negotiation requests come as queries on
-//! `net/<src>/<dst>` and leave as queries to `ctl/<dst>/topology` ([`crate::proxy`]); they are
-//! counted, ordered and delivered like the envelopes on `tx`.
+//! The conductor of virtual time: one sans-IO state machine that every virtual-time driver runs
+//! (DESIGN.md, "Time"). It owns the clock, the relay and its link models, the negotiation
+//! proxies' bookkeeping, the scheduled kills and the order of every delivery; it does no I/O and
+//! holds no thread, socket or clock. The in-process driver runs it with the peers in a loop; the
+//! Zenoh virtual driver ([`crate::shuttle`]) carries its grants and the peers' answers over Zenoh.
+//!
+//! # Call protocol
+//!
+//! The conductor works in rounds. A driver repeats:
+//!
+//! 1. [`Conductor::poll_round`]. [`Next::Finished`]: every peer has stepped to the end; call
+//!    [`Conductor::finish`]. [`Next::Round`]: the round's kills first (the driver stops each victim
+//!    and calls [`Conductor::peer_gone`] once it is gone), then one [`Grant`] per peer that may
+//!    advance: step every physics instant from `from` to `to` (both included), handing the
+//!    peer each of the grant's deliveries at its instant `at`, in the grant's order.
+//! 2. For every grant, [`Conductor::done`] with everything the peer sent in its window (each
+//!    envelope stamped with the instant it was sent at, in `from..=to`, and the [`Route`] it came
+//!    by) and the peer's next spontaneous send instant ([`teleswarm_proto::Peer::next_send`]).
+//!    Grants of one round may be run in any order or all at once.
+//! 3. Whenever a forwarded negotiation request ends (Zenoh only: its query closed), call
+//!    [`Conductor::forward_ended`]; a peer that leaves unannounced is reported with
+//!    [`Conductor::peer_gone`], which is an error unless the conductor killed it.
+//!
+//! `poll_round` returns [`Next::Wait`] while a grant is unanswered or a victim is not gone.
+//!
+//! # Windows
+//!
+//! With [`Window::Step`] every grant is one physics step, the lockstep of every peer. With
+//! [`Window::Lookahead`] a peer is granted every instant before the earliest delivery of a
+//! message not sent yet ([`crate::lookahead`]), capped by the end and by the next kill (every
+//! peer reaches a kill's instant before the kill is applied, as in the lockstep). The messages a
+//! peer is handed are the same either way, at the same instants and in the same order: a message
+//! is delivered at `max(sent + h, ceil_h(due))` and ordered by (that instant, due, source,
+//! sequence) ([`Relay::on_grid`]), whatever the windows. [`Conductor::done`] checks it: a message
+//! that would reach a peer at an instant it was already granted is an error, never a silent change.
 
-use crate::proxy::{self, Delivery, Forwarded, Proxies, Route};
-use crate::{LinkStats, Relay, Submitted};
-use std::collections::{BTreeMap, BTreeSet};
-use std::sync::Arc;
-use std::time::Duration;
-use teleswarm_proto::clock::{Tick, decode_done, encode_tick};
-use teleswarm_proto::driver::DriverError;
-use teleswarm_proto::keys::Keys;
-use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects, accept_envelope};
-use teleswarm_proto::wire::encode_envelope_zbytes;
-use teleswarm_proto::{Envelope, PeerId, SimTime};
-use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
-use zenoh::Session;
-use zenoh::pubsub::Publisher;
-use zenoh::qos::{CongestionControl, Priority};
-use zenoh::sample::SampleKind;
+use crate::lookahead::{Lookahead, Sender};
+use crate::proxy::{Delivery, MessageKey, Proxies, QueryCounts, Route};
+use crate::{LinkStats, Relay, Submitted, WindowMessages};
+use std::collections::{BTreeSet, VecDeque};
+use teleswarm_proto::{Envelope, PeerEvent, PeerId, SimTime};
 
-#[derive(Clone, Debug)]
-pub struct ConductorOptions {
-    pub step: SimTime,
-    pub end: SimTime,
-    /// How long to wait for every peer to appear, and for any answer during the run.
-    pub peer_timeout: Duration,
-    /// Also wait for the recorder (`teleswarm run`) before the first tick.
-    pub await_recorder: bool,
-    /// Process kills of the scenario, on the tick grid: at that tick the victim gets no more
-    /// ticks, netem drops everything from and to it, waits until its liveliness token is gone
-    /// (the supervisor kills it on seeing the tick), and tells the others one step later.
-    pub kills: Vec<(SimTime, PeerId)>,
+/// How long a grant may be.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Window {
+    /// Up to the lookahead bound: as far as nothing unsent could reach the peer.
+    #[default]
+    Lookahead,
+    /// One physics step per grant: the lockstep.
+    Step,
 }
 
-impl ConductorOptions {
-    /// The scenario's kills of peers (not of netem itself), each on the first tick at or after
-    /// its time.
-    pub fn kills_of(scenario: &teleswarm_config::Scenario) -> Vec<(SimTime, PeerId)> {
+/// A scheduled kill of a peer process, on the physics grid.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Kill {
+    pub at: SimTime,
+    pub peer: PeerId,
+    /// The fault as the scenario states it (for events.csv).
+    pub what: String,
+}
+
+impl Kill {
+    /// The scenario's kills of peers other than netem, each on the first physics instant at or
+    /// after its time, in time order.
+    pub fn of_scenario(scenario: &teleswarm_config::Scenario) -> Vec<Kill> {
         let h = scenario.physics_step().as_nanos();
-        let mut kills: Vec<(SimTime, PeerId)> = scenario
+        let mut kills: Vec<Kill> = scenario
             .faults
             .iter()
             .filter_map(|f| match f {
                 teleswarm_config::Fault::Kill { peer, at_s } => {
                     let peer: PeerId = peer.parse().ok()?;
-                    let at = SimTime::from_secs_f64(*at_s).as_nanos().div_ceil(h) * h;
-                    (peer != PeerId::Netem).then_some((SimTime::from_nanos(at), peer))
+                    let at = SimTime::from_nanos(SimTime::from_secs_f64(*at_s).as_nanos().div_ceil(h) * h);
+                    (peer != PeerId::Netem).then(|| Kill { at, peer, what: f.describe() })
                 }
                 _ => None,
             })
@@ -60,357 +81,349 @@ impl ConductorOptions {
     }
 }
 
-#[derive(Clone, Debug, Default)]
-pub struct ConductorReport {
-    pub ticks: u64,
-    pub relayed: u64,
-    /// Messages dropped from the wire (malformed, foreign, on a wrong key, stamped with another
-    /// time than their tick): `rejects.total`.
-    pub rejected: u64,
-    /// The same by key family and cause (docs/wire.md, "Bad input").
-    pub rejects: Rejects,
+/// One envelope handed to a peer at the physics instant `at`.
+pub struct Delivered<Q> {
+    pub at: SimTime,
+    pub env: Envelope,
+    /// How it reaches the peer: published, a forwarded request, or the reply to a request.
+    pub how: Delivery<Q>,
+}
+
+/// Leave for one peer to step from `from` to `to` (both included) with these deliveries.
+pub struct Grant<Q> {
+    pub peer: PeerId,
+    pub from: SimTime,
+    pub to: SimTime,
+    /// In delivery order: by instant, then (due, source, sequence).
+    pub deliveries: Vec<Delivered<Q>>,
+}
+
+/// What the driver must carry out in one round.
+pub struct Round<Q> {
+    /// Peers killed at the round's start: stop them, then report each with `peer_gone`.
+    pub kills: Vec<Kill>,
+    pub grants: Vec<Grant<Q>>,
+}
+
+/// What [`Conductor::poll_round`] says.
+pub enum Next<Q> {
+    Round(Round<Q>),
+    /// A grant is unanswered or a killed peer is not gone yet.
+    Wait,
+    Finished,
+}
+
+/// One envelope a peer sent in its window, with how it left the peer.
+pub struct Sent<Q> {
+    pub dst: PeerId,
+    pub env: Envelope,
+    pub route: Route<Q>,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum ConductorError {
+    #[error("{peer} answered a grant it does not hold")]
+    NotGranted { peer: PeerId },
+    #[error("{peer} sent an envelope stamped {sent_at} s outside its window {from} s ..= {to} s")]
+    OutsideWindow { peer: PeerId, sent_at: SimTime, from: SimTime, to: SimTime },
+    #[error(
+        "lookahead violated: {src} sent at {sent_at} s a message delivered to {dst} at {at} s, an instant {dst} \
+         was already granted (up to {granted} s); the peer sent before the instant it announced"
+    )]
+    Lookahead { src: PeerId, dst: PeerId, sent_at: SimTime, at: SimTime, granted: SimTime },
+    #[error("{peer} left the run at t = {at} s")]
+    Left { peer: PeerId, at: SimTime },
+}
+
+/// Counts of the conductor's work, for benchmarks and reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct WindowStats {
+    pub rounds: u64,
+    pub grants: u64,
+    /// Physics steps granted, over all grants (the mean window is `steps / grants`).
+    pub steps: u64,
+    pub deliveries: u64,
+    /// Envelopes the peers sent.
+    pub sent: u64,
+}
+
+/// What is left when the run is over.
+pub struct Finished {
     pub links: Vec<(PeerId, PeerId, LinkStats)>,
-    /// The link faults' start and end events up to the end of the run (events.csv, source `netem`).
-    pub events: Vec<teleswarm_proto::PeerEvent>,
-    /// Per fault, in scenario order: the messages sent in its window and their fates.
-    pub fault_messages: Vec<crate::WindowMessages>,
-    /// What the negotiation's queries did on netem's proxies.
-    pub queries: proxy::QueryCounts,
+    pub fault_messages: Vec<WindowMessages>,
+    /// The link faults' start and end events up to the end (events.csv, source `netem`).
+    pub events: Vec<PeerEvent>,
+    pub queries: QueryCounts,
+    pub stats: WindowStats,
+    /// Envelopes still on their links at the end.
+    pub in_flight: usize,
 }
 
-enum Event {
-    Tx {
-        src: PeerId,
-        dst: PeerId,
-        env: Envelope,
-        route: Route,
-    },
-    Done {
-        src: PeerId,
-        t: SimTime,
-        sent: u32,
-    },
-    Alive {
-        peer: PeerId,
-        present: bool,
-    },
-    /// A forwarded request's query ended (`replied`: a reply came, and is on its way as a Tx).
-    ForwardEnded {
-        request: proxy::MessageKey,
-        replied: bool,
-    },
+struct Slot {
+    peer: PeerId,
+    /// The next instant the peer steps: it has stepped every instant before.
+    at: SimTime,
+    next_send: SimTime,
+    /// The last instant of its outstanding grant.
+    granted: Option<SimTime>,
+    alive: bool,
 }
 
-impl Event {
-    /// What a forwarded query brings back, as conductor events.
-    fn forwarded(f: Forwarded) -> Event {
-        match f {
-            Forwarded::Reply { dst, env, answers } => {
-                Event::Tx { src: env.src, dst, env, route: Route::Reply { answers } }
-            }
-            Forwarded::Ended { request, replied } => Event::ForwardEnded { request, replied },
-        }
+impl Slot {
+    /// The first instant a new delivery may still reach this peer at.
+    fn open_from(&self, step: SimTime) -> SimTime {
+        self.granted.map_or(self.at, |to| to + step)
     }
 }
 
-struct Wiring {
-    events: UnboundedReceiver<Event>,
-    /// For the callbacks of the queries netem forwards.
-    send: UnboundedSender<Event>,
-    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
-    _proxy: zenoh::query::Queryable<()>,
-    _token: zenoh::liveliness::LivelinessToken,
-    rx: BTreeMap<PeerId, Publisher<'static>>,
-    tick: BTreeMap<PeerId, Publisher<'static>>,
-    rejects: Arc<RejectCounter>,
-}
-
-/// An envelope on `tx/<src>/<dst>`, checked: it decodes, is of this run, comes from the key's
-/// `src` (a peer of the run) and goes to a peer named by the key. Whether `src -> dst` is a link is
-/// the relay's to say.
-pub(crate) fn accept_tx(
-    key: &str,
-    payload: &zenoh::bytes::ZBytes,
+/// The sans-IO conductor; `Q` is the driver's handle of an open query (`()` in process).
+pub struct Conductor<Q> {
+    relay: Relay,
+    proxies: Proxies<Q>,
+    lookahead: Lookahead,
     run_id: u64,
-    peers: &[PeerId],
-) -> Result<(PeerId, Envelope), Cause> {
-    let env = accept_envelope(payload, run_id)?;
-    match (Keys::second_last_peer(key), Keys::last_peer(key)) {
-        (Some(src), Some(dst)) if env.src == src && peers.contains(&src) => Ok((dst, env)),
-        _ => Err(Cause::WrongKey),
-    }
+    step: SimTime,
+    end: SimTime,
+    window: Window,
+    kills: VecDeque<Kill>,
+    slots: Vec<Slot>,
+    all: Vec<PeerId>,
+    dying: BTreeSet<PeerId>,
+    outstanding: usize,
+    stats: WindowStats,
 }
 
-async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) -> Result<Wiring, DriverError> {
-    let (send, events) = unbounded_channel();
-    let rejects = Arc::new(RejectCounter::default());
-    let mut subs = Vec::new();
-    let s = send.clone();
-    let r = Arc::clone(&rejects);
-    let known = peers.to_vec();
-    // Callbacks only decode, check and push or count: they never block.
-    subs.push(
-        session
-            .declare_subscriber(keys.tx_all())
-            .callback(move |sample| match accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known) {
-                Ok((dst, env)) => {
-                    let _ = s.send(Event::Tx { src: env.src, dst, env, route: Route::Publish });
-                }
-                Err(cause) => r.count(KeyFamily::Tx, cause),
-            })
-            .await
-            .map_err(DriverError::zenoh)?,
-    );
-    let s = send.clone();
-    let proxy = proxy::declare_proxies(session, keys, run_id, peers, &rejects, move |dst, env, query| {
-        let _ = s.send(Event::Tx { src: env.src, dst, env, route: Route::Request(query) });
-    })
-    .await
-    .map_err(DriverError::zenoh)?;
-    let s = send.clone();
-    let r = Arc::clone(&rejects);
-    let known = peers.to_vec();
-    subs.push(
-        session
-            .declare_subscriber(keys.done_all())
-            .callback(move |sample| {
-                let done =
-                    decode_done(sample.payload()).map_err(|e| Cause::of(&e)).and_then(|d| {
-                        match Keys::last_peer(sample.key_expr().as_str()) {
-                            Some(src) if known.contains(&src) => Ok((src, d)),
-                            _ => Err(Cause::WrongKey),
-                        }
-                    });
-                match done {
-                    Ok((src, d)) => {
-                        let _ = s.send(Event::Done { src, t: d.t, sent: d.sent });
-                    }
-                    Err(cause) => r.count(KeyFamily::Done, cause),
-                }
-            })
-            .await
-            .map_err(DriverError::zenoh)?,
-    );
-    let s = send.clone();
-    subs.push(
-        session
-            .liveliness()
-            .declare_subscriber(keys.alive_all())
-            .history(true)
-            .callback(move |sample| {
-                let key = sample.key_expr().as_str();
-                // The recorder's token counts as the netem id: netem never waits for itself.
-                let peer =
-                    if key.ends_with("/alive/recorder/recorder") { Some(PeerId::Netem) } else { Keys::last_peer(key) };
-                if let Some(peer) = peer {
-                    let _ = s.send(Event::Alive { peer, present: sample.kind() == SampleKind::Put });
-                }
-            })
-            .await
-            .map_err(DriverError::zenoh)?,
-    );
-    let token = session.liveliness().declare_token(keys.alive(PeerId::Netem)).await.map_err(DriverError::zenoh)?;
-    let mut rx = BTreeMap::new();
-    let mut tick = BTreeMap::new();
-    for &p in peers {
-        let pub_rx = session
-            .declare_publisher(keys.rx(p))
-            .congestion_control(CongestionControl::Block)
-            .await
-            .map_err(DriverError::zenoh)?;
-        let pub_tick = session
-            .declare_publisher(keys.tick(p))
-            .congestion_control(CongestionControl::Block)
-            .priority(Priority::RealTime)
-            .await
-            .map_err(DriverError::zenoh)?;
-        rx.insert(p, pub_rx);
-        tick.insert(p, pub_tick);
+impl<Q> Conductor<Q> {
+    /// Conducts `peers` (in their fixed order) over `relay` from t = 0 to `end` inclusive, on the
+    /// grid of `step`.
+    pub fn new(
+        relay: Relay,
+        peers: &[PeerId],
+        run_id: u64,
+        step: SimTime,
+        end: SimTime,
+        kills: Vec<Kill>,
+        window: Window,
+    ) -> Self {
+        let slots = peers
+            .iter()
+            .map(|&peer| Slot { peer, at: SimTime::ZERO, next_send: SimTime::ZERO, granted: None, alive: true })
+            .collect();
+        let mut kills = kills;
+        kills.sort();
+        // The last instant stepped is the last one of the grid at or before `end`.
+        let end = SimTime::from_nanos(end.as_nanos() / step.as_nanos() * step.as_nanos());
+        Conductor {
+            relay: relay.on_grid(step),
+            proxies: Proxies::default(),
+            lookahead: Lookahead::default(),
+            run_id,
+            step,
+            end,
+            window,
+            kills: kills.into(),
+            slots,
+            all: peers.to_vec(),
+            dying: BTreeSet::new(),
+            outstanding: 0,
+            stats: WindowStats::default(),
+        }
     }
-    Ok(Wiring { events, send, _subs: subs, _proxy: proxy, _token: token, rx, tick, rejects })
-}
 
-/// Waits until every expected peer's liveliness token is present.
-async fn wait_for_peers(w: &mut Wiring, peers: &[PeerId], timeout: Duration) -> Result<(), DriverError> {
-    let mut present = BTreeSet::new();
-    let deadline = tokio::time::Instant::now() + timeout;
-    while !peers.iter().all(|p| present.contains(p)) {
-        match tokio::time::timeout_at(deadline, w.events.recv()).await {
-            Ok(Some(Event::Alive { peer, present: true })) => {
-                present.insert(peer);
-            }
-            Ok(Some(Event::Alive { peer, present: false })) => {
-                present.remove(&peer);
-            }
-            Ok(Some(_)) => {}
-            Ok(None) => return Err(DriverError::Protocol("event channel closed".into())),
-            Err(_) => {
-                let missing: Vec<String> =
-                    peers.iter().filter(|p| !present.contains(p)).map(|p| p.to_string()).collect();
-                return Err(DriverError::Timeout(format!("peers never appeared: {}", missing.join(", "))));
-            }
+    /// The next round, if every grant of the last one was answered and every victim is gone.
+    pub fn poll_round(&mut self) -> Next<Q> {
+        if self.outstanding > 0 || !self.dying.is_empty() {
+            return Next::Wait;
         }
-    }
-    Ok(())
-}
-
-/// Virtual time: conducts the run from t = 0 to `end`, then announces the end.
-pub async fn run_virtual(
-    session: &Session,
-    keys: &Keys,
-    mut relay: Relay,
-    peers: &[PeerId],
-    run_id: u64,
-    opts: &ConductorOptions,
-) -> Result<ConductorReport, DriverError> {
-    let mut w = wire_up(session, keys, peers, run_id).await?;
-    let mut awaited = peers.to_vec();
-    if opts.await_recorder {
-        awaited.push(PeerId::Netem);
-    }
-    wait_for_peers(&mut w, &awaited, opts.peer_timeout).await?;
-    let mut report = ConductorReport::default();
-    let h = opts.step.as_nanos();
-    let steps = opts.end.as_nanos() / h;
-    let mut due = Vec::new();
-    let mut per_dst: BTreeMap<PeerId, Vec<Envelope>> = peers.iter().map(|&p| (p, Vec::new())).collect();
-    let mut sent: BTreeMap<PeerId, Vec<(PeerId, Envelope, Route)>> = BTreeMap::new();
-    let mut proxies: Proxies = Proxies::default();
-    let mut done: BTreeMap<PeerId, u32> = BTreeMap::new();
-    // Peers still in the run, and the killed whose token has not gone yet.
-    let mut active: Vec<PeerId> = peers.to_vec();
-    let mut dying: BTreeSet<PeerId> = BTreeSet::new();
-    let mut gone: BTreeSet<PeerId> = BTreeSet::new();
-    for k in 0..=steps {
-        let now = SimTime::from_nanos(k * h);
-        for &(_, victim) in opts.kills.iter().filter(|(at, _)| *at == now) {
-            if let Some(i) = active.iter().position(|&p| p == victim) {
-                active.remove(i);
-                per_dst.remove(&victim);
-                relay.lose_peer(victim, now, now + opts.step, run_id, peers);
-                if !gone.contains(&victim) {
-                    dying.insert(victim);
-                }
-            }
+        let Some(low) = self.slots.iter().filter(|s| s.alive).map(|s| s.at).min() else { return Next::Finished };
+        if low > self.end {
+            return Next::Finished;
         }
-        due.clear();
-        relay.deliver_due(now, &mut due);
-        for (dst, env) in due.drain(..) {
-            match per_dst.get_mut(&dst) {
-                Some(v) => v.push(env),
-                None => {
-                    proxies.drop_undelivered((env.src, env.seq));
-                    w.rejects.count(KeyFamily::Tx, Cause::WrongKey)
-                }
-            }
-        }
-        for (&p, envs) in per_dst.iter_mut() {
-            let order: Vec<(PeerId, u64)> = envs.iter().map(|e| (e.src, e.seq)).collect();
-            for env in envs.drain(..) {
-                match proxies.deliver((env.src, env.seq)) {
-                    Delivery::Publish => {
-                        w.rx[&p].put(encode_envelope_zbytes(&env)).await.map_err(DriverError::zenoh)?
-                    }
-                    Delivery::Forward => {
-                        let s = w.send.clone();
-                        proxy::forward(session, keys, p, &env, &w.rejects, move |f| {
-                            let _ = s.send(Event::forwarded(f));
-                        })
-                        .await
-                        .map_err(DriverError::zenoh)?
-                    }
-                    Delivery::Reply(query) => query
-                        .reply(query.key_expr().clone(), encode_envelope_zbytes(&env))
-                        .await
-                        .map_err(DriverError::zenoh)?,
-                }
-                report.relayed += 1;
-            }
-            w.tick[&p].put(encode_tick(&Tick { t: now, deliveries: order })).await.map_err(DriverError::zenoh)?;
-        }
-        // Collect every peer's answer and the envelopes it announced.
-        sent.clear();
-        done.clear();
-        let complete = |sent: &BTreeMap<PeerId, Vec<(PeerId, Envelope, Route)>>, done: &BTreeMap<PeerId, u32>| {
-            active.iter().all(|p| done.get(p).is_some_and(|&n| sent.get(p).map_or(0, Vec::len) == n as usize))
+        let kills = self.apply_kills(low);
+        let cap = self.cap();
+        let senders: Vec<(usize, Sender)> = self
+            .slots
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.alive)
+            .map(|(i, s)| (i, Sender { peer: s.peer, next_send: s.next_send.max(s.at) }))
+            .collect();
+        let only: Vec<Sender> = senders.iter().map(|&(_, s)| s).collect();
+        // Every bound is at least one step past its peer's instant: the lockstep needs none.
+        let bounds = match self.window {
+            Window::Lookahead => self.lookahead.bounds(&self.relay, &only, cap),
+            Window::Step => vec![cap; only.len()],
         };
-        while !complete(&sent, &done) || !dying.is_empty() {
-            match tokio::time::timeout(opts.peer_timeout, w.events.recv()).await {
-                // A killed peer's last words, sent before the signal landed: dropped, not counted.
-                Ok(Some(Event::Tx { src, .. })) if !active.contains(&src) => {}
-                Ok(Some(Event::Alive { peer, present: false })) if !active.contains(&peer) && peers.contains(&peer) => {
-                    dying.remove(&peer);
-                    gone.insert(peer);
-                }
-                Ok(Some(Event::Tx { src, dst, env, route })) if env.sent_at == now => {
-                    sent.entry(src).or_default().push((dst, env, route));
-                }
-                Ok(Some(Event::ForwardEnded { request, replied })) => proxies.forward_ended(request, replied),
-                Ok(Some(Event::Tx { route, .. })) => {
-                    let family = if matches!(route, Route::Publish) { KeyFamily::Tx } else { KeyFamily::Net };
-                    w.rejects.count(family, Cause::WrongTime)
-                }
-                Ok(Some(Event::Done { src, t, sent: n })) if t == now => {
-                    done.insert(src, n);
-                }
-                Ok(Some(Event::Done { .. })) => w.rejects.count(KeyFamily::Done, Cause::WrongTime),
-                Ok(Some(Event::Alive { peer, present: false })) if peers.contains(&peer) => {
-                    return Err(DriverError::Protocol(format!("{peer} left the run at t = {now} s")));
-                }
-                Err(_) if !dying.is_empty() => {
-                    let names: Vec<String> = dying.iter().map(|p| p.to_string()).collect();
-                    return Err(DriverError::Timeout(format!(
-                        "{} should have been killed at t = {now} s (a scenario fault) but its liveliness token is \
-                         still there: faults are applied by the supervisor (`teleswarm run`)",
-                        names.join(", ")
-                    )));
-                }
-                Ok(Some(Event::Alive { .. })) => {}
-                Ok(None) => return Err(DriverError::Protocol("event channel closed".into())),
-                Err(_) => {
-                    let late: Vec<String> =
-                        active.iter().filter(|p| !done.contains_key(p)).map(|p| p.to_string()).collect();
-                    return Err(DriverError::Timeout(format!("no answer to tick {now} from {}", late.join(", "))));
-                }
+        let mut grants = Vec::new();
+        for (&(i, _), bound) in senders.iter().zip(bounds) {
+            let at = self.slots[i].at;
+            let mut to = bound.min(cap) - self.step;
+            if self.window == Window::Step {
+                to = to.min(at);
             }
+            if to < at {
+                continue;
+            }
+            grants.push(self.grant(i, to));
         }
-        // Submit in a fixed order (peer, then sequence): per link, the sequence order that a
-        // Gilbert-Elliott chain is stepped in (other fates do not depend on the order).
-        for p in &active {
-            if let Some(mut envs) = sent.remove(p) {
-                envs.sort_by_key(|(_, e, _)| e.seq);
-                for (dst, env, route) in envs {
-                    let key = (env.src, env.seq);
-                    let family = if matches!(route, Route::Publish) { KeyFamily::Tx } else { KeyFamily::Net };
-                    proxies.hold(key, route);
-                    match relay.submit(dst, env) {
-                        Submitted::Queued { .. } => {}
-                        Submitted::Lost | Submitted::DroppedByFault => proxies.drop_undelivered(key),
-                        // Off the known links (a key naming no link of the run): counted, dropped.
-                        Submitted::Rejected => {
-                            proxies.drop_undelivered(key);
-                            w.rejects.count(family, Cause::WrongKey);
+        self.outstanding = grants.len();
+        self.stats.rounds += 1;
+        self.stats.grants += grants.len() as u64;
+        Next::Round(Round { kills, grants })
+    }
+
+    /// Kills due by `low` (every live peer is at `low` then: the cap stops them there).
+    fn apply_kills(&mut self, low: SimTime) -> Vec<Kill> {
+        let mut applied = Vec::new();
+        while self.kills.front().is_some_and(|k| k.at <= low) {
+            let kill = self.kills.pop_front().expect("checked");
+            let Some(slot) = self.slots.iter_mut().find(|s| s.peer == kill.peer && s.alive) else { continue };
+            slot.alive = false;
+            // The process is gone at once; netem tells the others one step later.
+            self.relay.lose_peer(kill.peer, kill.at, kill.at + self.step, self.run_id, &self.all);
+            self.dying.insert(kill.peer);
+            applied.push(kill);
+        }
+        applied
+    }
+
+    /// No grant reaches past the end, nor past a kill still to come (exclusive bound).
+    fn cap(&self) -> SimTime {
+        let end = self.end + self.step;
+        self.kills
+            .iter()
+            .find(|k| self.slots.iter().any(|s| s.alive && s.peer == k.peer))
+            .map_or(end, |k| k.at.min(end))
+    }
+
+    fn grant(&mut self, i: usize, to: SimTime) -> Grant<Q> {
+        let (peer, from) = (self.slots[i].peer, self.slots[i].at);
+        let mut deliveries = Vec::new();
+        while let Some((_, env, due)) = self.relay.pop_due_for(peer, to) {
+            let at = self.relay.delivery_instant(env.sent_at, due);
+            debug_assert!(at >= from, "a delivery to {peer} at {at} s before its window from {from} s");
+            let how = self.proxies.deliver((env.src, env.seq));
+            deliveries.push(Delivered { at, env, how });
+        }
+        self.slots[i].granted = Some(to);
+        self.stats.steps += (to - from).as_nanos() / self.step.as_nanos() + 1;
+        self.stats.deliveries += deliveries.len() as u64;
+        Grant { peer, from, to, deliveries }
+    }
+
+    /// `peer` stepped through its grant and sent `sent`; it may next send on its own at
+    /// `next_send`. Returns the routes of what the relay refused (off the known links, or to or
+    /// from a peer no longer in the run), for the driver's reject counts.
+    pub fn done(
+        &mut self,
+        peer: PeerId,
+        mut sent: Vec<Sent<Q>>,
+        next_send: SimTime,
+    ) -> Result<Vec<Route<()>>, ConductorError> {
+        let i = self.slots.iter().position(|s| s.peer == peer).ok_or(ConductorError::NotGranted { peer })?;
+        let (from, to) = match self.slots[i].granted {
+            Some(to) => (self.slots[i].at, to),
+            None => return Err(ConductorError::NotGranted { peer }),
+        };
+        if let Some(s) = sent.iter().find(|s| s.env.sent_at < from || s.env.sent_at > to) {
+            return Err(ConductorError::OutsideWindow { peer, sent_at: s.env.sent_at, from, to });
+        }
+        // Per link, the sequence order that a Gilbert-Elliott chain is stepped in.
+        sent.sort_by_key(|s| s.env.seq);
+        self.stats.sent += sent.len() as u64;
+        let mut refused = Vec::new();
+        for Sent { dst, env, route } in sent {
+            let key: MessageKey = (env.src, env.seq);
+            let sent_at = env.sent_at;
+            let kind = match &route {
+                Route::Publish => Route::Publish,
+                Route::Request(_) => Route::Request(()),
+                Route::Reply { answers } => Route::Reply { answers: *answers },
+            };
+            self.proxies.hold(key, route);
+            match self.relay.submit(dst, env) {
+                Submitted::Queued { due } => {
+                    let at = self.relay.delivery_instant(sent_at, due);
+                    if let Some(r) = self.slots.iter().find(|s| s.peer == dst && s.peer != peer) {
+                        let open = r.open_from(self.step);
+                        if at < open {
+                            return Err(ConductorError::Lookahead {
+                                src: peer,
+                                dst,
+                                sent_at,
+                                at,
+                                granted: open - self.step,
+                            });
                         }
                     }
                 }
+                Submitted::Lost | Submitted::DroppedByFault => self.proxies.drop_undelivered(key),
+                Submitted::Rejected => {
+                    self.proxies.drop_undelivered(key);
+                    refused.push(kind);
+                }
             }
         }
-        report.ticks += 1;
+        let slot = &mut self.slots[i];
+        slot.at = to + self.step;
+        slot.next_send = next_send.max(slot.at);
+        slot.granted = None;
+        self.outstanding -= 1;
+        Ok(refused)
     }
-    session.put(keys.end(), Vec::<u8>::new()).await.map_err(DriverError::zenoh)?;
-    // Let the end reach every peer before netem's liveliness token goes away with its session.
-    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
-    // The ends of the last forwarded queries may come after their receivers' last Done.
-    while let Ok(ev) = w.events.try_recv() {
-        if let Event::ForwardEnded { request, replied } = ev {
-            proxies.forward_ended(request, replied);
+
+    /// A forwarded request's query ended; `replied` says whether its receiver answered.
+    pub fn forward_ended(&mut self, request: MessageKey, replied: bool) {
+        self.proxies.forward_ended(request, replied);
+    }
+
+    /// `peer` is gone: expected for a peer the conductor killed, an error for any other peer
+    /// still in the run.
+    pub fn peer_gone(&mut self, peer: PeerId) -> Result<(), ConductorError> {
+        if self.dying.remove(&peer) {
+            return Ok(());
+        }
+        match self.slots.iter().find(|s| s.peer == peer && s.alive) {
+            Some(s) if s.at <= self.end => Err(ConductorError::Left { peer, at: s.at }),
+            _ => Ok(()),
         }
     }
-    report.queries = proxies.counts();
-    report.rejects = w.rejects.snapshot();
-    report.rejected = report.rejects.total;
-    report.links = relay.stats();
-    report.fault_messages = relay.fault_messages();
-    relay.take_events(opts.end, &mut report.events);
-    Ok(report)
+
+    /// Peers killed whose departure has not been reported yet.
+    pub fn dying(&self) -> impl Iterator<Item = PeerId> + '_ {
+        self.dying.iter().copied()
+    }
+
+    /// Whether `peer` is still in the run (not killed).
+    pub fn is_alive(&self, peer: PeerId) -> bool {
+        self.slots.iter().any(|s| s.peer == peer && s.alive)
+    }
+
+    /// The instant `peer` steps next (every instant before it is stepped), if it is a peer.
+    pub fn position(&self, peer: PeerId) -> Option<SimTime> {
+        self.slots.iter().find(|s| s.peer == peer).map(|s| s.at)
+    }
+
+    /// The least instant any live peer steps next: everything before it is final.
+    pub fn low_water(&self) -> SimTime {
+        self.slots.iter().filter(|s| s.alive).map(|s| s.at).min().unwrap_or(self.end + self.step)
+    }
+
+    pub fn stats(&self) -> WindowStats {
+        self.stats
+    }
+
+    /// Counts and events of the finished run.
+    pub fn finish(mut self) -> Finished {
+        let mut events = Vec::new();
+        self.relay.take_events(self.end, &mut events);
+        Finished {
+            links: self.relay.stats(),
+            fault_messages: self.relay.fault_messages(),
+            events,
+            queries: self.proxies.counts(),
+            stats: self.stats,
+            in_flight: self.relay.in_flight(),
+        }
+    }
 }

@@ -116,6 +116,40 @@ impl DelayModel {
         d
     }
 
+    /// The earliest delivery instant, on the physics grid of step `h`, of a message sent at a grid
+    /// instant at or after `from` (itself on the grid), or `until` if none can be delivered before
+    /// it. A message sent at t is delivered at `max(t + h, ceil_h(t + delay_at(t)))` (the relay's
+    /// rule); the lookahead of the conductor's windows. `cache` keeps the draws of the random
+    /// processes, one per hold interval, so each is drawn once per link however often it is asked.
+    pub fn earliest_delivery(&self, from: SimTime, h: SimTime, until: SimTime, cache: &mut DrawCache) -> SimTime {
+        let (from, h_ns) = (from.as_nanos(), h.as_nanos());
+        let arrival = |t: u64, d: SimTime| t + h_ns.max(d.as_nanos().div_ceil(h_ns) * h_ns);
+        let mut best = until.as_nanos();
+        match &self.kind {
+            Kind::Constant(v) => best = best.min(arrival(from, *v)),
+            // Conservative: the smallest delay of the whole trace, from the first instant.
+            Kind::Trace(replay) => best = best.min(arrival(from, replay.data.min)),
+            Kind::Uniform { hold_ns, .. } | Kind::TruncatedNormal { hold_ns, .. } => {
+                cache.forget_before(from / hold_ns);
+                let mut k = from / hold_ns;
+                loop {
+                    // The first grid instant of hold interval k that is at or after `from`: the
+                    // delay is the same over the interval, so it gives the interval's earliest arrival.
+                    let t = from.max((k * hold_ns).div_ceil(h_ns) * h_ns);
+                    if t + h_ns >= best {
+                        break;
+                    }
+                    if t < (k + 1) * hold_ns {
+                        let d = cache.draw(k, || self.delay_at(SimTime::from_nanos(t)));
+                        best = best.min(arrival(t, d));
+                    }
+                    k += 1;
+                }
+            }
+        }
+        SimTime::from_nanos(best)
+    }
+
     /// T-bar: no value of [`DelayModel::delay_at`] exceeds it.
     pub fn bound(&self) -> SimTime {
         self.bound
@@ -276,6 +310,7 @@ struct TraceData {
     /// The end of the recorded span: the last sample holds as long as the spacing before it.
     end: u64,
     max: SimTime,
+    min: SimTime,
 }
 
 impl TraceData {
@@ -303,7 +338,34 @@ impl TraceData {
         let n = times.len();
         let end = if n >= 2 { times[n - 1] + (times[n - 1] - times[n - 2]) } else { times[0] };
         let max = delays.iter().copied().max().expect("at least one sample");
-        Ok(TraceData { times, delays, end, max })
+        let min = delays.iter().copied().min().expect("at least one sample");
+        Ok(TraceData { times, delays, end, max, min })
+    }
+}
+
+/// The draws of a held random process, by hold interval, for [`DelayModel::earliest_delivery`].
+#[derive(Clone, Debug, Default)]
+pub struct DrawCache {
+    draws: std::collections::VecDeque<(u64, SimTime)>,
+}
+
+impl DrawCache {
+    /// Intervals are asked in increasing order from a start that only moves forward.
+    fn forget_before(&mut self, k: u64) {
+        while self.draws.front().is_some_and(|&(i, _)| i < k) {
+            self.draws.pop_front();
+        }
+    }
+
+    fn draw(&mut self, k: u64, value: impl FnOnce() -> SimTime) -> SimTime {
+        match self.draws.binary_search_by_key(&k, |&(i, _)| i) {
+            Ok(i) => self.draws[i].1,
+            Err(i) => {
+                let d = value();
+                self.draws.insert(i, (k, d));
+                d
+            }
+        }
     }
 }
 

@@ -1,7 +1,8 @@
 //! `teleswarm-netem` / `teleswarm netem`: the network emulator (and, in virtual time, the
 //! conductor of the clock) as its own Zenoh peer process.
 
-use crate::conductor::{self, ConductorOptions};
+use crate::conductor::{Kill, Window, WindowStats};
+use crate::shuttle::{self, ConductorOptions};
 use crate::{LinkStats, Relay, wall};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -9,11 +10,24 @@ use teleswarm_proto::driver::{ClockMode, PeerProcessArgs, open_session, runtime}
 use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::{Keys, PeerId};
 
+impl From<teleswarm_proto::driver::WindowArg> for Window {
+    fn from(w: teleswarm_proto::driver::WindowArg) -> Self {
+        match w {
+            teleswarm_proto::driver::WindowArg::Lookahead => Window::Lookahead,
+            teleswarm_proto::driver::WindowArg::Step => Window::Step,
+        }
+    }
+}
+
 /// What netem writes to `--report` at the end of a run (read by `teleswarm run`).
 #[derive(Debug, Serialize, serde::Deserialize)]
 pub struct NetemReport {
+    /// Rounds of grants (virtual time).
     pub ticks: u64,
     pub relayed: u64,
+    /// Virtual time: the conductor's rounds, grants, physics steps granted and deliveries.
+    #[serde(default)]
+    pub windows: Option<WindowStats>,
     /// Messages dropped from the wire: `rejects.total`.
     pub rejected: u64,
     /// What netem dropped from the wire, by key family and cause (docs/wire.md, "Bad input").
@@ -52,7 +66,8 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
         end: scenario.end_time(),
         peer_timeout: args.timeout(),
         await_recorder: args.await_recorder,
-        kills: ConductorOptions::kills_of(&scenario),
+        kills: Kill::of_scenario(&scenario),
+        window: args.window.into(),
     };
     if ClockMode::from(args.clock) == ClockMode::Wall
         && let Err(e) = crate::realtime::renice_current_thread(wall::NETEM_NICE)
@@ -65,7 +80,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
             open_session(&args.endpoints_over(scenario.zenoh_endpoints("netem"))).await.map_err(|e| e.to_string())?;
         let result = match ClockMode::from(args.clock) {
             ClockMode::Virtual => {
-                conductor::run_virtual(&session, &keys, relay, &peers, args.run_id(), &opts).await.map(|c| (c, None))
+                shuttle::run_virtual(&session, &keys, relay, &peers, args.run_id(), &opts).await.map(|c| (c, None))
             }
             ClockMode::Wall => wall::run_wall(&session, &keys, relay, &peers, args.run_id(), &opts)
                 .await
@@ -78,6 +93,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
     let report = NetemReport {
         ticks: c.ticks,
         relayed: c.relayed,
+        windows: c.windows,
         rejected: c.rejected,
         rejects: c.rejects,
         links: c.links.into_iter().map(|(a, b, s)| (format!("{a}->{b}"), s)).collect(),

@@ -155,7 +155,7 @@ impl<Q> Proxies<Q> {
 /// link is the relay's to say).
 pub fn accept_request(query: &Query, run_id: u64, peers: &[PeerId]) -> Result<(PeerId, Envelope), Cause> {
     let payload = query.payload().ok_or(Cause::Malformed)?;
-    let (dst, env) = crate::conductor::accept_tx(query.key_expr().as_str(), payload, run_id, peers)?;
+    let (dst, env) = crate::shuttle::accept_tx(query.key_expr().as_str(), payload, run_id, peers)?;
     if !env.body.is_request() {
         return Err(Cause::WrongKey);
     }

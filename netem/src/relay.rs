@@ -3,6 +3,13 @@
 //! Deliveries leave in the order (due time, source, sequence, destination), integers all, never
 //! in the order envelopes arrived at netem (DESIGN.md, "Time"): the same submissions give the same
 //! deliveries whatever the hosts and the scheduling.
+//!
+//! On a physics grid ([`Relay::on_grid`], virtual time) an envelope is delivered at the first step
+//! after its send step whose time is at or after its due time: `max(sent + h, ceil_h(due))`, which
+//! is where a lockstep driver that submits a step's sends after that step's deliveries hands it
+//! over. The queue is kept per destination and ordered by that delivery step first, so a conductor
+//! can release one peer's deliveries up to the end of its window while other peers are elsewhere in
+//! time, in exactly the order and with exactly the link statistics of the lockstep.
 
 use crate::delay::TraceCache;
 use crate::{Fate, FaultTally, LinkFaults, LinkModel, LinkStats, NetemError, Tally, WindowMessages};
@@ -29,7 +36,10 @@ pub struct Relay {
     links: BTreeMap<(PeerId, PeerId), LinkModel>,
     /// The scenario's link faults (netem/src/faults.rs).
     faults: LinkFaults,
-    queue: BinaryHeap<Reverse<Queued>>,
+    /// Per destination: what is on its way there, by [`OrderKey`].
+    queue: BTreeMap<PeerId, BinaryHeap<Reverse<Queued>>>,
+    /// The physics step when deliveries happen on its grid (virtual time), else `None` (wall time).
+    grid: Option<u64>,
     rejected: u64,
     /// Breaks ties between otherwise identical keys (a source reusing a sequence number).
     submissions: u64,
@@ -43,8 +53,9 @@ pub struct Relay {
     tally: FaultTally,
 }
 
-/// (due ns, source order key, sequence, destination order key, submission index).
-type OrderKey = (u64, u32, u64, u32, u64);
+/// (delivery instant ns, due ns, source order key, sequence, destination order key, submission
+/// index). Off the grid the delivery instant is the due time.
+type OrderKey = (u64, u64, u32, u64, u32, u64);
 
 #[derive(Debug)]
 struct Queued {
@@ -101,7 +112,8 @@ impl Relay {
         Relay {
             links,
             faults: LinkFaults::default(),
-            queue: BinaryHeap::new(),
+            queue: BTreeMap::new(),
+            grid: None,
             rejected: 0,
             submissions: 0,
             lost: BTreeSet::new(),
@@ -109,6 +121,33 @@ impl Relay {
             notices: 0,
             tally: FaultTally::default(),
         }
+    }
+
+    /// Deliveries on the physics grid of step `step` (virtual time; see the module doc).
+    pub fn on_grid(mut self, step: SimTime) -> Self {
+        assert!(step > SimTime::ZERO, "the physics step must be positive");
+        self.grid = Some(step.as_nanos());
+        self
+    }
+
+    /// The physics step of the grid, if deliveries are on one.
+    pub fn grid(&self) -> Option<SimTime> {
+        self.grid.map(SimTime::from_nanos)
+    }
+
+    /// The instant at which an envelope sent at `sent` and due at `due` is delivered.
+    pub fn delivery_instant(&self, sent: SimTime, due: SimTime) -> SimTime {
+        match self.grid {
+            Some(h) => SimTime::from_nanos((sent.as_nanos() + h).max(due.as_nanos().div_ceil(h) * h)),
+            None => due,
+        }
+    }
+
+    fn enqueue(&mut self, due: SimTime, dst: PeerId, env: Envelope) {
+        let at = self.delivery_instant(env.sent_at, due);
+        let key = (at.as_nanos(), due.as_nanos(), env.src.order_key(), env.seq, dst.order_key(), self.submissions);
+        self.submissions += 1;
+        self.queue.entry(dst).or_default().push(Reverse(Queued { key, dst, env }));
     }
 
     /// The relay with the link faults among `faults` (process faults are left to the driver),
@@ -162,9 +201,7 @@ impl Relay {
                 Submitted::DroppedByFault
             }
             Fate::Delivered { due } => {
-                let key = (due.as_nanos(), env.src.order_key(), env.seq, dst.order_key(), self.submissions);
-                self.submissions += 1;
-                self.queue.push(Reverse(Queued { key, dst, env }));
+                self.enqueue(due, dst, env);
                 Submitted::Queued { due }
             }
         }
@@ -178,18 +215,12 @@ impl Relay {
         if !self.lost.insert(peer) {
             return;
         }
-        let tally = &mut self.tally;
-        let mut purged = 0;
-        self.queue.retain(|Reverse(q)| {
-            let keep = q.dst != peer;
-            if !keep {
-                tally.count(q.env.sent_at, Tally::ToLostPeer);
-                purged += 1;
-            }
-            keep
-        });
-        self.to_lost += purged;
-        for &dst in notify.iter().filter(|&&d| d != peer && !self.lost.contains(&d)) {
+        for Reverse(q) in self.queue.remove(&peer).unwrap_or_default() {
+            self.tally.count(q.env.sent_at, Tally::ToLostPeer);
+            self.to_lost += 1;
+        }
+        let told: Vec<PeerId> = notify.iter().copied().filter(|&d| d != peer && !self.lost.contains(&d)).collect();
+        for dst in told {
             let env = Envelope {
                 version: PROTOCOL_VERSION,
                 run_id,
@@ -199,9 +230,7 @@ impl Relay {
                 body: Body::PeerLost(PeerLost { peer }),
             };
             self.notices += 1;
-            let key = (due.as_nanos(), PeerId::Netem.order_key(), env.seq, dst.order_key(), self.submissions);
-            self.submissions += 1;
-            self.queue.push(Reverse(Queued { key, dst, env }));
+            self.enqueue(due, dst, env);
         }
     }
 
@@ -237,26 +266,46 @@ impl Relay {
     }
 
     fn pop_due(&mut self, now: SimTime) -> Option<(PeerId, Envelope, SimTime)> {
-        if self.queue.peek().is_none_or(|Reverse(q)| q.key.0 > now.as_nanos()) {
+        // The destination whose next delivery comes first, of those due by `now`.
+        let dst = self
+            .queue
+            .iter()
+            .filter_map(|(&dst, q)| q.peek().map(|Reverse(q)| (q.key, dst)))
+            .filter(|(key, _)| key.0 <= now.as_nanos())
+            .min()?
+            .1;
+        self.pop_due_for(dst, now)
+    }
+
+    /// The next envelope for `dst` delivered at or before `until`, with its due time, counted as
+    /// delivered on its link.
+    pub fn pop_due_for(&mut self, dst: PeerId, until: SimTime) -> Option<(PeerId, Envelope, SimTime)> {
+        let heap = self.queue.get_mut(&dst)?;
+        if heap.peek().is_none_or(|Reverse(q)| q.key.0 > until.as_nanos()) {
             return None;
         }
-        let Reverse(Queued { key, dst, env }) = self.queue.pop().expect("peeked");
-        let delay = SimTime::from_nanos(key.0 - env.sent_at.as_nanos());
+        let Reverse(Queued { key, dst, env }) = heap.pop().expect("peeked");
+        let delay = SimTime::from_nanos(key.1 - env.sent_at.as_nanos());
         // netem's own notices cross no link.
         if let Some(link) = self.links.get_mut(&(env.src, dst)) {
             link.record_delivery(env.seq, delay);
         }
-        Some((dst, env, SimTime::from_nanos(key.0)))
+        Some((dst, env, SimTime::from_nanos(key.1)))
     }
 
-    /// The earliest due time in the queue: a conductor may skip idle time up to it.
+    /// The earliest delivery instant in the queue: a conductor may skip idle time up to it.
     pub fn next_due(&self) -> Option<SimTime> {
-        self.queue.peek().map(|Reverse(q)| SimTime::from_nanos(q.key.0))
+        self.queue.values().filter_map(|q| q.peek()).map(|Reverse(q)| SimTime::from_nanos(q.key.0)).min()
+    }
+
+    /// The earliest delivery instant of what is on its way to `dst`.
+    pub fn next_due_for(&self, dst: PeerId) -> Option<SimTime> {
+        self.queue.get(&dst)?.peek().map(|Reverse(q)| SimTime::from_nanos(q.key.0))
     }
 
     /// Envelopes queued and not yet delivered.
     pub fn in_flight(&self) -> usize {
-        self.queue.len()
+        self.queue.values().map(BinaryHeap::len).sum()
     }
 
     /// Envelopes submitted to a destination that is not on a known link from their source.

@@ -4,9 +4,9 @@
 //! requests and replies take the same path through [`crate::proxy`]: queued like envelopes, then
 //! forwarded or replied on the delivery thread.
 
-use crate::conductor::{ConductorOptions, ConductorReport};
 use crate::proxy::{self, Delivery, Forwarded, Proxies, Route};
 use crate::scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerStats, ShutdownMode};
+use crate::shuttle::{ConductorOptions, ConductorReport};
 use crate::{DelayError, Relay, Submitted};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::{Arc, Mutex};
@@ -78,7 +78,7 @@ pub async fn run_wall(
     let _tx = session
         .declare_subscriber(keys.tx_all())
         .callback(move |sample| {
-            match crate::conductor::accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known) {
+            match crate::shuttle::accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known) {
                 Ok((dst, env)) => {
                     let _ = s.send(Event::Tx(dst, env, Route::Publish));
                 }
@@ -238,7 +238,7 @@ pub async fn run_wall(
             }
             // A peer the scenario kills: its token is gone, the others hear of it one step later.
             Ok(Some(Event::Alive(p, false)))
-                if opts.kills.iter().any(|&(_, v)| v == p) && Instant::now() < end_instant =>
+                if opts.kills.iter().any(|k| k.peer == p) && Instant::now() < end_instant =>
             {
                 let now = SimTime::from_nanos(Instant::now().saturating_duration_since(start).as_nanos() as u64);
                 let due = now + opts.step;

@@ -6,19 +6,24 @@ use crate::{Observation, PROTOCOL_VERSION, PeerId, SimTime};
 use zenoh::bytes::ZBytes;
 use zenoh_ext::{ZDeserializer, ZSerializer};
 
-/// Netem -> peer: step to `t`; the deliveries of this tick, in the order to hand them to the peer,
-/// are the envelopes on `rx/<peer>` with these (source, sequence) keys.
+/// Netem -> peer, on `clock/tick/<peer>`: step every physics instant from `from` to `to` (both
+/// included); the deliveries of the window, in the order to hand them to the peer, are the
+/// envelopes (on `rx/<peer>`, or forwarded requests and replies) with these (instant, source,
+/// sequence) keys, each handed at its instant.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Tick {
-    pub t: SimTime,
-    pub deliveries: Vec<(PeerId, u64)>,
+pub struct Grant {
+    pub from: SimTime,
+    pub to: SimTime,
+    pub deliveries: Vec<(SimTime, PeerId, u64)>,
 }
 
-/// Peer -> netem: stepped to `t` and published `sent` envelopes on `tx/<peer>/*` stamped `t`.
+/// Peer -> netem, on `clock/done/<peer>`: stepped through `t` (its grant's `to`), sent `sent`
+/// envelopes stamped within the grant, and may next send on its own at `next_send`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Done {
     pub t: SimTime,
     pub sent: u32,
+    pub next_send: SimTime,
 }
 
 fn header(s: &mut ZSerializer, kind: u8) {
@@ -26,17 +31,20 @@ fn header(s: &mut ZSerializer, kind: u8) {
     s.serialize(kind);
 }
 
-const KIND_TICK: u8 = 0x10;
-const KIND_DONE: u8 = 0x11;
+// 0x10 and 0x11 were the one-step Tick and Done before windows; a reader of those rejects these.
+const KIND_GRANT: u8 = 0x13;
+const KIND_DONE: u8 = 0x14;
 const KIND_START: u8 = 0x12;
 
-pub fn encode_tick(tick: &Tick) -> ZBytes {
+pub fn encode_grant(grant: &Grant) -> ZBytes {
     let mut s = ZSerializer::new();
-    header(&mut s, KIND_TICK);
-    s.serialize(tick.t.as_nanos());
-    s.serialize(tick.deliveries.len() as u32);
-    for (src, seq) in &tick.deliveries {
+    header(&mut s, KIND_GRANT);
+    s.serialize(grant.from.as_nanos());
+    s.serialize(grant.to.as_nanos());
+    s.serialize(grant.deliveries.len() as u32);
+    for (at, src, seq) in &grant.deliveries {
         let (tag, id) = wire::peer_tag(*src);
+        s.serialize(at.as_nanos());
         s.serialize(tag);
         s.serialize(id);
         s.serialize(*seq);
@@ -49,6 +57,7 @@ pub fn encode_done(done: &Done) -> ZBytes {
     header(&mut s, KIND_DONE);
     s.serialize(done.t.as_nanos());
     s.serialize(done.sent);
+    s.serialize(done.next_send.as_nanos());
     s.finish()
 }
 
@@ -94,28 +103,41 @@ fn field<T: zenoh_ext::Deserialize>(d: &mut ZDeserializer<'_>, name: &'static st
     d.deserialize().map_err(|_| WireError::Truncated { field: name })
 }
 
-pub fn decode_tick(bytes: &ZBytes) -> Result<Tick, WireError> {
+/// A Grant, checked: its window is not empty and its deliveries are within it, in instant order.
+pub fn decode_grant(bytes: &ZBytes) -> Result<Grant, WireError> {
     let mut d = ZDeserializer::new(bytes);
-    read_header(&mut d, KIND_TICK)?;
-    let t = SimTime::from_nanos(field(&mut d, "tick.t")?);
-    let n: u32 = field(&mut d, "tick.count")?;
+    read_header(&mut d, KIND_GRANT)?;
+    let from = SimTime::from_nanos(field(&mut d, "grant.from")?);
+    let to = SimTime::from_nanos(field(&mut d, "grant.to")?);
+    let n: u32 = field(&mut d, "grant.count")?;
     let mut deliveries = Vec::with_capacity((n as usize).min(4096));
     for _ in 0..n {
-        let tag: u8 = field(&mut d, "tick.src tag")?;
-        let id: u16 = field(&mut d, "tick.src id")?;
-        let seq: u64 = field(&mut d, "tick.seq")?;
-        deliveries.push((wire::peer_from_tag(tag, id)?, seq));
+        let at = SimTime::from_nanos(field(&mut d, "grant.at")?);
+        let tag: u8 = field(&mut d, "grant.src tag")?;
+        let id: u16 = field(&mut d, "grant.src id")?;
+        let seq: u64 = field(&mut d, "grant.seq")?;
+        deliveries.push((at, wire::peer_from_tag(tag, id)?, seq));
     }
     if !d.done() {
         return Err(WireError::TrailingBytes { count: 1 });
     }
-    Ok(Tick { t, deliveries })
+    if to < from || deliveries.iter().any(|&(at, _, _)| at < from || at > to) {
+        return Err(WireError::Unordered { field: "grant window" });
+    }
+    if !deliveries.windows(2).all(|w| w[0].0 <= w[1].0) {
+        return Err(WireError::Unordered { field: "grant.at" });
+    }
+    Ok(Grant { from, to, deliveries })
 }
 
 pub fn decode_done(bytes: &ZBytes) -> Result<Done, WireError> {
     let mut d = ZDeserializer::new(bytes);
     read_header(&mut d, KIND_DONE)?;
-    let done = Done { t: SimTime::from_nanos(field(&mut d, "done.t")?), sent: field(&mut d, "done.sent")? };
+    let done = Done {
+        t: SimTime::from_nanos(field(&mut d, "done.t")?),
+        sent: field(&mut d, "done.sent")?,
+        next_send: SimTime::from_nanos(field(&mut d, "done.next_send")?),
+    };
     if !d.done() {
         return Err(WireError::TrailingBytes { count: 1 });
     }
@@ -139,12 +161,29 @@ mod tests {
 
     #[test]
     fn clock_messages_round_trip_and_reject_garbage() {
-        let tick = Tick { t: SimTime::from_millis(17), deliveries: vec![(PeerId::Uav(2), 5), (PeerId::Operator, 9)] };
-        assert_eq!(decode_tick(&encode_tick(&tick)).unwrap(), tick);
-        let done = Done { t: SimTime::from_millis(3), sent: 4 };
+        let ms = SimTime::from_millis;
+        let grant = Grant {
+            from: ms(17),
+            to: ms(40),
+            deliveries: vec![(ms(17), PeerId::Uav(2), 5), (ms(31), PeerId::Operator, 9)],
+        };
+        assert_eq!(decode_grant(&encode_grant(&grant)).unwrap(), grant);
+        let done = Done { t: ms(3), sent: 4, next_send: ms(5) };
         assert_eq!(decode_done(&encode_done(&done)).unwrap(), done);
         assert_eq!(decode_start(&encode_start(123)).unwrap(), 123);
-        assert!(decode_tick(&encode_done(&done)).is_err());
+        assert!(decode_grant(&encode_done(&done)).is_err());
+        // A delivery outside its window, a window that ends before it starts, deliveries out of order.
+        for bad in [
+            Grant { from: ms(17), to: ms(40), deliveries: vec![(ms(41), PeerId::Uav(2), 5)] },
+            Grant { from: ms(17), to: ms(16), deliveries: vec![] },
+            Grant {
+                from: ms(17),
+                to: ms(40),
+                deliveries: vec![(ms(20), PeerId::Uav(2), 5), (ms(18), PeerId::Uav(3), 1)],
+            },
+        ] {
+            assert!(decode_grant(&encode_grant(&bad)).is_err(), "{bad:?}");
+        }
         assert!(decode_done(&ZBytes::from(vec![1u8])).is_err());
         let mut long = encode_start(123).to_bytes().into_owned();
         long.push(0);

@@ -34,4 +34,12 @@ pub trait Peer {
     fn trace_row(&self, row: &mut Vec<f64>);
     /// Events raised since the last call.
     fn drain_events(&mut self, _events: &mut Vec<PeerEvent>) {}
+    /// The earliest instant after the last step at which the peer may send with no new input (it
+    /// may also send at any instant something is delivered to it). The virtual-time conductor
+    /// grants other peers time up to what could arrive from here ("Windows" in
+    /// netem/src/conductor.rs); sending earlier than announced is a protocol error it reports.
+    /// The default, `SimTime::ZERO`, means "at any step": always correct, never the longest window.
+    fn next_send(&self) -> SimTime {
+        SimTime::ZERO
+    }
 }

@@ -1,6 +1,8 @@
-//! The in-process lockstep driver: every peer and every link model in one process, stepped
-//! together on the physics grid. Deterministic from the seed: peers are stepped in a fixed order,
-//! deliveries come out of the relay ordered by (due time, source, sequence).
+//! The in-process driver: the conductor (netem/src/conductor.rs) and every peer in one loop, with
+//! no network. Each round, every granted peer steps through its window with its deliveries at
+//! their instants; what it sends goes back to the conductor. Deterministic from the seed: the
+//! conductor orders every delivery, and the figures are assembled instant by instant in peer order
+//! once every peer has passed the instant.
 
 use crate::metrics::MetricsRecorder;
 use anyhow::{Context, Result};
@@ -8,12 +10,15 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use teleswarm_agents::AgentPeer;
 use teleswarm_config::Scenario;
-use teleswarm_netem::proxy::{Delivery, MessageKey, Proxies, QueryCounts, Route};
-use teleswarm_netem::{LinkStats, Relay, Submitted};
+use teleswarm_netem::conductor::{Conductor, Grant, Kill, Next, Sent, Window, WindowStats};
+use teleswarm_netem::proxy::{Delivery, MessageKey, QueryCounts, Route};
+use teleswarm_netem::{LinkStats, Relay};
 use teleswarm_operator::OperatorPeer;
 use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::trace::TraceWriter;
-use teleswarm_proto::{Body, Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule, SimTime};
+use teleswarm_proto::{
+    Body, Envelope, Observation, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule, SimTime,
+};
 
 pub struct RunResult {
     pub metrics: MetricsRecorder,
@@ -33,6 +38,8 @@ pub struct RunResult {
     pub queries: QueryCounts,
     /// Wall time only (so never in process): how the run kept to the clock.
     pub wall_clock: Option<crate::summary::WallClock>,
+    /// Virtual time: the conductor's rounds, grants and steps (in process, or netem's over Zenoh).
+    pub windows: Option<WindowStats>,
 }
 
 /// Every receiver of a run with no rejects: what the in-process driver reports.
@@ -45,13 +52,27 @@ pub fn no_rejects(s: &Scenario) -> BTreeMap<String, Rejects> {
         .collect()
 }
 
+/// One peer as the in-process loop runs it.
+struct Running {
+    peer: Box<dyn Peer>,
+    trace: TraceWriter,
+    trace_sched: RateSchedule,
+    metric_sched: RateSchedule,
+    next_seq: u64,
+    events: Vec<PeerEvent>,
+    dead: bool,
+}
+
 pub struct InProcessDriver {
     scenario: Scenario,
     peers: Vec<Box<dyn Peer>>,
     relay: Relay,
-    next_seq: Vec<u64>,
     run_id: u64,
+    window: Window,
 }
+
+/// Observations at metric instants, waiting until every live peer has passed the instant.
+type PendingSamples = BTreeMap<SimTime, Vec<Option<Observation>>>;
 
 impl InProcessDriver {
     pub fn new(scenario: &Scenario) -> Result<Self> {
@@ -74,168 +95,171 @@ impl InProcessDriver {
             peers.push(Box::new(AgentPeer::new(scenario, id).with_context(|| format!("cannot build uav{id}"))?));
         }
         let relay = Relay::new(scenario).context("cannot build the network emulator")?;
-        let next_seq = vec![0; peers.len()];
         Ok(InProcessDriver {
             scenario: scenario.clone(),
             peers,
             relay,
-            next_seq,
             run_id: teleswarm_proto::stream_seed(scenario.seed, &scenario.name),
+            window: Window::default(),
         })
+    }
+
+    /// Grants of one physics step each (the lockstep) or up to the lookahead (the default).
+    pub fn with_window(mut self, window: Window) -> Self {
+        self.window = window;
+        self
     }
 
     /// Runs the whole scenario, writing one trace per peer into `trace_dir` (as `<peer>.csv`).
     /// `progress` is called with the fraction done, about a hundred times.
-    pub fn run(mut self, trace_dir: &Path, mut progress: impl FnMut(f64)) -> Result<RunResult> {
+    pub fn run(self, trace_dir: &Path, mut progress: impl FnMut(f64)) -> Result<RunResult> {
         let s = &self.scenario;
-        let h = SimTime::from_millis(s.time.physics_step_ms as u64);
-        let end = SimTime::from_secs_f64(s.duration_s);
-        let mut traces = Vec::new();
-        for p in &self.peers {
-            traces.push(
-                TraceWriter::create(trace_dir, p.as_ref())
-                    .with_context(|| format!("cannot create the trace of {} in {}", p.id(), trace_dir.display()))?,
-            );
+        let h = s.physics_step();
+        let end = s.end_time();
+        let ids: Vec<PeerId> = self.peers.iter().map(|p| p.id()).collect();
+        let mut running = Vec::new();
+        for peer in self.peers {
+            let trace = TraceWriter::create(trace_dir, peer.as_ref())
+                .with_context(|| format!("cannot create the trace of {} in {}", peer.id(), trace_dir.display()))?;
+            running.push(Running {
+                peer,
+                trace,
+                trace_sched: RateSchedule::new(s.time.trace_rate_hz, h),
+                metric_sched: RateSchedule::new(s.time.control_rate_hz, h),
+                next_seq: 0,
+                events: Vec::new(),
+                dead: false,
+            });
         }
         let mut metrics = MetricsRecorder::new(s)?;
-        let mut trace_sched = RateSchedule::new(s.time.trace_rate_hz, h);
-        let mut metric_sched = RateSchedule::new(s.time.control_rate_hz, h);
-        let index_of = |id: PeerId| match id {
-            PeerId::Operator => Some(0),
-            PeerId::Uav(i) => Some(i as usize),
-            PeerId::Netem => None,
-        };
-        let mut inboxes: Vec<Vec<Envelope>> = vec![Vec::new(); self.peers.len()];
-        // The negotiation's requests: what netem's proxies do over Zenoh, without the queries.
-        let mut proxies: Proxies<()> = Proxies::default();
-        // Per peer, the requests delivered this step: (sender, request, its key).
-        let mut held: Vec<Vec<(PeerId, Body, MessageKey)>> = vec![Vec::new(); self.peers.len()];
-        let mut due = Vec::new();
-        let mut out: Vec<Outgoing> = Vec::new();
-        let mut events = Vec::new();
-        let steps = end.as_nanos() / h.as_nanos();
-        let report_every = (steps / 100).max(1);
-        // Kills land on the first tick at or after their time, as in the Zenoh driver.
-        let mut kills: Vec<(SimTime, PeerId, String)> = s
-            .faults
-            .iter()
-            .filter_map(|f| match f {
-                teleswarm_config::Fault::Kill { peer, at_s } => {
-                    let at = SimTime::from_secs_f64(*at_s).as_nanos().div_ceil(h.as_nanos()) * h.as_nanos();
-                    Some((SimTime::from_nanos(at), peer.parse().ok()?, f.describe()))
-                }
-                _ => None,
-            })
-            .collect();
-        kills.sort();
-        let all: Vec<PeerId> = self.peers.iter().map(|p| p.id()).collect();
-        let mut dead = vec![false; self.peers.len()];
+        let mut conductor: Conductor<()> =
+            Conductor::new(self.relay, &ids, self.run_id, h, end, Kill::of_scenario(s), self.window);
+        let mut pending: PendingSamples = BTreeMap::new();
+        let mut driver_events = Vec::new();
         let mut killed = Vec::new();
-        for k in 0..=steps {
-            let now = SimTime::from_nanos(k * h.as_nanos());
-            for (_, victim, what) in kills.iter().filter(|(at, _, _)| *at == now) {
-                let Some(i) = self.peers.iter().position(|p| p.id() == *victim) else { continue };
-                if dead[i] {
-                    continue;
-                }
-                // The process is gone at once; netem sees its token go and tells the others at
-                // the next tick (what the Zenoh driver does in virtual time).
-                dead[i] = true;
-                killed.push((*victim, now));
-                self.relay.lose_peer(*victim, now, now + h, self.run_id, &all);
-                metrics.lose(*victim, now);
-                events.push((
-                    "driver".to_string(),
-                    PeerEvent { time: now, kind: "fault_start".into(), detail: what.clone() },
-                ));
+        let mut reported = 0u64;
+        loop {
+            let round = match conductor.poll_round() {
+                Next::Round(round) => round,
+                Next::Finished => break,
+                Next::Wait => anyhow::bail!("the conductor waits for nothing in process: a driver bug"),
+            };
+            for kill in round.kills {
+                let i = ids.iter().position(|&p| p == kill.peer).expect("a peer of the run");
+                running[i].dead = true;
+                killed.push((kill.peer, kill.at));
+                metrics.lose(kill.peer, kill.at);
+                driver_events.push(PeerEvent { time: kill.at, kind: "fault_start".into(), detail: kill.what });
+                conductor.peer_gone(kill.peer)?;
             }
-            due.clear();
-            self.relay.deliver_due(now, &mut due);
-            for (dst, env) in due.drain(..) {
-                if let Some(i) = index_of(dst).filter(|&i| i < inboxes.len()) {
-                    let key = (env.src, env.seq);
-                    if dead[i] {
-                        proxies.drop_undelivered(key);
-                        continue;
-                    }
-                    if let Delivery::Forward = proxies.deliver(key) {
-                        held[i].push((env.src, env.body.clone(), key));
-                    }
-                    inboxes[i].push(env);
-                }
+            for grant in round.grants {
+                let i = ids.iter().position(|&p| p == grant.peer).expect("a peer of the run");
+                let sent =
+                    run_grant(&mut running[i], i, ids.len(), grant, self.run_id, h, &mut conductor, &mut pending)?;
+                let next_send = running[i].peer.next_send();
+                conductor.done(ids[i], sent, next_send)?;
             }
-            for (i, peer) in self.peers.iter_mut().enumerate() {
-                if dead[i] {
-                    continue;
-                }
-                out.clear();
-                peer.step(now, &inboxes[i], &mut out);
-                inboxes[i].clear();
-                for o in out.drain(..) {
-                    let env = Envelope {
-                        version: PROTOCOL_VERSION,
-                        run_id: self.run_id,
-                        src: peer.id(),
-                        seq: self.next_seq[i],
-                        sent_at: now,
-                        body: o.body,
-                    };
-                    self.next_seq[i] += 1;
-                    let key = (env.src, env.seq);
-                    let route = if env.body.is_request() {
-                        Route::Request(())
-                    } else if let Some(r) =
-                        held[i].iter().position(|(src, req, _)| *src == o.dst && env.body.answers(req))
-                    {
-                        Route::Reply { answers: held[i].remove(r).2 }
-                    } else {
-                        Route::Publish
-                    };
-                    proxies.hold(key, route);
-                    if !matches!(self.relay.submit(o.dst, env), Submitted::Queued { .. }) {
-                        proxies.drop_undelivered(key);
-                    }
-                }
-                for (_, _, key) in held[i].drain(..) {
-                    proxies.forward_ended(key, false);
-                }
-                let mut evs = Vec::new();
-                peer.drain_events(&mut evs);
-                events.extend(evs.into_iter().map(|e| (peer.id().to_string(), e)));
+            let low = conductor.low_water();
+            while pending.first_key_value().is_some_and(|(&t, _)| t < low) {
+                let (t, samples) = pending.pop_first().expect("checked");
+                metrics.record(t, samples.into_iter().flatten());
             }
-            if metric_sched.fire(now) {
-                metrics.record(now, self.peers.iter().zip(&dead).filter(|(_, d)| !**d).map(|(p, _)| p.observe()));
-            }
-            if trace_sched.fire(now) {
-                for ((p, w), d) in self.peers.iter().zip(traces.iter_mut()).zip(&dead) {
-                    if !*d {
-                        w.write(now, p.as_ref())?;
-                    }
-                }
-            }
-            if k % report_every == 0 {
-                progress(k as f64 / steps.max(1) as f64);
+            let done = (low.as_nanos() * 100 / (end + h).as_nanos().max(1)).min(100);
+            if done > reported {
+                reported = done;
+                progress(done as f64 / 100.0);
             }
         }
-        for w in traces.iter_mut() {
-            w.flush()?;
+        for (t, samples) in std::mem::take(&mut pending) {
+            metrics.record(t, samples.into_iter().flatten());
         }
-        // Within one instant: the peers, then netem (link faults), then the recorder, as the Zenoh driver orders them.
-        let mut link_events = Vec::new();
-        self.relay.take_events(end, &mut link_events);
-        events.extend(link_events.into_iter().map(|e| ("netem".to_string(), e)));
+        for r in running.iter_mut() {
+            r.trace.flush()?;
+        }
+        let finished = conductor.finish();
+        // Within one instant: the driver, the peers in order, then netem (link faults), then the
+        // recorder, as the Zenoh driver orders them.
+        let mut events: Vec<(String, PeerEvent)> =
+            driver_events.into_iter().map(|e| ("driver".to_string(), e)).collect();
+        for r in running.iter_mut() {
+            let id = r.peer.id().to_string();
+            events.extend(r.events.drain(..).map(|e| (id.clone(), e)));
+        }
+        events.extend(finished.events.into_iter().map(|e| ("netem".to_string(), e)));
         events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
         events.sort_by_key(|(_, e)| e.time);
         Ok(RunResult {
             metrics,
-            link_stats: self.relay.stats(),
-            fault_messages: self.relay.fault_messages(),
+            link_stats: finished.links,
+            fault_messages: finished.fault_messages,
             events,
             sim_time: end,
             killed,
             rejected: no_rejects(s),
-            queries: proxies.counts(),
+            queries: finished.queries,
             wall_clock: None,
+            windows: Some(finished.stats),
         })
     }
+}
+
+/// Steps one peer through its grant: deliveries at their instants, what it sends stamped and
+/// routed (a reply to a request it was handed that instant goes back as that request's reply),
+/// its trace rows, and its observations at the metric instants into `pending`.
+#[allow(clippy::too_many_arguments)]
+fn run_grant(
+    r: &mut Running,
+    index: usize,
+    peers: usize,
+    grant: Grant<()>,
+    run_id: u64,
+    h: SimTime,
+    conductor: &mut Conductor<()>,
+    pending: &mut PendingSamples,
+) -> Result<Vec<Sent<()>>> {
+    let src = r.peer.id();
+    let mut deliveries = grant.deliveries.into_iter().peekable();
+    let mut inbox: Vec<Envelope> = Vec::new();
+    // The requests handed at this instant: (sender, request, its key).
+    let mut held: Vec<(PeerId, Body, MessageKey)> = Vec::new();
+    let mut out: Vec<Outgoing> = Vec::new();
+    let mut sent = Vec::new();
+    let mut now = grant.from;
+    while now <= grant.to {
+        inbox.clear();
+        while let Some(d) = deliveries.next_if(|d| d.at == now) {
+            if let Delivery::Forward = d.how {
+                held.push((d.env.src, d.env.body.clone(), (d.env.src, d.env.seq)));
+            }
+            inbox.push(d.env);
+        }
+        out.clear();
+        r.peer.step(now, &inbox, &mut out);
+        for o in out.drain(..) {
+            let env = Envelope { version: PROTOCOL_VERSION, run_id, src, seq: r.next_seq, sent_at: now, body: o.body };
+            r.next_seq += 1;
+            let route = if env.body.is_request() {
+                Route::Request(())
+            } else if let Some(k) = held.iter().position(|(from, req, _)| *from == o.dst && env.body.answers(req)) {
+                Route::Reply { answers: held.remove(k).2 }
+            } else {
+                Route::Publish
+            };
+            sent.push(Sent { dst: o.dst, env, route });
+        }
+        // Requests the peer did not answer: their queries end here, without a reply.
+        for (_, _, key) in held.drain(..) {
+            conductor.forward_ended(key, false);
+        }
+        r.peer.drain_events(&mut r.events);
+        if r.metric_sched.fire(now) {
+            pending.entry(now).or_insert_with(|| vec![None; peers])[index] = Some(r.peer.observe());
+        }
+        if r.trace_sched.fire(now) {
+            r.trace.write(now, r.peer.as_ref())?;
+        }
+        now = now + h;
+    }
+    debug_assert!(deliveries.next().is_none(), "a delivery outside the grant");
+    Ok(sent)
 }

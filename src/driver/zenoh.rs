@@ -45,6 +45,8 @@ pub struct ZenohRun {
     /// Where the recorder (this supervisor) listens [default: a free loopback port; with
     /// `network.endpoints`, a free port on netem's address].
     pub recorder_listen: Option<String>,
+    /// Virtual time: netem's grants, up to the lookahead or one step each.
+    pub window: teleswarm_netem::conductor::Window,
 }
 
 /// The part of a peer's `--report` JSON the supervisor reads.
@@ -333,6 +335,9 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     let mut children = Vec::new();
     let netem_log = z.log_dir.join("netem.log");
     let mut netem_args = vec!["--report".into(), z.netem_report.display().to_string(), "--await-recorder".into()];
+    if z.window == teleswarm_netem::conductor::Window::Step {
+        netem_args.extend(["--window".to_string(), "step".to_string()]);
+    }
     let netem_own = if on_hosts { s.peer_endpoints("netem").connect } else { Vec::new() };
     netem_args.extend(endpoint_args(&netem_listen, &netem_own));
     children.push(Supervised {
@@ -421,7 +426,7 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
             })
             .await
             .map_err(|e| anyhow::anyhow!("cannot subscribe to obs: {e}"))?;
-        // The simulated time, for the process faults: netem's ticks in virtual time (the clock
+        // The simulated time, for the process faults: the ends of netem's grants in virtual time (the clock
         // waits at a kill's tick until the victim is gone), the samples' times in wall time.
         let (tick_tx, mut tick_rx) = tokio::sync::mpsc::unbounded_channel();
         let tick_key = keys.tick(PeerId::Operator).replace("/clock/tick/operator", "/clock/tick/*");
@@ -432,8 +437,8 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
                 session
                     .declare_subscriber(tick_key)
                     .callback(move |sample| {
-                        if let Ok(t) = teleswarm_proto::clock::decode_tick(sample.payload()) {
-                            let _ = tick_tx.send(t.t);
+                        if let Ok(g) = teleswarm_proto::clock::decode_grant(sample.payload()) {
+                            let _ = tick_tx.send(g.to);
                         }
                     })
                     .await
@@ -669,5 +674,6 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         rejected,
         queries: netem_report.queries,
         wall_clock,
+        windows: netem_report.windows,
     })
 }

@@ -12,7 +12,7 @@ pub mod queries;
 mod session;
 
 pub use peer_runner::{ClockMode, PeerReport, PeerRunOptions, run_peer};
-pub use process::{ClockArg, PeerProcessArgs, Timing, run_peer_process, runtime};
+pub use process::{ClockArg, PeerProcessArgs, Timing, WindowArg, run_peer_process, runtime};
 pub use session::{ZenohEndpoints, open_session, parse_endpoint};
 
 #[derive(Debug, thiserror::Error)]

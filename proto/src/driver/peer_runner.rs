@@ -1,9 +1,12 @@
 //! Runs one peer state machine behind Zenoh, in virtual time (conducted by netem) or wall time.
 //!
-//! Virtual time: netem publishes the tick's deliveries on `rx/<me>`, then `clock/tick/<me>` naming
-//! them (source, sequence) in delivery order. The runner waits until it holds all of them, steps the
-//! peer, publishes what it sends on `tx/<me>/<dst>`, then `clock/done/<me>` with the count. Samples
-//! and the tick may arrive in any order across keys; the counts make that harmless.
+//! Virtual time: netem publishes a window's deliveries on `rx/<me>` (and forwards requests, replies
+//! to queries), then a Grant on `clock/tick/<me>` naming them (instant, source, sequence) in
+//! delivery order. The runner waits until it holds all of them, steps the peer through every
+//! instant of the window, handing each delivery at its instant and publishing what it sends on
+//! `tx/<me>/<dst>` as it goes, then `clock/done/<me>` with the count and the peer's next send
+//! instant. Samples and the grant may arrive in any order across keys; the counts make that
+//! harmless.
 //!
 //! The negotiation's requests and replies travel as Zenoh queries through netem's proxies
 //! ([`super::queries`]); a forwarded request and a returned reply are deliveries like the others.
@@ -14,7 +17,7 @@
 
 use super::DriverError;
 use super::queries::{self, HeldRequest};
-use crate::clock::{Done, Tick, decode_start, decode_tick, encode_done, encode_obs_sample};
+use crate::clock::{Done, Grant, decode_grant, decode_start, encode_done, encode_obs_sample};
 use crate::keys::Keys;
 use crate::reject::{Cause, KeyFamily, RejectCounter, Rejects, accept_envelope};
 use crate::trace::TraceWriter;
@@ -59,7 +62,7 @@ enum Event {
     Rx(Envelope),
     /// A negotiation request netem forwarded to `ctl/<me>/topology`, with its open query.
     Request(Envelope, Query),
-    Tick(Tick),
+    Grant(Grant),
     Start(u64),
     End,
     NetemLost,
@@ -148,7 +151,7 @@ async fn wire_up(
     let subs = vec![
         subscribe(session, keys.rx(me), &send, r, KeyFamily::Rx, rx).await?,
         subscribe(session, keys.tick(me), &send, r, KeyFamily::Tick, move |p| {
-            decode_tick(p).map(Event::Tick).map_err(wire)
+            decode_grant(p).map(Event::Grant).map_err(wire)
         })
         .await?,
         subscribe(session, keys.start(), &send, r, KeyFamily::Start, move |p| {
@@ -348,88 +351,132 @@ async fn run_virtual(
     trace: &mut TraceWriter,
 ) -> Result<PeerReport, DriverError> {
     let me = peer.id();
-    let mut stamper = Stamper { src: me, run_id: opts.run_id, seq: 0 };
-    let mut schedules =
-        (RateSchedule::new(opts.control_rate_hz, opts.step), RateSchedule::new(opts.trace_rate_hz, opts.step));
-    let mut pending: BTreeMap<(PeerId, u64), Envelope> = BTreeMap::new();
-    // The open queries of forwarded requests in `pending`, by the same key.
-    let mut open: HashMap<(PeerId, u64), Query> = HashMap::new();
-    let mut held = Vec::new();
-    let mut report = PeerReport::default();
-    let mut out = Vec::new();
-    let mut inbox = Vec::new();
+    let mut state = VirtualState {
+        stamper: Stamper { src: me, run_id: opts.run_id, seq: 0 },
+        schedules: (
+            RateSchedule::new(opts.control_rate_hz, opts.step),
+            RateSchedule::new(opts.trace_rate_hz, opts.step),
+        ),
+        pending: BTreeMap::new(),
+        open: HashMap::new(),
+        report: PeerReport::default(),
+    };
+    // The last instant of the grid at or before the end, as the conductor steps it.
+    let last = SimTime::from_nanos(opts.end.as_nanos() / opts.step.as_nanos() * opts.step.as_nanos());
     let mut last_tick: Option<SimTime> = None;
     loop {
         let ev = tokio::time::timeout(opts.netem_timeout, w.events.recv())
             .await
-            .map_err(|_| DriverError::Timeout(format!("{me}: no tick from netem for {:?}", opts.netem_timeout)))?;
-        match ev {
-            None | Some(Event::End) => return Ok(report),
-            // Netem leaving after the last tick is the end of the run, whichever news comes first.
-            Some(Event::NetemLost) if last_tick == Some(opts.end) => return Ok(report),
+            .map_err(|_| DriverError::Timeout(format!("{me}: no grant from netem for {:?}", opts.netem_timeout)))?;
+        let Some(ev) = ev else { return Ok(state.report) };
+        match state.arrived(ev) {
+            None => {}
+            Some(Event::End) => return Ok(state.report),
+            // Netem leaving after the last grant is the end of the run, whichever news comes first.
+            Some(Event::NetemLost) if last_tick == Some(last) => return Ok(state.report),
             Some(Event::NetemLost) => {
                 return Err(DriverError::LostNetem(format!("{me} lost netem's liveliness token")));
             }
-            Some(Event::Start(_)) => {}
-            Some(Event::Rx(env)) => {
-                pending.insert((env.src, env.seq), env);
-            }
-            Some(Event::Request(env, query)) => {
-                open.insert((env.src, env.seq), query);
-                pending.insert((env.src, env.seq), env);
-            }
-            Some(Event::Tick(tick)) => {
-                // Wait for the tick's deliveries; they may still be on their way on rx/<me>.
-                while !tick.deliveries.iter().all(|k| pending.contains_key(k)) {
-                    match tokio::time::timeout(opts.netem_timeout, w.events.recv()).await {
-                        Ok(Some(Event::Rx(env))) => {
-                            pending.insert((env.src, env.seq), env);
-                        }
-                        Ok(Some(Event::Request(env, query))) => {
-                            open.insert((env.src, env.seq), query);
-                            pending.insert((env.src, env.seq), env);
-                        }
-                        Ok(Some(Event::NetemLost)) => {
-                            return Err(DriverError::LostNetem(format!("{me} lost netem during tick {}", tick.t)));
-                        }
-                        Ok(Some(Event::End)) | Ok(None) => return Ok(report),
-                        Ok(Some(_)) => {}
-                        Err(_) => {
-                            return Err(DriverError::Timeout(format!(
-                                "{me}: deliveries of tick {} never came",
-                                tick.t
-                            )));
-                        }
-                    }
-                }
-                inbox.clear();
-                inbox.extend(tick.deliveries.iter().filter_map(|k| pending.remove(k)));
-                for env in &inbox {
-                    if let Some(query) = open.remove(&(env.src, env.seq)) {
-                        held.push(HeldRequest { src: env.src, request: env.body.clone(), query });
-                    }
-                }
-                let sent = step_and_publish(
-                    session,
-                    keys,
-                    peer,
-                    opts,
-                    w,
-                    trace,
-                    &mut stamper,
-                    &mut schedules,
-                    tick.t,
-                    &inbox,
-                    &mut held,
-                    &mut out,
-                    &mut report,
-                )
-                .await?;
-                w.done.put(encode_done(&Done { t: tick.t, sent })).await.map_err(DriverError::zenoh)?;
-                last_tick = Some(tick.t);
+            Some(Event::Start(_)) | Some(Event::Rx(_)) | Some(Event::Request(..)) => {}
+            Some(Event::Grant(grant)) => {
+                let sent = step_window(session, keys, peer, opts, w, trace, &mut state, &grant).await?;
+                let done = Done { t: grant.to, sent, next_send: peer.next_send() };
+                w.done.put(encode_done(&done)).await.map_err(DriverError::zenoh)?;
+                last_tick = Some(grant.to);
             }
         }
     }
+}
+
+/// What a virtual-time runner keeps between grants.
+struct VirtualState {
+    stamper: Stamper,
+    schedules: (RateSchedule, RateSchedule),
+    /// Deliveries that arrived, by (source, sequence), until their grant hands them over.
+    pending: BTreeMap<(PeerId, u64), Envelope>,
+    /// The open queries of forwarded requests in `pending`, by the same key.
+    open: HashMap<(PeerId, u64), Query>,
+    report: PeerReport,
+}
+
+impl VirtualState {
+    fn arrived(&mut self, ev: Event) -> Option<Event> {
+        match ev {
+            Event::Rx(env) => {
+                self.pending.insert((env.src, env.seq), env);
+                None
+            }
+            Event::Request(env, query) => {
+                self.open.insert((env.src, env.seq), query);
+                self.pending.insert((env.src, env.seq), env);
+                None
+            }
+            other => Some(other),
+        }
+    }
+}
+
+/// Waits for a grant's deliveries, then steps the peer through its window; returns how many
+/// envelopes it sent.
+#[allow(clippy::too_many_arguments)]
+async fn step_window(
+    session: &Session,
+    keys: &Keys,
+    peer: &mut (dyn Peer + Send),
+    opts: &PeerRunOptions,
+    w: &mut Wiring,
+    trace: &mut TraceWriter,
+    st: &mut VirtualState,
+    grant: &Grant,
+) -> Result<u32, DriverError> {
+    let me = peer.id();
+    // The deliveries may still be on their way on rx/<me> or as forwarded queries.
+    while !grant.deliveries.iter().all(|&(_, src, seq)| st.pending.contains_key(&(src, seq))) {
+        let ev = tokio::time::timeout(opts.netem_timeout, w.events.recv()).await.map_err(|_| {
+            DriverError::Timeout(format!("{me}: deliveries of the grant from {} s never came", grant.from))
+        })?;
+        let Some(ev) = ev else { return Err(DriverError::Protocol(format!("{me}: the event channel closed"))) };
+        match st.arrived(ev) {
+            None => {}
+            Some(Event::NetemLost) => {
+                return Err(DriverError::LostNetem(format!("{me} lost netem during the grant from {} s", grant.from)));
+            }
+            Some(Event::End) => return Err(DriverError::Protocol(format!("{me}: the run ended inside a grant"))),
+            Some(_) => {}
+        }
+    }
+    let (mut inbox, mut held, mut out) = (Vec::new(), Vec::new(), Vec::new());
+    let mut deliveries = grant.deliveries.iter().peekable();
+    let mut sent = 0;
+    let mut now = grant.from;
+    while now <= grant.to {
+        inbox.clear();
+        while let Some(&(_, src, seq)) = deliveries.next_if(|d| d.0 == now) {
+            let env = st.pending.remove(&(src, seq)).expect("waited for above");
+            if let Some(query) = st.open.remove(&(src, seq)) {
+                held.push(HeldRequest { src, request: env.body.clone(), query });
+            }
+            inbox.push(env);
+        }
+        sent += step_and_publish(
+            session,
+            keys,
+            peer,
+            opts,
+            w,
+            trace,
+            &mut st.stamper,
+            &mut st.schedules,
+            now,
+            &inbox,
+            &mut held,
+            &mut out,
+            &mut st.report,
+        )
+        .await?;
+        now = now + opts.step;
+    }
+    Ok(sent)
 }
 
 async fn run_wall(
@@ -486,7 +533,7 @@ async fn run_wall(
                 }
                 Event::NetemLost => return Err(DriverError::LostNetem(format!("{me} lost netem at tick {k}"))),
                 Event::End => return Ok(report),
-                Event::Tick(_) | Event::Start(_) => {}
+                Event::Grant(_) | Event::Start(_) => {}
             }
         }
         // Catch up on ticks the scheduler made us miss (with nothing delivered), then step the

@@ -19,6 +19,14 @@ impl From<ClockArg> for ClockMode {
     }
 }
 
+/// How long the virtual-time grants are (netem only): up to the lookahead, or one physics step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum WindowArg {
+    #[default]
+    Lookahead,
+    Step,
+}
+
 /// Arguments common to `teleswarm-agent`, `teleswarm-operator` and `teleswarm-netem` (and to the
 /// `teleswarm agent|operator|netem` subcommands).
 #[derive(Clone, Debug, clap::Args)]
@@ -48,6 +56,10 @@ pub struct PeerProcessArgs {
     /// Give up when the other side has been silent this long, in seconds.
     #[arg(long, default_value_t = 30.0)]
     pub timeout_s: f64,
+    /// netem only, virtual time: grant each peer time up to the lookahead (the default), or one
+    /// physics step at a time (the lockstep; the same deliveries, for tests and benchmarks).
+    #[arg(long, value_enum, default_value_t = WindowArg::Lookahead)]
+    pub window: WindowArg,
     /// netem only: also wait for the recorder's liveliness token before starting the clock.
     #[arg(long)]
     pub await_recorder: bool,
