@@ -25,6 +25,16 @@ fn positive3(key: &str, v: [f64; 3]) -> Check {
 }
 
 pub fn validate(s: &Scenario) -> Check {
+    // The run directory is runs/<name>: one path component that stays inside runs/.
+    let n = &s.name;
+    if n.is_empty() || n.contains(['/', '\\', '\0']) || n.contains("..") || n.starts_with('.') {
+        return fail(
+            "name",
+            format!(
+                "must be one path component (the run goes to runs/<name>): not empty, no `/`, `\\` or `..`, not starting with `.` (got {n:?})"
+            ),
+        );
+    }
     positive("duration_s", s.duration_s)?;
     rates(s)?;
     airframe(s)?;
