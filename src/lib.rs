@@ -6,6 +6,7 @@ pub mod check;
 pub mod compare;
 pub mod driver;
 pub mod fault_report;
+pub mod interrupt;
 pub mod link_usage;
 pub mod metrics;
 pub mod plan;

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use teleswarm::check;
 use teleswarm::driver::Transport;
 use teleswarm::run::{RunMode, run_scenario};
+use teleswarm::run_dir::Existing;
 use teleswarm::summary::Summary;
 use teleswarm::topology_cmd::{self, read_positions};
 use teleswarm_config::{DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, Scenario, load_file_with, load_str_with};
@@ -36,9 +37,14 @@ enum Command {
     Run {
         #[command(flatten)]
         scenario: ScenarioArgs,
-        /// Output directory [default: runs/<scenario name>].
+        /// Output directory [default: runs/<scenario name>]. An existing, non-empty one is refused
+        /// unless --force.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace an existing --out that holds an earlier run (scenario.toml and summary.json):
+        /// it is deleted once the new run has succeeded. Any other non-empty --out is still refused.
+        #[arg(long)]
+        force: bool,
         /// Seed of every random stream (overrides the scenario's `seed`).
         #[arg(long)]
         seed: Option<u64>,
@@ -207,10 +213,10 @@ fn load(args: &ScenarioArgs, seed: Option<u64>) -> Result<(Scenario, String)> {
 fn main() {
     let cli = Cli::parse();
     let code = match cli.command {
-        Command::Run { scenario, out, seed, transport, clock, observers, peer_exec, recorder_listen } => {
+        Command::Run { scenario, out, force, seed, transport, clock, observers, peer_exec, recorder_listen } => {
             launchers(&peer_exec).and_then(|launchers| {
-                let mode =
-                    RunMode { transport, clock: clock.into(), observers, peer_exe: None, launchers, recorder_listen };
+                let clock = clock.into();
+                let mode = RunMode { transport, clock, observers, peer_exe: None, launchers, recorder_listen, force };
                 run(&scenario, out, seed, mode).map(|()| 0)
             })
         }
@@ -234,6 +240,9 @@ fn main() {
         }),
         Command::Topology { positions, scenario, json } => topology(&positions, scenario.as_deref(), json),
     };
+    // A SIGINT/SIGTERM being handled decides the exit (130/143) and says what happened; the
+    // failure it causes on the way (killed peers) is not this command's result.
+    teleswarm::interrupt::defer();
     match code {
         Ok(c) => std::process::exit(c),
         Err(e) => {
@@ -354,6 +363,8 @@ fn peer_exit(r: std::result::Result<(), String>) -> Result<i32> {
 fn run(args: &ScenarioArgs, out: Option<PathBuf>, seed: Option<u64>, mode: RunMode) -> Result<()> {
     let (scenario, source) = load(args, seed)?;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
+    let existing = if mode.force { Existing::Replace } else { Existing::Refuse };
+    teleswarm::run_dir::check_target(&out, existing)?;
     eprintln!(
         "running `{}` from {source} (seed {}, {} s simulated)",
         scenario.name, scenario.seed, scenario.duration_s

@@ -3,7 +3,7 @@
 use crate::InProcessDriver;
 use crate::driver::Transport;
 use crate::driver::zenoh::ZenohRun;
-use crate::run_dir::StagedRunDir;
+use crate::run_dir::{Existing, StagedRunDir};
 use crate::summary::Summary;
 use anyhow::{Context, Result, bail};
 use std::collections::BTreeMap;
@@ -28,6 +28,9 @@ pub struct RunMode {
     pub launchers: BTreeMap<PeerId, Vec<String>>,
     /// Zenoh only: where the recorder listens, see [`ZenohRun::recorder_listen`].
     pub recorder_listen: Option<String>,
+    /// Replace an existing, non-empty `out` once the run has succeeded (`--force`); without it
+    /// such an `out` is refused before anything runs (see [`crate::run_dir::Existing`]).
+    pub force: bool,
 }
 
 impl RunMode {
@@ -38,6 +41,7 @@ impl RunMode {
         peer_exe: None,
         launchers: BTreeMap::new(),
         recorder_listen: None,
+        force: false,
     };
 
     pub fn zenoh(clock: ClockMode) -> Self {
@@ -45,7 +49,8 @@ impl RunMode {
     }
 }
 
-/// Runs `scenario` and writes `out/` all or nothing. `progress` gets the fraction done.
+/// Runs `scenario` and writes `out/` all or nothing (src/run_dir.rs): an existing non-empty `out`
+/// is refused unless `mode.force`. `progress` gets the fraction done.
 pub fn run_scenario(
     scenario: &Scenario,
     out: &Path,
@@ -55,10 +60,8 @@ pub fn run_scenario(
     if mode.transport == Transport::Inproc && mode.clock == ClockMode::Wall {
         bail!("--clock wall needs --transport zenoh (the in-process driver runs in virtual time)");
     }
-    if out.exists() && !out.is_dir() {
-        bail!("--out {}: exists and is not a directory", out.display());
-    }
-    let staged = StagedRunDir::create(out)?;
+    let existing = if mode.force { Existing::Replace } else { Existing::Refuse };
+    let staged = StagedRunDir::create_with(out, existing)?;
     std::fs::write(staged.path().join("scenario.toml"), scenario.to_toml()).context("cannot write scenario.toml")?;
     let started = Instant::now();
     let result = match mode.transport {

@@ -11,6 +11,8 @@
 //! a launcher per peer (`--peer-exec uav2='ip netns exec h3'`, or `ssh h3`) starts each one where it
 //! belongs: the supervisor still owns every peer as its child process, so a dead peer is still
 //! named and nothing is left behind (as long as the launcher execs the peer or passes its fate on).
+//! Peers die with the supervisor however it ends: SIGINT/SIGTERM (src/interrupt.rs kills them),
+//! SIGKILL (PR_SET_PDEATHSIG).
 
 use crate::driver::inproc::RunResult;
 use crate::metrics::MetricsRecorder;
@@ -104,6 +106,7 @@ impl Drop for Supervised {
             let _ = self.child.kill();
             let _ = self.child.wait();
         }
+        crate::interrupt::forget_peer(self.child.id());
     }
 }
 
@@ -143,14 +146,41 @@ fn spawn(
         }
         None => Command::new(exe),
     };
-    cmd.arg(role)
+    die_with_parent(&mut cmd);
+    let child = cmd
+        .arg(role)
         .args(extra)
         .args(common)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(err)
         .spawn()
-        .with_context(|| format!("cannot start `{} {role}`", exe.display()))
+        .with_context(|| format!("cannot start `{} {role}`", exe.display()))?;
+    // SIGINT/SIGTERM kill it (src/interrupt.rs).
+    crate::interrupt::register_peer(child.id());
+    Ok(child)
+}
+
+/// Makes the child get SIGKILL when its parent dies, however it dies (PR_SET_PDEATHSIG). Linux
+/// ties it to the thread that spawned the child, which here is the one that runs the whole
+/// supervision. A launcher that forks instead of exec'ing is not covered: the peer's watchdog
+/// (`--supervisor`) is.
+fn die_with_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: getpid before the fork; prctl and getppid are async-signal-safe, as pre_exec needs.
+    let parent = unsafe { libc::getpid() };
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The parent died before the prctl: the signal will never come.
+            if libc::getppid() != parent {
+                return Err(std::io::Error::other("the supervisor is gone"));
+            }
+            Ok(())
+        });
+    }
 }
 
 fn flags(flag: &str, values: &[String]) -> Vec<String> {
