@@ -222,7 +222,13 @@ fn main() {
         }
         Command::Agent { id, peer } => peer_exit(teleswarm_agents::process::run(&peer, id).map(|_| ())),
         Command::Operator { peer } => peer_exit(teleswarm_operator::process::run(&peer).map(|_| ())),
-        Command::Netem { peer } => peer_exit(teleswarm_netem::process::run(&peer).map(|_| ())),
+        Command::Netem { peer } => {
+            // Agents and the operator arm theirs in run_peer_process; netem's runner is its own.
+            match teleswarm_proto::driver::watchdog::arm(&peer, "netem") {
+                Ok(()) => peer_exit(teleswarm_netem::process::run(&peer).map(|_| ())),
+                Err(e) => peer_exit(Err(e)),
+            }
+        }
         Command::Compare { scenario, out, seed } => compare(&scenario, out, seed).map(|()| 0),
         Command::Sweep { scenario, sets, seeds, first_seed, out, keep_runs, jobs } => {
             sweep(scenario, &sets, seeds, first_seed, out, keep_runs, jobs).map(|()| 0)

@@ -12,7 +12,7 @@
 //! belongs: the supervisor still owns every peer as its child process, so a dead peer is still
 //! named and nothing is left behind (as long as the launcher execs the peer or passes its fate on).
 //! Peers die with the supervisor however it ends: SIGINT/SIGTERM (src/interrupt.rs kills them),
-//! SIGKILL (PR_SET_PDEATHSIG).
+//! SIGKILL (PR_SET_PDEATHSIG), and behind a launcher that forks, their watchdog (`--supervisor`).
 
 use crate::driver::inproc::RunResult;
 use crate::metrics::MetricsRecorder;
@@ -349,6 +349,9 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         clock.into(),
         "--trace-dir".into(),
         z.trace_dir.display().to_string(),
+        // Every peer exits when this process's liveliness token goes (proto/src/driver/watchdog.rs).
+        "--supervisor".into(),
+        recorder_endpoint.clone(),
     ];
     // Every peer's endpoints are passed explicitly (they override the scenario's): its own, then
     // the recorder and the observers.

@@ -10,6 +10,7 @@ mod peer_runner;
 pub mod process;
 pub mod queries;
 mod session;
+pub mod watchdog;
 
 pub use peer_runner::{ClockMode, PeerReport, PeerRunOptions, run_peer};
 pub use process::{ClockArg, PeerProcessArgs, Timing, run_peer_process, runtime};

@@ -63,6 +63,12 @@ pub struct PeerProcessArgs {
     /// line (the report has them too, but a killed peer writes no report).
     #[arg(long)]
     pub events_log: Option<PathBuf>,
+    /// The endpoint of the supervisor (`teleswarm run`, which passes it): this peer watches the
+    /// supervisor's liveliness token there and exits as soon as it is gone, so that no peer
+    /// outlives its run (proto/src/driver/watchdog.rs). Without it, as for a peer started by
+    /// hand (`teleswarm plan`), nothing is watched.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub supervisor: Option<String>,
 }
 
 impl PeerProcessArgs {
@@ -117,6 +123,7 @@ pub fn run_peer_process(
     let (peer, timing, from_scenario) = build()?;
     let endpoints = args.endpoints_over(from_scenario);
     let me = peer.id();
+    super::watchdog::arm(args, &me.to_string())?;
     let keys = crate::Keys::new(&args.run)?;
     std::fs::create_dir_all(&args.trace_dir).map_err(|e| format!("{}: {e}", args.trace_dir.display()))?;
     let opts = super::PeerRunOptions {

@@ -40,6 +40,14 @@ pub fn config(endpoints: &ZenohEndpoints) -> Result<Config, DriverError> {
     Ok(c)
 }
 
+/// A client session's configuration: it connects to `endpoint` only and takes no part in the
+/// peers' mesh (the supervisor watchdog's session, see `watchdog.rs`).
+pub(crate) fn client_config(endpoint: &str) -> Result<Config, DriverError> {
+    let mut c = config(&ZenohEndpoints { connect: vec![endpoint.to_string()], ..Default::default() })?;
+    c.insert_json5("mode", "\"client\"").map_err(|e| DriverError::Zenoh(format!("mode: {e}")))?;
+    Ok(c)
+}
+
 /// Opens a session; call from inside a multi-thread tokio runtime.
 pub async fn open_session(endpoints: &ZenohEndpoints) -> Result<Session, DriverError> {
     zenoh::open(config(endpoints)?).await.map_err(DriverError::zenoh)
