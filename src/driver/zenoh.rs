@@ -193,12 +193,22 @@ const NETEM_LOSS_LIMIT: Duration = Duration::from_secs(15);
 /// How long the supervisor waits, after the first failed exit, for the others that fall with it.
 const FAILURE_GRACE: Duration = Duration::from_millis(1500);
 
+/// Whether `pid` is stopped (SIGSTOP, SIGTSTP, a debugger): state `T` or `t` in /proc/<pid>/stat.
+fn is_stopped(pid: u32) -> bool {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // The state follows the command name, which is in parentheses and may hold anything.
+    stat.rsplit_once(')').is_some_and(|(_, rest)| matches!(rest.trim_start().chars().next(), Some('T' | 't')))
+}
+
 /// Names the peer that failed first and what followed. One death brings down others within
 /// milliseconds (netem sees the peer go and stops, then the peers see netem go), faster than the
-/// poll, so the cause is chosen by evidence, not by poll order: a peer killed by a signal was hit
-/// from outside and is the cause; otherwise the first failed exit seen.
+/// poll, so the cause is chosen by evidence, not by poll order: a peer that is stopped (frozen)
+/// when the others fail is the cause, since they fail for want of it; then a peer killed by a
+/// signal, hit from outside; otherwise the first failed exit seen.
 async fn failure_report(children: &mut [Supervised]) -> String {
     use std::os::unix::process::ExitStatusExt;
+    // Before the grace period: the frozen peer is still there, stopped, while the others fail.
+    let frozen: Vec<PeerId> = children.iter().filter(|c| is_stopped(c.child.id())).map(|c| c.peer).collect();
     let mut failed: Vec<(usize, std::process::ExitStatus)> = Vec::new();
     let since = Instant::now();
     loop {
@@ -225,6 +235,23 @@ async fn failure_report(children: &mut [Supervised]) -> String {
         Some(sig) => format!("was killed by signal {sig}"),
         None => format!("exited with {status}"),
     };
+    if let Some(first) = frozen.first() {
+        let then: Vec<String> =
+            failed.iter().map(|(i, st)| format!("{} {}", children[*i].peer, describe(st))).collect();
+        let mut msg = format!(
+            "peer {first} is frozen (stopped by SIGSTOP or a debugger, never resumed), and the run cannot go on without it"
+        );
+        if frozen.len() > 1 {
+            let others: Vec<String> = frozen[1..].iter().map(|p| p.to_string()).collect();
+            msg.push_str(&format!("\nalso frozen: {}", others.join(", ")));
+        }
+        msg.push_str(&format!("\nthen: {}", then.join(", ")));
+        if let Some((i, _)) = failed.first() {
+            let c = &children[*i];
+            msg.push_str(&format!("\nthe last lines of {}'s stderr:\n{}", c.peer, tail(&c.log, 12)));
+        }
+        return msg;
+    }
     let Some((cause, status)) = failed.first() else {
         return "a peer failed but its exit status could not be read".to_string();
     };
