@@ -3,7 +3,7 @@
 use crate::InProcessDriver;
 use crate::driver::Transport;
 use crate::driver::zenoh::ZenohRun;
-use crate::run_dir::StagedRunDir;
+use crate::run_dir::{Existing, StagedRunDir};
 use crate::summary::Summary;
 use anyhow::{Context, Result, bail};
 use std::collections::BTreeMap;
@@ -31,6 +31,9 @@ pub struct RunMode {
     pub recorder_listen: Option<String>,
     /// Virtual time: grants up to the lookahead, or one physics step each (the same traces).
     pub window: Window,
+    /// Replace an existing, non-empty `out` once the run has succeeded (`--force`); without it
+    /// such an `out` is refused before anything runs (see [`crate::run_dir::Existing`]).
+    pub force: bool,
 }
 
 impl RunMode {
@@ -42,6 +45,7 @@ impl RunMode {
         launchers: BTreeMap::new(),
         recorder_listen: None,
         window: Window::Lookahead,
+        force: false,
     };
 
     pub fn zenoh(clock: ClockMode) -> Self {
@@ -49,7 +53,8 @@ impl RunMode {
     }
 }
 
-/// Runs `scenario` and writes `out/` all or nothing. `progress` gets the fraction done.
+/// Runs `scenario` and writes `out/` all or nothing (src/run_dir.rs): an existing non-empty `out`
+/// is refused unless `mode.force`. `progress` gets the fraction done.
 pub fn run_scenario(
     scenario: &Scenario,
     out: &Path,
@@ -59,10 +64,8 @@ pub fn run_scenario(
     if mode.transport == Transport::Inproc && mode.clock == ClockMode::Wall {
         bail!("--clock wall needs --transport zenoh (the in-process driver runs in virtual time)");
     }
-    if out.exists() && !out.is_dir() {
-        bail!("--out {}: exists and is not a directory", out.display());
-    }
-    let staged = StagedRunDir::create(out)?;
+    let existing = if mode.force { Existing::Replace } else { Existing::Refuse };
+    let staged = StagedRunDir::create_with(out, existing)?;
     std::fs::write(staged.path().join("scenario.toml"), scenario.to_toml()).context("cannot write scenario.toml")?;
     let started = Instant::now();
     let result = match mode.transport {

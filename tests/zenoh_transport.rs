@@ -72,7 +72,9 @@ fn a_peer_killed_mid_run_ends_the_run_naming_it_and_no_process_is_left() {
     // Wait until all seven children (netem, operator, five agents) are up, then a little more.
     let started = Instant::now();
     let kids = loop {
-        let kids = children_of(run.id());
+        // The peers, not the run directory's janitor (src/run_dir.rs), which is a child too.
+        let kids: Vec<(u32, String)> =
+            children_of(run.id()).into_iter().filter(|(_, cmd)| !cmd.starts_with("sh ")).collect();
         if kids.len() == 7 || started.elapsed() > Duration::from_secs(60) {
             break kids;
         }

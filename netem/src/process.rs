@@ -56,6 +56,8 @@ pub struct NetemReport {
 }
 
 pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
+    // Agents and the operator arm theirs in run_peer_process; netem's runner is its own.
+    teleswarm_proto::driver::watchdog::arm(args, "netem")?;
     let scenario = teleswarm_config::load_file(&args.scenario).map_err(|e| e.to_string())?;
     let relay = Relay::new(&scenario).map_err(|e| e.to_string())?;
     let peers: Vec<PeerId> =

@@ -11,6 +11,8 @@
 //! a launcher per peer (`--peer-exec uav2='ip netns exec h3'`, or `ssh h3`) starts each one where it
 //! belongs: the supervisor still owns every peer as its child process, so a dead peer is still
 //! named and nothing is left behind (as long as the launcher execs the peer or passes its fate on).
+//! Peers die with the supervisor however it ends: SIGINT/SIGTERM (src/interrupt.rs kills them),
+//! SIGKILL (PR_SET_PDEATHSIG), and behind a launcher that forks, their watchdog (`--supervisor`).
 
 use crate::driver::inproc::RunResult;
 use crate::metrics::MetricsRecorder;
@@ -106,6 +108,7 @@ impl Drop for Supervised {
             let _ = self.child.kill();
             let _ = self.child.wait();
         }
+        crate::interrupt::forget_peer(self.child.id());
     }
 }
 
@@ -145,14 +148,41 @@ fn spawn(
         }
         None => Command::new(exe),
     };
-    cmd.arg(role)
+    die_with_parent(&mut cmd);
+    let child = cmd
+        .arg(role)
         .args(extra)
         .args(common)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(err)
         .spawn()
-        .with_context(|| format!("cannot start `{} {role}`", exe.display()))
+        .with_context(|| format!("cannot start `{} {role}`", exe.display()))?;
+    // SIGINT/SIGTERM kill it (src/interrupt.rs).
+    crate::interrupt::register_peer(child.id());
+    Ok(child)
+}
+
+/// Makes the child get SIGKILL when its parent dies, however it dies (PR_SET_PDEATHSIG). Linux
+/// ties it to the thread that spawned the child, which here is the one that runs the whole
+/// supervision. A launcher that forks instead of exec'ing is not covered: the peer's watchdog
+/// (`--supervisor`) is.
+fn die_with_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: getpid before the fork; prctl and getppid are async-signal-safe, as pre_exec needs.
+    let parent = unsafe { libc::getpid() };
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The parent died before the prctl: the signal will never come.
+            if libc::getppid() != parent {
+                return Err(std::io::Error::other("the supervisor is gone"));
+            }
+            Ok(())
+        });
+    }
 }
 
 fn flags(flag: &str, values: &[String]) -> Vec<String> {
@@ -165,12 +195,22 @@ const NETEM_LOSS_LIMIT: Duration = Duration::from_secs(15);
 /// How long the supervisor waits, after the first failed exit, for the others that fall with it.
 const FAILURE_GRACE: Duration = Duration::from_millis(1500);
 
+/// Whether `pid` is stopped (SIGSTOP, SIGTSTP, a debugger): state `T` or `t` in /proc/<pid>/stat.
+fn is_stopped(pid: u32) -> bool {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // The state follows the command name, which is in parentheses and may hold anything.
+    stat.rsplit_once(')').is_some_and(|(_, rest)| matches!(rest.trim_start().chars().next(), Some('T' | 't')))
+}
+
 /// Names the peer that failed first and what followed. One death brings down others within
 /// milliseconds (netem sees the peer go and stops, then the peers see netem go), faster than the
-/// poll, so the cause is chosen by evidence, not by poll order: a peer killed by a signal was hit
-/// from outside and is the cause; otherwise the first failed exit seen.
+/// poll, so the cause is chosen by evidence, not by poll order: a peer that is stopped (frozen)
+/// when the others fail is the cause, since they fail for want of it; then a peer killed by a
+/// signal, hit from outside; otherwise the first failed exit seen.
 async fn failure_report(children: &mut [Supervised]) -> String {
     use std::os::unix::process::ExitStatusExt;
+    // Before the grace period: the frozen peer is still there, stopped, while the others fail.
+    let frozen: Vec<PeerId> = children.iter().filter(|c| is_stopped(c.child.id())).map(|c| c.peer).collect();
     let mut failed: Vec<(usize, std::process::ExitStatus)> = Vec::new();
     let since = Instant::now();
     loop {
@@ -197,6 +237,23 @@ async fn failure_report(children: &mut [Supervised]) -> String {
         Some(sig) => format!("was killed by signal {sig}"),
         None => format!("exited with {status}"),
     };
+    if let Some(first) = frozen.first() {
+        let then: Vec<String> =
+            failed.iter().map(|(i, st)| format!("{} {}", children[*i].peer, describe(st))).collect();
+        let mut msg = format!(
+            "peer {first} is frozen (stopped by SIGSTOP or a debugger, never resumed), and the run cannot go on without it"
+        );
+        if frozen.len() > 1 {
+            let others: Vec<String> = frozen[1..].iter().map(|p| p.to_string()).collect();
+            msg.push_str(&format!("\nalso frozen: {}", others.join(", ")));
+        }
+        msg.push_str(&format!("\nthen: {}", then.join(", ")));
+        if let Some((i, _)) = failed.first() {
+            let c = &children[*i];
+            msg.push_str(&format!("\nthe last lines of {}'s stderr:\n{}", c.peer, tail(&c.log, 12)));
+        }
+        return msg;
+    }
     let Some((cause, status)) = failed.first() else {
         return "a peer failed but its exit status could not be read".to_string();
     };
@@ -321,6 +378,9 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         clock.into(),
         "--trace-dir".into(),
         z.trace_dir.display().to_string(),
+        // Every peer exits when this process's liveliness token goes (proto/src/driver/watchdog.rs).
+        "--supervisor".into(),
+        recorder_endpoint.clone(),
     ];
     // Every peer's endpoints are passed explicitly (they override the scenario's): its own, then
     // the recorder and the observers.
