@@ -12,6 +12,7 @@ mod error;
 mod failsafe;
 mod faults;
 mod formation;
+pub mod limits;
 mod load;
 mod negotiation;
 mod network;

@@ -1,5 +1,6 @@
 //! Parsing: text -> TOML value (non-finite check) -> typed scenario (path-aware errors) -> validation.
 
+use crate::limits::MAX_MAGNITUDE;
 use crate::{ConfigError, DelayProcess, Scenario, validate};
 use std::path::{Path, PathBuf};
 
@@ -60,7 +61,8 @@ pub fn load_str_with(text: &str, file: &str, base_dir: &Path, overrides: &[Strin
             problem,
         })?;
     }
-    if let Some(key) = first_non_finite(&toml::Value::Table(value.clone()), String::new()) {
+    let whole = toml::Value::Table(value.clone());
+    if let Some((key, _)) = first_non_finite(&whole, String::new(), |f| f.is_finite()) {
         return Err(err(key, "numbers must be finite (nan and inf are not allowed)".into()));
     }
     let mut scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(value)).map_err(|e| {
@@ -70,6 +72,13 @@ pub fn load_str_with(text: &str, file: &str, base_dir: &Path, overrides: &[Strin
     })?;
     resolve_paths(&mut scenario, base_dir);
     validate::validate(&scenario).map_err(|(key, problem)| err(key, problem))?;
+    // After validation, so that a key with a limit of its own (duration, coordinates) names it.
+    if let Some((key, v)) = first_non_finite(&whole, String::new(), |f| f.abs() <= MAX_MAGNITUDE) {
+        return Err(err(
+            key,
+            format!("numbers must be at most {MAX_MAGNITUDE:e} in magnitude (got {v:e}; see docs/scenario.md, Limits)"),
+        ));
+    }
     Ok(scenario)
 }
 
@@ -77,13 +86,16 @@ fn one_line(s: &str) -> String {
     s.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
 }
 
-fn first_non_finite(v: &toml::Value, path: String) -> Option<String> {
+/// The first float that is not `ok`, with its dotted key.
+fn first_non_finite(v: &toml::Value, path: String, ok: fn(f64) -> bool) -> Option<(String, f64)> {
     match v {
-        toml::Value::Float(f) if !f.is_finite() => Some(path),
-        toml::Value::Table(t) => t
-            .iter()
-            .find_map(|(k, v)| first_non_finite(v, if path.is_empty() { k.clone() } else { format!("{path}.{k}") })),
-        toml::Value::Array(a) => a.iter().enumerate().find_map(|(i, v)| first_non_finite(v, format!("{path}[{i}]"))),
+        toml::Value::Float(f) if !ok(*f) => Some((path, *f)),
+        toml::Value::Table(t) => t.iter().find_map(|(k, v)| {
+            first_non_finite(v, if path.is_empty() { k.clone() } else { format!("{path}.{k}") }, ok)
+        }),
+        toml::Value::Array(a) => {
+            a.iter().enumerate().find_map(|(i, v)| first_non_finite(v, format!("{path}[{i}]"), ok))
+        }
         _ => None,
     }
 }
@@ -108,6 +120,13 @@ fn apply_override(root: &mut toml::Table, assignment: &str) -> Result<(), (Strin
         .split_once('=')
         .ok_or_else(|| (assignment.to_string(), "an override is KEY=VALUE, e.g. gains.k_c=0.3".to_string()))?;
     let key = key.trim();
+    // An empty key (`--set =3`) or an empty part (`gains..k_c`) names nothing in the scenario.
+    if key.split('.').any(|part| part.trim().is_empty()) {
+        return Err((
+            key.to_string(),
+            format!("`{assignment}`: KEY must be a dotted scenario key with no empty part, e.g. gains.k_c=0.3"),
+        ));
+    }
     let new: toml::Value = format!("v = {}", raw.trim())
         .parse::<toml::Table>()
         .ok()

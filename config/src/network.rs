@@ -45,8 +45,10 @@ fn default_hold() -> f64 {
     0.01
 }
 
+/// How a link loses messages. Parsed through [`LossModelRepr`], so that every model, `none`
+/// included, refuses keys it does not have.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "model", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(tag = "model", rename_all = "kebab-case", deny_unknown_fields, from = "LossModelRepr")]
 pub enum LossModel {
     None,
     /// Each message is lost independently with probability `p`.
@@ -66,6 +68,38 @@ pub enum LossModel {
         #[serde(default = "one")]
         loss_bad: f64,
     },
+}
+
+/// The parsed form of [`LossModel`]. serde lets a unit variant of an internally tagged enum
+/// ignore extra keys (`{ model = "none", p = 0.1 }` would lose `p` silently); an empty struct
+/// variant under `deny_unknown_fields` refuses them.
+#[derive(Deserialize)]
+#[serde(tag = "model", rename_all = "kebab-case", deny_unknown_fields)]
+enum LossModelRepr {
+    None {},
+    Bernoulli {
+        p: f64,
+    },
+    GilbertElliott {
+        p_good_to_bad: f64,
+        p_bad_to_good: f64,
+        #[serde(default)]
+        loss_good: f64,
+        #[serde(default = "one")]
+        loss_bad: f64,
+    },
+}
+
+impl From<LossModelRepr> for LossModel {
+    fn from(r: LossModelRepr) -> Self {
+        match r {
+            LossModelRepr::None {} => LossModel::None,
+            LossModelRepr::Bernoulli { p } => LossModel::Bernoulli { p },
+            LossModelRepr::GilbertElliott { p_good_to_bad, p_bad_to_good, loss_good, loss_bad } => {
+                LossModel::GilbertElliott { p_good_to_bad, p_bad_to_good, loss_good, loss_bad }
+            }
+        }
+    }
 }
 
 fn one() -> f64 {

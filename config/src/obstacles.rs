@@ -55,6 +55,22 @@ pub enum ShapeSpec {
     Ball { center_m: [f64; 3], radius_m: f64 },
 }
 
+impl ShapeSpec {
+    /// Whether the point `p` lies in the closed shape (inside or on its surface).
+    pub fn contains(&self, p: [f64; 3]) -> bool {
+        let d = |c: &[f64; 3], k: usize| p[k] - c[k];
+        match self {
+            ShapeSpec::Cuboid { center_m, half_extents_m } => (0..3).all(|k| d(center_m, k).abs() <= half_extents_m[k]),
+            ShapeSpec::Cylinder { center_m, radius_m, half_height_m } => {
+                d(center_m, 0).hypot(d(center_m, 1)) <= *radius_m && d(center_m, 2).abs() <= *half_height_m
+            }
+            ShapeSpec::Ball { center_m, radius_m } => {
+                (0..3).map(|k| d(center_m, k).powi(2)).sum::<f64>() <= radius_m * radius_m
+            }
+        }
+    }
+}
+
 /// An obstacle: one primitive, or a compound of several.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -1,5 +1,6 @@
 //! Semantic checks after parsing. The first failure is returned as (key, what is allowed).
 
+use crate::limits::{MAX_COORDINATE_M, MAX_DURATION_S};
 use crate::{DelayProcess, LinkSpec, LossModel, Scenario, ShapeSpec, load_delay_trace};
 use std::collections::BTreeSet;
 
@@ -25,12 +26,13 @@ fn positive3(key: &str, v: [f64; 3]) -> Check {
 }
 
 pub fn validate(s: &Scenario) -> Check {
-    positive("duration_s", s.duration_s)?;
     rates(s)?;
+    duration(s)?;
     airframe(s)?;
     uavs_and_formation(s)?;
     gains(s)?;
     obstacles(s)?;
+    positions(s)?;
     operator(s)?;
     network(s)?;
     negotiation(s)?;
@@ -66,6 +68,104 @@ fn rates(s: &Scenario) -> Check {
         if r == 0 || r > physics {
             return fail(key, format!("must be in 1..={physics} Hz (the physics rate)"));
         }
+    }
+    Ok(())
+}
+
+/// `duration_s` within [one control period, [`MAX_DURATION_S`]] (which bounds the step count,
+/// see `limits.rs`). A run shorter than one control period never measures anything.
+fn duration(s: &Scenario) -> Check {
+    let d = s.duration_s;
+    positive("duration_s", d)?;
+    if d > MAX_DURATION_S {
+        return fail(
+            "duration_s",
+            format!("must be at most {MAX_DURATION_S:e} s (got {d:e} s; see docs/scenario.md, Limits)"),
+        );
+    }
+    let period = 1.0 / s.time.control_rate_hz as f64;
+    if d < period {
+        return fail(
+            "duration_s",
+            format!("must be at least one control period, 1 / time.control_rate_hz = {period} s (got {d} s)"),
+        );
+    }
+    Ok(())
+}
+
+/// A position whose every coordinate lies within [`MAX_COORDINATE_M`].
+fn coordinates(key: &str, p: [f64; 3]) -> Check {
+    for (k, x) in p.iter().enumerate() {
+        if x.abs() > MAX_COORDINATE_M {
+            return fail(
+                format!("{key}[{k}]"),
+                format!("must be within +-{MAX_COORDINATE_M:e} m (got {x:e}; see docs/scenario.md, Limits)"),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Every position and size within the coordinate limit; UAVs apart from each other (two
+/// airframes closer than twice the arm length would overlap) and outside every obstacle.
+fn positions(s: &Scenario) -> Check {
+    for (i, u) in s.uavs.iter().enumerate() {
+        coordinates(&format!("uavs[{i}].initial_position_m"), u.initial_position_m)?;
+    }
+    for (i, p) in s.formation.template_m.iter().enumerate() {
+        coordinates(&format!("formation.template_m[{i}]"), *p)?;
+    }
+    coordinates("radio.ground_station_m", s.radio.ground_station_m)?;
+    for (i, ob) in s.obstacles.list.iter().enumerate() {
+        for (j, part) in ob.parts.iter().enumerate() {
+            let pk = format!("obstacles.list[{i}].parts[{j}]");
+            let (center, sizes) = match part {
+                ShapeSpec::Cuboid { center_m, half_extents_m } => (center_m, half_extents_m.to_vec()),
+                ShapeSpec::Cylinder { center_m, radius_m, half_height_m } => {
+                    (center_m, vec![*radius_m, *half_height_m])
+                }
+                ShapeSpec::Ball { center_m, radius_m } => (center_m, vec![*radius_m]),
+            };
+            coordinates(&format!("{pk}.center_m"), *center)?;
+            if let Some(x) = sizes.iter().find(|x| x.abs() > MAX_COORDINATE_M) {
+                return fail(pk, format!("sizes must be at most {MAX_COORDINATE_M:e} m (got {x:e})"));
+            }
+        }
+    }
+    let min_gap = 2.0 * s.airframe.arm_length_m;
+    for (i, a) in s.uavs.iter().enumerate() {
+        for (j, b) in s.uavs.iter().enumerate().take(i) {
+            let d: f64 =
+                (0..3).map(|k| (a.initial_position_m[k] - b.initial_position_m[k]).powi(2)).sum::<f64>().sqrt();
+            if d < min_gap {
+                return fail(
+                    format!("uavs[{i}].initial_position_m"),
+                    format!(
+                        "uav{} starts {d:.3} m from uav{} (uavs[{j}]); UAVs must start at least 2 x airframe.arm_length_m = {min_gap} m apart",
+                        a.id, b.id
+                    ),
+                );
+            }
+        }
+        for (k, ob) in s.obstacles.list.iter().enumerate() {
+            if let Some(j) = ob.parts.iter().position(|p| p.contains(a.initial_position_m)) {
+                return fail(
+                    format!("uavs[{i}].initial_position_m"),
+                    format!(
+                        "{:?} lies inside obstacle `{}` (obstacles.list[{k}].parts[{j}]); a UAV must start outside every obstacle",
+                        a.initial_position_m, ob.name
+                    ),
+                );
+            }
+        }
+    }
+    let axis = s.metrics.pass_axis;
+    let norm = axis.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if !(norm.is_finite() && norm > 1e-9) {
+        return fail(
+            "metrics.pass_axis",
+            format!("must be a direction of length in (1e-9, {MAX_COORDINATE_M:e}] (got {axis:?})"),
+        );
     }
     Ok(())
 }
