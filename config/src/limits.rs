@@ -21,3 +21,8 @@ pub const MAX_COORDINATE_M: f64 = 1e6;
 /// The largest magnitude of any number in a scenario. No quantity of the schema comes near it
 /// (the largest default is 1000); a gain or a size of 1e300 only ever produced infinities.
 pub const MAX_MAGNITUDE: f64 = 1e9;
+
+/// The most surface charges the flux field may be estimated to need (obstacle surface area over
+/// `charge_spacing_m` squared), 10 x the agents' exact limit of 2,000,000: past it a spacing is
+/// refused before anything counts the charges one by one.
+pub const MAX_CHARGE_ESTIMATE: f64 = 2e7;

@@ -56,6 +56,16 @@ pub enum ShapeSpec {
 }
 
 impl ShapeSpec {
+    /// The surface area of the shape, m^2.
+    pub fn surface_area_m2(&self) -> f64 {
+        use std::f64::consts::PI;
+        match *self {
+            ShapeSpec::Cuboid { half_extents_m: [a, b, c], .. } => 8.0 * (a * b + b * c + c * a),
+            ShapeSpec::Cylinder { radius_m: r, half_height_m: hh, .. } => 2.0 * PI * r * (2.0 * hh) + 2.0 * PI * r * r,
+            ShapeSpec::Ball { radius_m: r, .. } => 4.0 * PI * r * r,
+        }
+    }
+
     /// Whether the point `p` lies in the closed shape (inside or on its surface).
     pub fn contains(&self, p: [f64; 3]) -> bool {
         let d = |c: &[f64; 3], k: usize| p[k] - c[k];

@@ -1,6 +1,6 @@
 //! Semantic checks after parsing. The first failure is returned as (key, what is allowed).
 
-use crate::limits::{MAX_COORDINATE_M, MAX_DURATION_S};
+use crate::limits::{MAX_CHARGE_ESTIMATE, MAX_COORDINATE_M, MAX_DURATION_S};
 use crate::{DelayProcess, LinkSpec, LossModel, Scenario, ShapeSpec, load_delay_trace};
 use std::collections::BTreeSet;
 
@@ -31,8 +31,8 @@ pub fn validate(s: &Scenario) -> Check {
     airframe(s)?;
     uavs_and_formation(s)?;
     gains(s)?;
-    obstacles(s)?;
     positions(s)?;
+    obstacles(s)?;
     operator(s)?;
     network(s)?;
     negotiation(s)?;
@@ -277,6 +277,38 @@ fn obstacles(s: &Scenario) -> Check {
             "obstacles.potential_field.min_clearance_m",
             format!("must be below influence_m = {}", o.potential_field.influence_m),
         );
+    }
+    // A coarse bound on the flux field's surface charges (area / spacing^2): far past it, even
+    // counting the charges exactly takes minutes (one cap ring per spacing of a cylinder's
+    // radius). The exact limit is the agents' (2,000,000), which `check` and `run` test by building
+    // the field; this guard only keeps absurd spacings from hanging them first.
+    if o.field == crate::FieldKind::Flux {
+        let h = o.flux_field.charge_spacing_m;
+        let area: f64 = o.list.iter().flat_map(|ob| &ob.parts).map(ShapeSpec::surface_area_m2).sum();
+        let estimate = area / (h * h);
+        // Too big even at the default spacing: the obstacle is to blame, not the spacing.
+        if area / (0.25 * 0.25) > MAX_CHARGE_ESTIMATE {
+            let parts =
+                o.list.iter().enumerate().flat_map(|(i, ob)| ob.parts.iter().enumerate().map(move |(j, p)| (i, j, p)));
+            let (i, j, p) =
+                parts.max_by(|a, b| a.2.surface_area_m2().total_cmp(&b.2.surface_area_m2())).expect("area > 0");
+            return fail(
+                format!("obstacles.list[{i}].parts[{j}]"),
+                format!(
+                    "{:.3e} m^2 of surface: even at charge_spacing_m = 0.25 m the flux field would need about {:.3e} charges, over {MAX_CHARGE_ESTIMATE:.0e}; make it smaller",
+                    p.surface_area_m2(),
+                    p.surface_area_m2() / 0.0625
+                ),
+            );
+        }
+        if estimate > MAX_CHARGE_ESTIMATE {
+            return fail(
+                "obstacles.flux_field.charge_spacing_m",
+                format!(
+                    "{h} m is too fine for {area:.1} m^2 of obstacle surface: about {estimate:.3e} surface charges, over {MAX_CHARGE_ESTIMATE:.0e}; raise it (the default is 0.25 m)"
+                ),
+            );
+        }
     }
     let mut names = BTreeSet::new();
     for (i, ob) in o.list.iter().enumerate() {

@@ -121,3 +121,18 @@ fn every_shipped_scenario_is_within_the_limits() {
         }
     }
 }
+
+#[test]
+fn an_absurd_charge_spacing_is_refused_before_anything_counts_charges() {
+    // 1e-300 m used to hang run (and a dry build) counting a cylinder's cap rings one by one.
+    let m = refused(&["obstacles.flux_field.charge_spacing_m=1e-300"]);
+    assert_mentions(&m, &["`obstacles.flux_field.charge_spacing_m`", "too fine", "raise it"]);
+    // With the potential field the flux field is never built.
+    accepted(&["obstacles.field=\"potential\"", "obstacles.flux_field.charge_spacing_m=1e-300"]);
+    // A huge obstacle is blamed, not the spacing.
+    let m = refused(&[
+        "obstacles.list[1].parts[0].center_m=[5000.0, 0.0, 1.0]",
+        "obstacles.list[1].parts[0].radius_m=2000.0",
+    ]);
+    assert_mentions(&m, &["`obstacles.list[1].parts[0]`", "make it smaller"]);
+}
