@@ -39,8 +39,8 @@ enum Command {
         /// Output directory [default: runs/<scenario name>].
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Seed of every random stream (overrides the scenario's `seed`).
-        #[arg(long)]
+        /// Seed of every random stream (overrides the scenario's `seed`), 0..=9223372036854775807.
+        #[arg(long, value_parser = parse_seed, allow_hyphen_values = true)]
         seed: Option<u64>,
         /// zenoh: one OS process per peer on loopback; inproc: every peer in this process.
         #[arg(long, value_enum, default_value_t = Transport::Zenoh)]
@@ -86,7 +86,7 @@ enum Command {
         /// Output directory [default: runs/<scenario name>-compare].
         #[arg(long)]
         out: Option<PathBuf>,
-        #[arg(long)]
+        #[arg(long, value_parser = parse_seed, allow_hyphen_values = true)]
         seed: Option<u64>,
     },
     /// Run a grid of in-process runs: every combination of the `--set` lists, times N seeds, on all
@@ -102,7 +102,7 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         seeds: u64,
         /// The first seed [default: the scenario's `seed`].
-        #[arg(long)]
+        #[arg(long, value_parser = parse_seed, allow_hyphen_values = true)]
         first_seed: Option<u64>,
         /// Output directory (must not exist or be empty) [default: runs/<scenario name>-sweep].
         #[arg(long)]
@@ -118,7 +118,7 @@ enum Command {
     Plan {
         #[command(flatten)]
         scenario: ScenarioArgs,
-        #[arg(long)]
+        #[arg(long, value_parser = parse_seed, allow_hyphen_values = true)]
         seed: Option<u64>,
         /// How many hosts: netem on host 1, the operator and the leader on host 2, the followers on the rest.
         #[arg(long)]
@@ -200,8 +200,20 @@ fn load(args: &ScenarioArgs, seed: Option<u64>) -> Result<(Scenario, String)> {
         None => load_str_with(DEFAULT_SCENARIO_TOML, DEFAULT_SCENARIO_LABEL, Path::new("."), &overrides)
             .map(|s| (s, DEFAULT_SCENARIO_LABEL.to_string())),
     };
-    // One clear message, nothing else: a bad scenario never starts anything.
-    loaded.map_err(|e| anyhow::anyhow!("{e}"))
+    // One clear message, nothing else: a bad scenario never starts anything. The peers are
+    // built once here (and dropped), so what they would refuse is refused with its key too.
+    let (s, source) = loaded.map_err(|e| anyhow::anyhow!("{e}"))?;
+    check::preflight(&s, &source).map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok((s, source))
+}
+
+/// A `--seed`: a whole number in 0..=i64::MAX. The seed is written into the resolved
+/// scenario.toml, and a TOML integer is a signed 64-bit one.
+fn parse_seed(arg: &str) -> std::result::Result<u64, String> {
+    match arg.trim().parse::<i128>() {
+        Ok(v) if (0..=i64::MAX as i128).contains(&v) => Ok(v as u64),
+        _ => Err(format!("`{arg}` is not a seed: a seed is a whole number in 0..={}", i64::MAX)),
+    }
 }
 
 fn main() {
@@ -457,25 +469,22 @@ fn sweep(
 }
 
 fn print_table(s: &Summary) {
-    let clearance = s.min_obstacle_clearance_m.map_or("none (no obstacles)".to_string(), |c| format!("{c:.3} m"));
-    let rows = [
+    let mut rows = vec![
         (
             "scenario",
             format!("{} (seed {}, {} field, {} variant, {} law)", s.scenario, s.seed, s.field, s.variant, s.law),
         ),
         ("sim time / wall time", format!("{:.1} s / {:.2} s", s.sim_time_s, s.wall_time_s)),
-        ("formation rms error (final hover)", format!("{:.4} m", s.formation_rms_error_m)),
-        ("min inter-UAV distance", format!("{:.3} m", s.min_inter_uav_distance_m)),
-        ("min obstacle clearance", clearance),
-        ("leader velocity tracking corr", format!("{:.4}", s.leader_velocity_tracking_corr)),
-        ("max feedback force", format!("{:.3} N", s.max_feedback_force_n)),
-        ("passed obstacles", s.passed_obstacles.to_string()),
+    ];
+    // The figures, `null` ones as `n/a (reason)` (src/summary.rs).
+    rows.extend(s.figure_rows());
+    rows.extend([
         (
             "radio energy (tx + rx)",
             format!("{:.6} J ({:.6} J tx + {:.6} J rx)", s.energy.total_j, s.energy.tx_j, s.energy.rx_j),
         ),
         ("trace sha256", s.trace_sha256.clone()),
-    ];
+    ]);
     for (k, v) in rows {
         println!("  {k:<36} {v}");
     }
