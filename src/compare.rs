@@ -51,16 +51,16 @@ pub fn table(runs: &[ModeRun]) -> String {
         let s = &r.summary;
         let _ = writeln!(
             t,
-            "| {} | {:.2} | {} | {:.3} | {:.4} | {:.3} | {} | {} | {:.4} |",
+            "| {} | {:.2} | {} | {:.3} | {} | {} | {} | {} | {} |",
             r.mode.name(),
             s.uav_links_in_use.mean,
             s.uav_links_in_use.max,
             s.energy.total_j,
-            s.formation_rms_error_m,
-            s.min_inter_uav_distance_m,
+            s.formation_rms_error_m.map_or("n/a".into(), |v| format!("{v:.4}")),
+            s.min_inter_uav_distance_m.map_or("n/a".into(), |v| format!("{v:.3}")),
             s.min_obstacle_clearance_m.map_or("-".into(), |c| format!("{c:.3}")),
             s.all_passed_at_s.map_or("never".into(), |t| format!("{t:.2}")),
-            s.leader_velocity_tracking_corr,
+            s.leader_velocity_tracking_corr.map_or("n/a".into(), |v| format!("{v:.4}")),
         );
     }
     let peers: Vec<&String> = runs.first().map(|r| r.summary.energy.peers.keys().collect()).unwrap_or_default();

@@ -8,6 +8,11 @@ use teleswarm_agents::obstacles::ObstacleWorld;
 use teleswarm_config::Scenario;
 use teleswarm_proto::{EnergyLedger, Observation, PeerEvent, PeerId, SimTime};
 
+/// A figure, or why it cannot be computed (it is then `null` in summary.json, with the reason).
+pub type Figure<T> = Result<T, String>;
+
+const NO_OBSTACLES: &str = "the scenario has no obstacles";
+
 pub struct MetricsRecorder {
     ids: Vec<u16>,
     /// (index i, index j, desired distance |d_ij|) for every pair i < j of the template.
@@ -18,6 +23,8 @@ pub struct MetricsRecorder {
     obstacle_extent: Vec<f64>,
     pass_axis: Vector3<f64>,
     hover_start: SimTime,
+    /// The run's end (`duration_s`).
+    end: SimTime,
     positions: Vec<Vector3<f64>>,
     sq_err_sum: f64,
     sq_err_n: u64,
@@ -70,6 +77,7 @@ impl MetricsRecorder {
             obstacle_extent,
             pass_axis,
             hover_start: SimTime::from_secs_f64(s.duration_s - s.metrics.final_hover_s),
+            end: SimTime::from_secs_f64(s.duration_s),
             positions: vec![Vector3::zeros(); n],
             sq_err_sum: 0.0,
             sq_err_n: 0,
@@ -177,24 +185,41 @@ impl MetricsRecorder {
         std::mem::take(&mut self.events)
     }
 
-    /// RMS of |q_i - q_j| - |d_ij| over every template pair and every sample of the final hover.
-    pub fn formation_rms_error_m(&self) -> f64 {
-        (self.sq_err_sum / self.sq_err_n.max(1) as f64).sqrt()
+    /// RMS of |q_i - q_j| - |d_ij| over every template pair and every sample of the final hover;
+    /// the reason instead when no pair of live UAVs was sampled in it.
+    pub fn formation_rms_error_m(&self) -> Figure<f64> {
+        if self.sq_err_n == 0 {
+            return Err(format!(
+                "no pair of live UAVs was sampled in the final hover (the last metrics.final_hover_s = {:.3} s)",
+                (self.end - self.hover_start).as_secs_f64()
+            ));
+        }
+        Ok((self.sq_err_sum / self.sq_err_n as f64).sqrt())
     }
 
-    pub fn min_inter_uav_distance_m(&self) -> f64 {
-        self.min_pair
+    pub fn min_inter_uav_distance_m(&self) -> Figure<f64> {
+        if self.min_pair.is_finite() { Ok(self.min_pair) } else { Err("no pair of live UAVs was ever sampled".into()) }
     }
 
-    /// Infinite when the scenario has no obstacles.
-    pub fn min_obstacle_clearance_m(&self) -> f64 {
-        self.min_clearance
+    /// The smallest clearance of any live UAV to any obstacle (negative: inside one).
+    pub fn min_obstacle_clearance_m(&self) -> Figure<f64> {
+        if self.world.is_empty() {
+            Err(NO_OBSTACLES.into())
+        } else if self.min_clearance.is_finite() {
+            Ok(self.min_clearance)
+        } else {
+            Err("no UAV was ever sampled".into())
+        }
     }
 
     /// Zero-lag normalised cross-correlation (Pearson, pooled over x, y, z) of the leader's velocity
-    /// with the commanded velocity it received, r_s = k_n q_m(t - T_m1).
-    pub fn leader_velocity_tracking_corr(&self) -> f64 {
-        let n = self.leader_velocity.len().max(1) as f64;
+    /// with the commanded velocity it received, r_s = k_n q_m(t - T_m1); the reason instead when
+    /// it is undefined (fewer than two samples, or a velocity that never varied).
+    pub fn leader_velocity_tracking_corr(&self) -> Figure<f64> {
+        if self.leader_velocity.len() < 2 {
+            return Err(format!("the leader was sampled {} times; a correlation needs 2", self.leader_velocity.len()));
+        }
+        let n = self.leader_velocity.len() as f64;
         let mv = self.leader_velocity.iter().sum::<Vector3<f64>>() / n;
         let mc = self.commanded_velocity.iter().sum::<Vector3<f64>>() / n;
         let (mut num, mut sv, mut sc) = (0.0, 0.0, 0.0);
@@ -204,20 +229,51 @@ impl MetricsRecorder {
             sv += dv.norm_squared();
             sc += dc.norm_squared();
         }
-        if sv > 0.0 && sc > 0.0 { num / (sv * sc).sqrt() } else { 0.0 }
+        match (sc > 0.0, sv > 0.0) {
+            (true, true) => Ok(num / (sv * sc).sqrt()),
+            (false, _) => Err("the commanded velocity never varied (did the run end before the script moved?)".into()),
+            (true, false) => Err("the leader's velocity never varied".into()),
+        }
     }
 
     pub fn max_feedback_force_n(&self) -> f64 {
         self.max_feedback_force
     }
 
-    /// True when every UAV's final position lies beyond every obstacle along the pass axis.
-    pub fn passed_obstacles(&self) -> bool {
-        self.positions
-            .iter()
-            .zip(&self.gone)
-            .filter(|(_, g)| g.is_none())
-            .all(|(p, _)| self.obstacle_extent.iter().all(|e| p.dot(&self.pass_axis) > *e))
+    /// Whether every UAV got beyond every obstacle along the pass axis: `Ok(true)` only when
+    /// every UAV of the scenario ends beyond them (a UAV killed after passing counts as
+    /// passed) and none ever went inside one. `Ok(false)` when a live UAV ends short of one or a
+    /// clearance went negative; the reason instead when there are no obstacles, or when UAVs
+    /// were killed before passing (the survivors' own verdict is in the reason).
+    pub fn passed_obstacles(&self) -> (Figure<bool>, Option<String>) {
+        if self.world.is_empty() {
+            return (Err(NO_OBSTACLES.into()), None);
+        }
+        if self.min_clearance < 0.0 {
+            let why = format!("a UAV went inside an obstacle (clearance {:.3} m)", self.min_clearance);
+            return (Ok(false), Some(why));
+        }
+        let beyond = |p: &Vector3<f64>| self.obstacle_extent.iter().all(|e| p.dot(&self.pass_axis) > *e);
+        let survivors: Vec<usize> = (0..self.ids.len()).filter(|&i| self.gone[i].is_none()).collect();
+        if survivors.iter().any(|&i| !beyond(&self.positions[i])) {
+            return (Ok(false), None);
+        }
+        let short: Vec<String> = (0..self.ids.len())
+            .filter(|&i| self.gone[i].is_some() && self.passed_at[i].iter().any(Option::is_none))
+            .map(|i| format!("uav{}", self.ids[i]))
+            .collect();
+        match (short.is_empty(), survivors.is_empty()) {
+            (true, _) => (Ok(true), None),
+            (false, true) => (Err(format!("every UAV was killed, {} before passing", short.join(", "))), None),
+            (false, false) => (
+                Err(format!(
+                    "{} killed before passing every obstacle; the {} survivors passed",
+                    short.join(", "),
+                    survivors.len()
+                )),
+                None,
+            ),
+        }
     }
 
     pub fn final_positions(&self) -> impl Iterator<Item = (u16, Vector3<f64>)> + '_ {
@@ -229,8 +285,12 @@ impl MetricsRecorder {
         &self.energy
     }
 
-    /// The time at which the last UAV got beyond the last obstacle, if all did.
+    /// The time at which the last surviving UAV got beyond the last obstacle, if every survivor
+    /// did; `None` without obstacles or survivors.
     pub fn time_all_passed(&self) -> Option<SimTime> {
+        if self.world.is_empty() || self.gone.iter().all(Option::is_some) {
+            return None;
+        }
         self.passed_at
             .iter()
             .zip(&self.gone)

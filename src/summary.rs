@@ -24,15 +24,25 @@ pub struct Summary {
     pub law: String,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
-    pub formation_rms_error_m: f64,
-    pub min_inter_uav_distance_m: f64,
-    /// `null` when the scenario has no obstacles.
+    /// `null` (with the reason in `reasons`) when no pair of live UAVs was sampled in the final hover.
+    pub formation_rms_error_m: Option<f64>,
+    /// `null` (with the reason) when no pair of live UAVs was ever sampled.
+    pub min_inter_uav_distance_m: Option<f64>,
+    /// `null` (with the reason) when the scenario has no obstacles.
     pub min_obstacle_clearance_m: Option<f64>,
-    pub leader_velocity_tracking_corr: f64,
+    /// `null` (with the reason) when undefined: fewer than two samples, or a constant velocity.
+    pub leader_velocity_tracking_corr: Option<f64>,
     pub max_feedback_force_n: f64,
-    pub passed_obstacles: bool,
-    /// When the last UAV got beyond the last obstacle; `null` if some never did.
+    /// `true` only when every UAV got beyond every obstacle and none went inside one; `null` (with
+    /// the reason) without obstacles or when UAVs were killed before passing.
+    pub passed_obstacles: Option<bool>,
+    /// When the last surviving UAV got beyond the last obstacle; `null` if some survivor never
+    /// did, without obstacles, or without survivors.
     pub all_passed_at_s: Option<f64>,
+    /// Per figure that is `null`, why it could not be computed; for `passed_obstacles` also why it
+    /// is `false` when the reason is not a UAV short of the obstacles. Left out when empty.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub reasons: BTreeMap<String, String>,
     pub final_positions_m: BTreeMap<String, [f64; 3]>,
     /// Directed UAV -> UAV links in use over the run (from the traces' `links_out`).
     pub uav_links_in_use: crate::link_usage::LinkUsage,
@@ -175,6 +185,18 @@ impl Summary {
         uav_links_in_use: crate::link_usage::LinkUsage,
     ) -> Self {
         let m = &r.metrics;
+        let mut reasons = BTreeMap::new();
+        let mut figure =
+            |name: &str, f: crate::metrics::Figure<f64>| f.map_err(|why| reasons.insert(name.to_string(), why)).ok();
+        let formation_rms_error_m = figure("formation_rms_error_m", m.formation_rms_error_m());
+        let min_inter_uav_distance_m = figure("min_inter_uav_distance_m", m.min_inter_uav_distance_m());
+        let min_obstacle_clearance_m = figure("min_obstacle_clearance_m", m.min_obstacle_clearance_m());
+        let leader_velocity_tracking_corr = figure("leader_velocity_tracking_corr", m.leader_velocity_tracking_corr());
+        let (passed, note) = m.passed_obstacles();
+        let passed_obstacles = passed.map_err(|why| reasons.insert("passed_obstacles".into(), why)).ok();
+        if let Some(why) = note {
+            reasons.insert("passed_obstacles".into(), why);
+        }
         Summary {
             schema_version: SCHEMA_VERSION,
             scenario: s.name.clone(),
@@ -186,13 +208,14 @@ impl Summary {
             law: label(&s.formation.law),
             sim_time_s: r.sim_time.as_secs_f64(),
             wall_time_s,
-            formation_rms_error_m: m.formation_rms_error_m(),
-            min_inter_uav_distance_m: m.min_inter_uav_distance_m(),
-            min_obstacle_clearance_m: Some(m.min_obstacle_clearance_m()).filter(|c| c.is_finite()),
-            leader_velocity_tracking_corr: m.leader_velocity_tracking_corr(),
+            formation_rms_error_m,
+            min_inter_uav_distance_m,
+            min_obstacle_clearance_m,
+            leader_velocity_tracking_corr,
             max_feedback_force_n: m.max_feedback_force_n(),
-            passed_obstacles: m.passed_obstacles(),
+            passed_obstacles,
             all_passed_at_s: m.time_all_passed().map(|t| t.as_secs_f64()),
+            reasons,
             final_positions_m: m.final_positions().map(|(id, p)| (format!("uav{id}"), [p.x, p.y, p.z])).collect(),
             uav_links_in_use,
             // The operator has a link to every UAV (for a hand-over); unused ones are left out.
@@ -210,6 +233,48 @@ impl Summary {
             wall_clock: r.wall_clock.clone(),
             trace_sha256,
         }
+    }
+}
+
+impl Summary {
+    /// A figure as the printed table shows it: the value with `unit` in `precision` digits, or
+    /// `n/a (reason)` when it is `null`.
+    pub fn show(&self, name: &str, value: Option<f64>, precision: usize, unit: &str) -> String {
+        match value {
+            Some(v) => format!("{v:.precision$}{unit}"),
+            None => self.not_available(name),
+        }
+    }
+
+    /// `n/a (reason)` for a `null` figure.
+    pub fn not_available(&self, name: &str) -> String {
+        format!("n/a ({})", self.reasons.get(name).map_or("not computed", String::as_str))
+    }
+
+    /// The figure rows of the table `teleswarm run` prints, label and value, `null` figures as
+    /// `n/a (reason)`.
+    pub fn figure_rows(&self) -> Vec<(&'static str, String)> {
+        let passed = match self.passed_obstacles {
+            Some(p) => match self.reasons.get("passed_obstacles") {
+                Some(why) => format!("{p} ({why})"),
+                None => p.to_string(),
+            },
+            None => self.not_available("passed_obstacles"),
+        };
+        vec![
+            (
+                "formation rms error (final hover)",
+                self.show("formation_rms_error_m", self.formation_rms_error_m, 4, " m"),
+            ),
+            ("min inter-UAV distance", self.show("min_inter_uav_distance_m", self.min_inter_uav_distance_m, 3, " m")),
+            ("min obstacle clearance", self.show("min_obstacle_clearance_m", self.min_obstacle_clearance_m, 3, " m")),
+            (
+                "leader velocity tracking corr",
+                self.show("leader_velocity_tracking_corr", self.leader_velocity_tracking_corr, 4, ""),
+            ),
+            ("max feedback force", format!("{:.3} N", self.max_feedback_force_n)),
+            ("passed obstacles", passed),
+        ]
     }
 }
 

@@ -19,13 +19,13 @@ fn default_scenario_meets_the_acceptance_figures_and_is_deterministic() {
     let tmp = tempfile::tempdir().unwrap();
     let s = default_scenario();
     let a = run(&s, &tmp.path().join("a"));
-    assert!(a.formation_rms_error_m < 0.10, "formation error {}", a.formation_rms_error_m);
-    assert!(a.min_inter_uav_distance_m > 0.6, "min inter-UAV distance {}", a.min_inter_uav_distance_m);
+    assert!(a.formation_rms_error_m.unwrap() < 0.10, "formation error {:?}", a.formation_rms_error_m);
+    assert!(a.min_inter_uav_distance_m.unwrap() > 0.6, "min inter-UAV distance {:?}", a.min_inter_uav_distance_m);
     let clearance = a.min_obstacle_clearance_m.expect("the scenario has obstacles");
     assert!(clearance > 0.2, "min clearance {clearance}");
-    assert!(a.leader_velocity_tracking_corr > 0.9, "tracking {}", a.leader_velocity_tracking_corr);
+    assert!(a.leader_velocity_tracking_corr.unwrap() > 0.9, "tracking {:?}", a.leader_velocity_tracking_corr);
     assert!(a.max_feedback_force_n <= 3.3 && a.max_feedback_force_n > 0.0, "force {}", a.max_feedback_force_n);
-    assert!(a.passed_obstacles);
+    assert_eq!(a.passed_obstacles, Some(true));
     assert_eq!(a.sim_time_s, 170.0);
     // Every UAV really travelled past the column (x = 42 m), not just the metric's reading.
     assert!(a.final_positions_m.values().all(|p| p[0] > 43.0), "{:?}", a.final_positions_m);
@@ -37,7 +37,11 @@ fn default_scenario_meets_the_acceptance_figures_and_is_deterministic() {
     let c = run(&other, &tmp.path().join("c"));
     assert_ne!(a.trace_sha256, c.trace_sha256, "another seed, another trace");
     // The figures do not hinge on one seed.
-    assert!(c.formation_rms_error_m < 0.10 && c.passed_obstacles && c.min_obstacle_clearance_m.unwrap() > 0.2);
+    assert!(
+        c.formation_rms_error_m.unwrap() < 0.10
+            && c.passed_obstacles == Some(true)
+            && c.min_obstacle_clearance_m.unwrap() > 0.2
+    );
 }
 
 #[test]
@@ -80,7 +84,7 @@ fn the_run_directory_holds_everything_the_docs_promise() {
     assert_eq!(json["trace_sha256"], summary.trace_sha256);
     assert_eq!(teleswarm::run_dir::trace_sha256(&dir.join("trace")).unwrap(), summary.trace_sha256);
     // 30 s is too short to reach the corner: the metric must say so.
-    assert!(!summary.passed_obstacles);
+    assert_eq!(summary.passed_obstacles, Some(false));
     // uav2 hears uav1 in the persistent graph: that link carries the whole 200 Hz state stream (6001
     // instants over [0, 30] s) plus the leader's prepare and commit.
     let link = &json["links"]["uav1->uav2"];
@@ -106,8 +110,8 @@ fn corner_trap_holds_the_potential_field_and_the_flux_field_escapes() {
     let flux = load_file_with(&path, &["obstacles.field=flux".into()]).unwrap();
     let p = run(&potential, &tmp.path().join("potential"));
     let f = run(&flux, &tmp.path().join("flux"));
-    assert!(!p.passed_obstacles, "the potential field should be trapped: {:?}", p.final_positions_m);
-    assert!(f.passed_obstacles, "the flux field should escape: {:?}", f.final_positions_m);
+    assert!(p.passed_obstacles == Some(false), "the potential field should be trapped: {:?}", p.final_positions_m);
+    assert!(f.passed_obstacles == Some(true), "the flux field should escape: {:?}", f.final_positions_m);
     assert!(f.min_obstacle_clearance_m.unwrap() > 0.2, "escaping without touching the walls");
     // Trapped means stopped in front of the wall (x = 20), not wandering elsewhere.
     assert!(p.final_positions_m.values().all(|q| q[0] < 20.0 && q[0] > 15.0), "{:?}", p.final_positions_m);
@@ -141,11 +145,19 @@ fn every_topology_mode_meets_the_acceptance_figures_with_its_link_count() {
         .unwrap();
         let dir = tmp.path().join(mode);
         let a = run(&s, &dir);
-        assert!(a.formation_rms_error_m < 0.10, "{mode}: formation error {}", a.formation_rms_error_m);
-        assert!(a.min_inter_uav_distance_m > 0.6, "{mode}: min inter-UAV distance {}", a.min_inter_uav_distance_m);
+        assert!(a.formation_rms_error_m.unwrap() < 0.10, "{mode}: formation error {:?}", a.formation_rms_error_m);
+        assert!(
+            a.min_inter_uav_distance_m.unwrap() > 0.6,
+            "{mode}: min inter-UAV distance {:?}",
+            a.min_inter_uav_distance_m
+        );
         assert!(a.min_obstacle_clearance_m.unwrap() > 0.2, "{mode}: clearance {:?}", a.min_obstacle_clearance_m);
-        assert!(a.leader_velocity_tracking_corr > 0.9, "{mode}: tracking {}", a.leader_velocity_tracking_corr);
-        assert!(a.passed_obstacles, "{mode}: {:?}", a.final_positions_m);
+        assert!(
+            a.leader_velocity_tracking_corr.unwrap() > 0.9,
+            "{mode}: tracking {:?}",
+            a.leader_velocity_tracking_corr
+        );
+        assert!(a.passed_obstacles == Some(true), "{mode}: {:?}", a.final_positions_m);
         assert_eq!(links_in_use_at_end(&dir, 5), links, "{mode}: directed UAV links in use at the end");
         assert_eq!(a.uav_links_in_use.at_end, links);
         energy.push(a.energy.total_j);

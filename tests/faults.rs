@@ -48,9 +48,12 @@ fn a_killed_follower_is_dropped_and_a_graph_of_3n_minus_9_links_is_committed_wit
     let row = events.lines().find(|l| l.contains(",recorder,fault_recovered,fault=0 ")).expect("a fault_recovered row");
     let t: f64 = row.split(',').next().unwrap().parse().unwrap();
     assert!((t - (60.0 + recovery)).abs() < 1e-6, "{row} vs recovery {recovery}");
-    assert!(s.formation_rms_error_m < 0.1, "final hover: {}", s.formation_rms_error_m);
-    assert!(s.passed_obstacles, "the survivors pass both obstacles");
-    assert!(s.min_inter_uav_distance_m > 0.6 && s.min_obstacle_clearance_m.unwrap() > 0.2);
+    assert!(s.formation_rms_error_m.unwrap() < 0.1, "final hover: {:?}", s.formation_rms_error_m);
+    // uav3 died before the corner: no verdict for the swarm, but the survivors pass both obstacles.
+    assert_eq!(s.passed_obstacles, None);
+    assert!(s.reasons["passed_obstacles"].contains("uav3 killed before passing"), "{:?}", s.reasons);
+    assert!(s.all_passed_at_s.is_some(), "the survivors pass both obstacles");
+    assert!(s.min_inter_uav_distance_m.unwrap() > 0.6 && s.min_obstacle_clearance_m.unwrap() > 0.2);
     assert_eq!(s.killed, vec!["uav3".to_string()]);
     // The epoch committed after the kill is the peer-loss one, without uav3 in any arc.
     let epoch = events.lines().find(|l| l.contains("reason=peer-loss")).expect("a peer-loss epoch");
@@ -87,8 +90,10 @@ fn a_killed_leader_hands_the_operator_over_and_the_formation_keeps_following() {
     let epoch = events.lines().find(|l| l.contains("reason=peer-loss")).expect("a peer-loss epoch");
     assert!(epoch.contains(",uav2,topology_epoch,"), "uav2 coordinates now: {epoch}");
     // uav2 leads: the tracking figure pools uav1 before the kill and uav2 after it.
-    assert!(s.leader_velocity_tracking_corr > 0.9, "tracking {}", s.leader_velocity_tracking_corr);
-    assert!(s.passed_obstacles && s.formation_rms_error_m < 0.1, "{s:?}");
+    assert!(s.leader_velocity_tracking_corr.unwrap() > 0.9, "tracking {:?}", s.leader_velocity_tracking_corr);
+    // The leader died before the corner: no verdict for the swarm; the survivors pass.
+    assert!(s.passed_obstacles.is_none() && s.all_passed_at_s.is_some(), "{s:?}");
+    assert!(s.formation_rms_error_m.unwrap() < 0.1, "{s:?}");
     // Over Zenoh (the first 75 s: the kill and the hand-over), the SIGKILLed leader's hand-over
     // is the in-process one, trace for trace and event for event.
     let short = [("duration_s = 170.0", "duration_s = 75.0")];
@@ -185,6 +190,6 @@ fn a_partition_that_heals_ends_in_one_topology_again() {
         assert!(arcs.contains(&id.to_string()), "uav{id} is back in the graph: {rejoined}");
     }
     assert!(f.recovery_time_s.is_some(), "{f:?}");
-    assert!(s.passed_obstacles && s.formation_rms_error_m < 0.1, "{s:?}");
+    assert!(s.passed_obstacles == Some(true) && s.formation_rms_error_m.unwrap() < 0.1, "{s:?}");
     assert!(s.links["uav3->uav1"].dropped_by_fault > 0 && s.links["uav4->uav5"].dropped_by_fault == 0);
 }
