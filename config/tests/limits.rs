@@ -3,7 +3,7 @@
 
 use std::path::Path;
 use teleswarm_config::limits::{MAX_COORDINATE_M, MAX_DURATION_S};
-use teleswarm_config::{DEFAULT_SCENARIO_TOML, load_str, load_str_with};
+use teleswarm_config::{DEFAULT_SCENARIO_TOML, load_str_with};
 
 /// The default scenario with `--set`-style overrides: the error message, or a panic if accepted.
 fn refused(overrides: &[&str]) -> String {
