@@ -94,8 +94,11 @@ fn the_run_directory_holds_everything_the_docs_promise() {
     // uav2-uav3 is the one edge the graph leaves out: states flow on it only in the bootstrap graph,
     // over [0, 3.8) s until the switch: 760 instants.
     assert_eq!(json["links"]["uav2->uav3"]["sent"], 760);
-    // A second run into the same directory replaces it whole.
-    let again = run(&s, &dir);
+    // A second run into the same directory is refused; with --force it replaces it whole.
+    let refused = run_scenario(&s, &dir, teleswarm::run::RunMode::INPROC, |_| {}).unwrap_err();
+    assert!(refused.to_string().contains("--force"), "{refused}");
+    let force = teleswarm::run::RunMode { force: true, ..teleswarm::run::RunMode::INPROC };
+    let again = run_scenario(&s, &dir, force, |_| {}).expect("the run succeeds").0;
     assert_eq!(again.trace_sha256, summary.trace_sha256);
     assert!(
         !std::fs::read_dir(tmp.path()).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains("partial"))

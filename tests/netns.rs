@@ -399,9 +399,9 @@ fn a_follower_host_outage_shorter_than_the_lease_leaves_the_trace_unchanged() {
 
 /// Longer than the lease, Zenoh gives up on the sessions across the cut and every peer ends with
 /// an error. The supervisor's message does not single out the cut-off host, though: the followers
-/// and the peers on host B all report that they lost netem's liveliness token (B's peers within
-/// about 0.1 s of C's), and which of them is named first is a race, so only the failure and its
-/// kind are asserted; the output shows the timeline.
+/// report that they lost netem's liveliness token or the supervisor's, the peers on host B that
+/// they lost netem's (within about 0.1 s of C's), and which of them is named first is a race, so
+/// only the failure and its kind are asserted; the output shows the timeline.
 #[test]
 fn a_follower_host_outage_longer_than_the_lease_fails_the_run() {
     let test = "a_follower_host_outage_longer_than_the_lease_fails_the_run";
@@ -424,6 +424,9 @@ fn a_follower_host_outage_longer_than_the_lease_fails_the_run() {
     assert_eq!(r.status.code(), Some(2), "the run fails: {}", r.stderr);
     assert!(!r.out.exists(), "a failed run writes no results");
     assert!(r.stderr.contains("error: peer "), "the supervisor names the peer that failed first: {}", r.stderr);
-    assert!(r.stderr.contains("lost netem") || r.stderr.contains("left the run"), "{}", r.stderr);
+    // The cut-off peers lose netem's token and the supervisor's (their watchdog,
+    // proto/src/driver/watchdog.rs) alike; whichever they notice first is named.
+    let causes = ["lost netem", "left the run", "the supervisor is gone"];
+    assert!(causes.iter().any(|c| r.stderr.contains(c)), "{}", r.stderr);
     drop(ns);
 }
