@@ -73,7 +73,10 @@ pub fn load_str_with(text: &str, file: &str, base_dir: &Path, overrides: &[Strin
     resolve_paths(&mut scenario, base_dir);
     validate::validate(&scenario).map_err(|(key, problem)| err(key, problem))?;
     // After validation, so that a key with a limit of its own (duration, coordinates) names it.
-    if let Some((key, v)) = first_non_finite(&whole, String::new(), |f| f.abs() <= MAX_MAGNITUDE) {
+    // On the resolved scenario, where every real-valued key is a float: an integer given for one
+    // (`gains.k_c = 9223372036854775807`) is checked too, and a resolved scenario.toml always loads.
+    let resolved = toml::Value::try_from(&scenario).map_err(|e| err(String::new(), one_line(&e.to_string())))?;
+    if let Some((key, v)) = first_non_finite(&resolved, String::new(), |f| f.abs() <= MAX_MAGNITUDE) {
         return Err(err(
             key,
             format!("numbers must be at most {MAX_MAGNITUDE:e} in magnitude (got {v:e}; see docs/scenario.md, Limits)"),
