@@ -63,6 +63,10 @@ pub struct Summary {
     pub negotiation_queries: teleswarm_netem::proxy::QueryCounts,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub wall_clock: Option<WallClock>,
+    /// Virtual time only: the conductor's rounds, grants, physics steps granted, deliveries and
+    /// envelopes sent (docs/architecture.md, "Windows").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub windows: Option<teleswarm_netem::conductor::WindowStats>,
     pub trace_sha256: String,
 }
 
@@ -231,6 +235,7 @@ impl Summary {
             rejected: RejectSummary::new(&r.rejected),
             negotiation_queries: r.queries,
             wall_clock: r.wall_clock.clone(),
+            windows: r.windows,
             trace_sha256,
         }
     }

@@ -82,6 +82,10 @@ fn the_run_directory_holds_everything_the_docs_promise() {
         assert!(json.get(key).is_some(), "summary.json lacks `{key}`");
     }
     assert_eq!(json["trace_sha256"], summary.trace_sha256);
+    // Every step of every peer was granted once: 6 peers x 30,001 instants; windows, not a lockstep.
+    let w = &json["windows"];
+    assert_eq!(w["steps"], 6 * 30_001, "{w}");
+    assert!(w["rounds"].as_u64().unwrap() < 30_001 / 10, "{w}");
     assert_eq!(teleswarm::run_dir::trace_sha256(&dir.join("trace")).unwrap(), summary.trace_sha256);
     // 30 s is too short to reach the corner: the metric must say so.
     assert_eq!(summary.passed_obstacles, Some(false));
