@@ -193,7 +193,7 @@ fn step_rate(
     let (mut t20, mut t80) = (None, None);
     let started = Instant::now();
     let windows = match transport {
-        // The driver itself: its window counts are not in summary.json.
+        // The driver itself, without a run directory: the run alone is timed.
         Transport::Inproc => {
             std::fs::create_dir_all(&tmp)?;
             let r = crate::InProcessDriver::new(&s)?.with_window(window).run(&tmp, |_| {});
