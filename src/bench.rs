@@ -61,8 +61,11 @@ pub struct StepRate {
     pub rounds_per_sim_s: f64,
     /// Physics steps per grant, over the whole run.
     pub mean_window_steps: f64,
-    /// Messages per round over the whole run: grants, dones, deliveries and envelopes sent.
-    pub messages_per_round: f64,
+    /// Clock messages per round over the whole run: a Grant and a Done per granted peer. Over
+    /// Zenoh these carry every envelope but the negotiation's queries and replies.
+    pub clock_messages_per_round: f64,
+    /// Envelopes per round over the whole run: delivered plus sent.
+    pub envelopes_per_round: f64,
     /// Round time over the raw round trip's median (Zenoh only).
     pub round_over_round_trip: Option<f64>,
     /// Simulated seconds per wall second in the timed part.
@@ -239,7 +242,8 @@ fn step_rate(
         steps_per_s: steps as f64 / timed,
         rounds_per_sim_s,
         mean_window_steps: w.steps as f64 / w.grants.max(1) as f64,
-        messages_per_round: (2 * w.grants + w.deliveries + w.sent) as f64 / w.rounds.max(1) as f64,
+        clock_messages_per_round: (2 * w.grants) as f64 / w.rounds.max(1) as f64,
+        envelopes_per_round: (w.deliveries + w.sent) as f64 / w.rounds.max(1) as f64,
         round_over_round_trip: (transport == Transport::Zenoh).then(|| round_ms * 1e3 / rtt_us),
         real_time_factor: sim / timed,
         total_wall_s,
@@ -287,7 +291,7 @@ pub fn table(r: &LockstepReport) -> String {
         rt.count, rt.median_us, rt.p99_us, rt.min_us
     );
     out.push_str(&format!(
-        "{:<10} {:>6} {:>9} {:>6} {:>6} {:>8} {:>8} {:>9} {:>8} {:>9} {:>8} {:>8}\n",
+        "{:<10} {:>6} {:>9} {:>6} {:>6} {:>8} {:>8} {:>9} {:>8} {:>8} {:>9} {:>8} {:>8}\n",
         "scenario",
         "via",
         "window",
@@ -296,7 +300,8 @@ pub fn table(r: &LockstepReport) -> String {
         "timed s",
         "rounds/s",
         "steps/win",
-        "msg/rnd",
+        "clk/rnd",
+        "env/rnd",
         "rnd/rtt",
         "rtf",
         "total s"
@@ -304,7 +309,7 @@ pub fn table(r: &LockstepReport) -> String {
     for x in &r.runs {
         let per_rtt = x.round_over_round_trip.map_or("-".to_string(), |v| format!("{v:.1}"));
         out.push_str(&format!(
-            "{:<10} {:>6} {:>9} {:>6} {:>6.1} {:>8.2} {:>8.1} {:>9.1} {:>8.1} {:>9} {:>8.3} {:>8.1}\n",
+            "{:<10} {:>6} {:>9} {:>6} {:>6.1} {:>8.2} {:>8.1} {:>9.1} {:>8.1} {:>8.1} {:>9} {:>8.3} {:>8.1}\n",
             x.scenario,
             x.transport,
             x.window,
@@ -313,7 +318,8 @@ pub fn table(r: &LockstepReport) -> String {
             x.timed_wall_s,
             x.rounds_per_sim_s,
             x.mean_window_steps,
-            x.messages_per_round,
+            x.clock_messages_per_round,
+            x.envelopes_per_round,
             per_rtt,
             x.real_time_factor,
             x.total_wall_s
@@ -332,6 +338,7 @@ pub fn table(r: &LockstepReport) -> String {
     }
     out.push_str(&format!(
         "({} cores; rounds/s: rounds of grants per simulated second; steps/win: physics steps per grant; \
+         clk/rnd: Grants and Dones per round; env/rnd: envelopes delivered and sent per round; \
          rtf: simulated seconds per wall second)\n",
         r.cores
     ));

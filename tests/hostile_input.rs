@@ -16,7 +16,9 @@ use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
-use teleswarm_proto::clock::{Done, Grant, encode_done, encode_grant, encode_obs_sample, encode_start};
+use teleswarm_proto::clock::{
+    Delivery, Done, Grant, Handed, encode_done, encode_grant, encode_obs_sample, encode_start,
+};
 use teleswarm_proto::driver::{ZenohEndpoints, open_session, runtime};
 use teleswarm_proto::wire::encode_envelope;
 use teleswarm_proto::{
@@ -164,7 +166,10 @@ impl Attacker {
             let tick = encode_grant(&Grant {
                 from: t,
                 to: t,
-                deliveries: vec![(t, PeerId::Uav(2), self.seq), (t, PeerId::Operator, 3)],
+                deliveries: vec![
+                    Delivery { at: t, what: Handed::Queried { src: PeerId::Uav(2), seq: self.seq } },
+                    Delivery { at: t, what: Handed::Queried { src: PeerId::Operator, seq: 3 } },
+                ],
             })
             .to_bytes()
             .into_owned();
@@ -188,7 +193,7 @@ impl Attacker {
             // clock/done/<peer>
             let key = keys.done(p);
             let t = SimTime::from_millis(self.seq);
-            let done = encode_done(&Done { t, sent: 2, next_send: t }).to_bytes().into_owned();
+            let done = encode_done(&Done { t, next_send: t, queried: 2, sent: vec![] }).to_bytes().into_owned();
             push("clock/done", key.clone(), Kind::Garbage, self.garbage(0));
             push("clock/done", key.clone(), Kind::Truncated, self.truncated(&done, 0));
             push("clock/done", key.clone(), Kind::WrongVersion, self.wrong_version(&done));

@@ -154,7 +154,12 @@ fn python_decodes_a_live_run_with_only_the_wire_doc() {
         let n = report["obs_per_peer"][peer].as_u64().unwrap_or(0);
         assert!(n > 0, "no observation sample of {peer} decoded");
     }
+    // Virtual time: the envelopes travel inside the clock messages, and the observers' copies of
+    // them are what Python decoded.
+    assert!(report["counts"]["tx"] == 0 && report["counts"]["done"].as_u64() > Some(0), "{}", report["counts"]);
     for uav in &uavs {
+        let n = report["delivered_per_dst"][uav].as_u64().unwrap_or(0);
+        assert!(n > 0, "no envelope carried to {uav} in a Grant decoded");
         let n = report["tx_per_src"][uav].as_u64().unwrap_or(0);
         assert!(n > 0, "no envelope from {uav} decoded");
         let kept = report["envelopes"][uav].as_array().unwrap();

@@ -1,12 +1,13 @@
 //! The netem peer behind Zenoh in virtual time: a shuttle between the sans-IO conductor
 //! ([`crate::conductor`]) and the peers' sessions. Per round it carries out the conductor's
-//! grants: each delivery of a grant goes out as the conductor says (published on `rx/<dst>`, a
-//! request forwarded to `ctl/<dst>/topology`, or the reply to the sender's query), then the
-//! Grant on `clock/tick/<dst>` names them with their instants. It collects every granted peer's
-//! envelopes (on `tx/<peer>/*`, and requests as queries on `net/<src>/<dst>`) and its Done on
-//! `clock/done/<peer>`, checks each is stamped within the peer's window, and hands them to the
-//! conductor. It waits for a killed peer's liveliness token to go before the next round. What
-//! arrives on the wire is checked here and counted when refused (docs/wire.md, "Bad input").
+//! grants: one Grant per granted peer on `clock/tick/<dst>`, carrying the window's ordinary
+//! deliveries and naming those that travel as Zenoh queries (a request forwarded to
+//! `ctl/<dst>/topology`, or the reply to the peer's own query), with a copy on `view/grant/<dst>`
+//! for observers. It collects every granted peer's Done on `clock/done/<peer>`, with the envelopes
+//! it carries, and the requests the peer sent as queries on `net/<src>/<dst>`, checks each is
+//! stamped within the peer's window, and hands them to the conductor. It waits for a killed peer's
+//! liveliness token to go before the next round. What arrives on the wire is checked here and
+//! counted when refused (docs/wire.md, "Bad input").
 
 use crate::LinkStats;
 use crate::Relay;
@@ -15,8 +16,8 @@ use crate::proxy::{self, Delivery, Forwarded, Route};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::Duration;
-use teleswarm_proto::clock::{Grant as GrantMsg, decode_done, encode_grant};
-use teleswarm_proto::driver::DriverError;
+use teleswarm_proto::clock::{self, Grant as GrantMsg, Handed, decode_done, encode_grant};
+use teleswarm_proto::driver::{DriverError, observer_publisher};
 use teleswarm_proto::keys::Keys;
 use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects, accept_envelope};
 use teleswarm_proto::wire::encode_envelope_zbytes;
@@ -76,8 +77,11 @@ enum Event {
     Done {
         src: PeerId,
         t: SimTime,
-        sent: u32,
         next_send: SimTime,
+        /// Envelopes of the window sent as queries or replies (they come as `Tx` events).
+        queried: u32,
+        /// The envelopes the Done carried, to their destinations.
+        sent: Vec<(PeerId, Envelope)>,
     },
     Alive {
         peer: PeerId,
@@ -109,8 +113,9 @@ struct Wiring {
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
     _proxy: zenoh::query::Queryable<()>,
     _token: zenoh::liveliness::LivelinessToken,
-    rx: BTreeMap<PeerId, Publisher<'static>>,
     tick: BTreeMap<PeerId, Publisher<'static>>,
+    /// The observers' copies of the Grants.
+    view: BTreeMap<PeerId, Publisher<'static>>,
     rejects: Arc<RejectCounter>,
 }
 
@@ -137,15 +142,16 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
     let s = send.clone();
     let r = Arc::clone(&rejects);
     let known = peers.to_vec();
-    // Callbacks only decode, check and push or count: they never block.
+    // Callbacks only decode, check and push or count: they never block. In virtual time a peer's
+    // envelopes travel inside its Done: whatever comes on tx is counted and dropped.
+    drop(s);
     subs.push(
         session
             .declare_subscriber(keys.tx_all())
-            .callback(move |sample| match accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known) {
-                Ok((dst, env)) => {
-                    let _ = s.send(Event::Tx { src: env.src, dst, env, route: Route::Publish });
-                }
-                Err(cause) => r.count(KeyFamily::Tx, cause),
+            .callback(move |sample| {
+                let cause = accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known)
+                    .map_or_else(|cause| cause, |_| Cause::WrongKey);
+                r.count(KeyFamily::Tx, cause)
             })
             .await
             .map_err(DriverError::zenoh)?,
@@ -172,7 +178,8 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
                     });
                 match done {
                     Ok((src, d)) => {
-                        let _ = s.send(Event::Done { src, t: d.t, sent: d.sent, next_send: d.next_send });
+                        let sent = carried_sends(src, d.sent, run_id, &known, &r);
+                        let _ = s.send(Event::Done { src, t: d.t, next_send: d.next_send, queried: d.queried, sent });
                     }
                     Err(cause) => r.count(KeyFamily::Done, cause),
                 }
@@ -199,24 +206,42 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
             .map_err(DriverError::zenoh)?,
     );
     let token = session.liveliness().declare_token(keys.alive(PeerId::Netem)).await.map_err(DriverError::zenoh)?;
-    let mut rx = BTreeMap::new();
+    let mut view = BTreeMap::new();
     let mut tick = BTreeMap::new();
     for &p in peers {
-        let pub_rx = session
-            .declare_publisher(keys.rx(p))
-            .congestion_control(CongestionControl::Block)
-            .await
-            .map_err(DriverError::zenoh)?;
+        view.insert(p, observer_publisher(session, keys.view_grant(p)).await?);
         let pub_tick = session
             .declare_publisher(keys.tick(p))
             .congestion_control(CongestionControl::Block)
             .priority(Priority::RealTime)
             .await
             .map_err(DriverError::zenoh)?;
-        rx.insert(p, pub_rx);
         tick.insert(p, pub_tick);
     }
-    Ok(Wiring { events, send, _subs: subs, _proxy: proxy, _token: token, rx, tick, rejects })
+    Ok(Wiring { events, send, _subs: subs, _proxy: proxy, _token: token, tick, view, rejects })
+}
+
+/// The envelopes a Done carries that are `src`'s, of this run, to a peer of the run; the others
+/// are counted under `clock/done` and dropped.
+fn carried_sends(
+    src: PeerId,
+    sent: Vec<(PeerId, Envelope)>,
+    run_id: u64,
+    peers: &[PeerId],
+    rejects: &RejectCounter,
+) -> Vec<(PeerId, Envelope)> {
+    sent.into_iter()
+        .filter(|(dst, env)| {
+            let cause = if env.run_id != run_id {
+                Some(Cause::WrongRun)
+            } else if env.src != src || !peers.contains(dst) {
+                Some(Cause::WrongKey)
+            } else {
+                None
+            };
+            cause.inspect(|&c| rejects.count(KeyFamily::Done, c)).is_none()
+        })
+        .collect()
 }
 
 /// Waits until every expected peer's liveliness token is present.
@@ -298,7 +323,8 @@ pub async fn run_virtual(
     })
 }
 
-/// Sends a grant's deliveries the way the conductor says, then the Grant that names them.
+/// Sends a grant's queried deliveries the way the conductor says, then the Grant that carries the
+/// others and names these, and its observers' copy.
 async fn publish_grant(
     session: &Session,
     keys: &Keys,
@@ -306,33 +332,38 @@ async fn publish_grant(
     grant: Grant<Box<Query>>,
 ) -> Result<u64, DriverError> {
     let p = grant.peer;
-    let mut order = Vec::with_capacity(grant.deliveries.len());
+    let mut deliveries = Vec::with_capacity(grant.deliveries.len());
     for d in grant.deliveries {
-        order.push((d.at, d.env.src, d.env.seq));
-        match d.how {
-            Delivery::Publish => w.rx[&p].put(encode_envelope_zbytes(&d.env)).await.map_err(DriverError::zenoh)?,
+        let what = match d.how {
+            Delivery::Publish => Handed::Carried(d.env),
             Delivery::Forward => {
                 let s = w.send.clone();
                 proxy::forward(session, keys, p, &d.env, &w.rejects, move |f| {
                     let _ = s.send(Event::forwarded(f));
                 })
                 .await
-                .map_err(DriverError::zenoh)?
+                .map_err(DriverError::zenoh)?;
+                Handed::Queried { src: d.env.src, seq: d.env.seq }
             }
-            Delivery::Reply(query) => query
-                .reply(query.key_expr().clone(), encode_envelope_zbytes(&d.env))
-                .await
-                .map_err(DriverError::zenoh)?,
-        }
+            Delivery::Reply(query) => {
+                query
+                    .reply(query.key_expr().clone(), encode_envelope_zbytes(&d.env))
+                    .await
+                    .map_err(DriverError::zenoh)?;
+                Handed::Queried { src: d.env.src, seq: d.env.seq }
+            }
+        };
+        deliveries.push(clock::Delivery { at: d.at, what });
     }
-    let n = order.len() as u64;
-    let msg = GrantMsg { from: grant.from, to: grant.to, deliveries: order };
-    w.tick[&p].put(encode_grant(&msg)).await.map_err(DriverError::zenoh)?;
+    let n = deliveries.len() as u64;
+    let msg = encode_grant(&GrantMsg { from: grant.from, to: grant.to, deliveries });
+    w.tick[&p].put(msg.clone()).await.map_err(DriverError::zenoh)?;
+    w.view[&p].put(msg).await.map_err(DriverError::zenoh)?;
     Ok(n)
 }
 
-/// Waits for every granted peer's Done and the envelopes it announced, and for every killed
-/// peer's token to go, then hands each peer's envelopes to the conductor in peer order.
+/// Waits for every granted peer's Done and the queries it announced, and for every killed peer's
+/// token to go, then hands each peer's envelopes to the conductor in peer order.
 async fn collect_round(
     w: &mut Wiring,
     conductor: &mut Conductor<Box<Query>>,
@@ -340,29 +371,32 @@ async fn collect_round(
     windows: &BTreeMap<PeerId, (SimTime, SimTime)>,
     timeout: Duration,
 ) -> Result<(), DriverError> {
-    let mut sent: BTreeMap<PeerId, Vec<Sent<Box<Query>>>> = BTreeMap::new();
-    let mut done: BTreeMap<PeerId, (u32, SimTime)> = BTreeMap::new();
-    let complete = |sent: &BTreeMap<PeerId, Vec<Sent<Box<Query>>>>, done: &BTreeMap<PeerId, (u32, SimTime)>| {
-        windows.keys().all(|p| done.get(p).is_some_and(|&(n, _)| sent.get(p).map_or(0, Vec::len) == n as usize))
+    // Per peer, what came as queries or replies, and what its Done carried.
+    let mut queried: BTreeMap<PeerId, Vec<Sent<Box<Query>>>> = BTreeMap::new();
+    let mut done: BTreeMap<PeerId, (u32, SimTime, Vec<(PeerId, Envelope)>)> = BTreeMap::new();
+    let complete = |queried: &BTreeMap<PeerId, Vec<Sent<Box<Query>>>>, done: &BTreeMap<PeerId, (u32, SimTime, _)>| {
+        windows.keys().all(|p| done.get(p).is_some_and(|(n, _, _)| queried.get(p).map_or(0, Vec::len) == *n as usize))
     };
     let protocol = |e: ConductorError| DriverError::Protocol(e.to_string());
-    while !complete(&sent, &done) || conductor.dying().next().is_some() {
+    while !complete(&queried, &done) || conductor.dying().next().is_some() {
         match tokio::time::timeout(timeout, w.events.recv()).await {
             // A killed peer's last words, sent before the signal landed: dropped, not counted.
             Ok(Some(Event::Tx { src, .. })) if !conductor.is_alive(src) => {}
             Ok(Some(Event::Tx { src, dst, env, route })) => match windows.get(&src) {
                 Some(&(from, to)) if (from..=to).contains(&env.sent_at) => {
-                    sent.entry(src).or_default().push(Sent { dst, env, route })
+                    queried.entry(src).or_default().push(Sent { dst, env, route })
                 }
-                _ => {
-                    let family = if matches!(route, Route::Publish) { KeyFamily::Tx } else { KeyFamily::Net };
-                    w.rejects.count(family, Cause::WrongTime)
-                }
+                _ => w.rejects.count(KeyFamily::Net, Cause::WrongTime),
             },
             Ok(Some(Event::ForwardEnded { request, replied })) => conductor.forward_ended(request, replied),
-            Ok(Some(Event::Done { src, t, sent: n, next_send })) => match windows.get(&src) {
-                Some(&(_, to)) if to == t => {
-                    done.insert(src, (n, next_send));
+            Ok(Some(Event::Done { src, t, next_send, queried: n, sent })) => match windows.get(&src) {
+                Some(&(from, to)) if to == t => {
+                    let (inside, outside): (Vec<_>, Vec<_>) =
+                        sent.into_iter().partition(|(_, env)| (from..=to).contains(&env.sent_at));
+                    for _ in outside {
+                        w.rejects.count(KeyFamily::Done, Cause::WrongTime);
+                    }
+                    done.insert(src, (n, next_send, inside));
                 }
                 _ => w.rejects.count(KeyFamily::Done, Cause::WrongTime),
             },
@@ -374,8 +408,10 @@ async fn collect_round(
             Err(_) => return Err(late_error(conductor, windows, &done)),
         }
     }
-    for (&p, &(_, next_send)) in &done {
-        let refused = conductor.done(p, sent.remove(&p).unwrap_or_default(), next_send).map_err(protocol)?;
+    for (p, (_, next_send, carried)) in done {
+        let mut sent = queried.remove(&p).unwrap_or_default();
+        sent.extend(carried.into_iter().map(|(dst, env)| Sent { dst, env, route: Route::Publish }));
+        let refused = conductor.done(p, sent, next_send).map_err(protocol)?;
         for route in refused {
             // Off the known links, or to or from a peer no longer in the run.
             let family = if matches!(route, Route::Publish) { KeyFamily::Tx } else { KeyFamily::Net };
@@ -389,7 +425,7 @@ async fn collect_round(
 fn late_error(
     conductor: &Conductor<Box<Query>>,
     windows: &BTreeMap<PeerId, (SimTime, SimTime)>,
-    done: &BTreeMap<PeerId, (u32, SimTime)>,
+    done: &BTreeMap<PeerId, (u32, SimTime, Vec<(PeerId, Envelope)>)>,
 ) -> DriverError {
     let dying: Vec<String> = conductor.dying().map(|p| p.to_string()).collect();
     if !dying.is_empty() {

@@ -1,29 +1,57 @@
 //! Conductor messages of the virtual clock, and the ground-truth sample on `obs`, in the same
 //! zenoh-ext layout as envelopes (docs/wire.md): version byte first, little-endian fixed-width fields.
 
-use crate::wire::{self, WireError};
-use crate::{Observation, PROTOCOL_VERSION, PeerId, SimTime};
+use crate::wire::{self, Reader, WireError};
+use crate::{Envelope, Observation, PROTOCOL_VERSION, PeerId, SimTime};
 use zenoh::bytes::ZBytes;
-use zenoh_ext::{ZDeserializer, ZSerializer};
+use zenoh_ext::ZSerializer;
 
 /// Netem -> peer, on `clock/tick/<peer>`: step every physics instant from `from` to `to` (both
-/// included); the deliveries of the window, in the order to hand them to the peer, are the
-/// envelopes (on `rx/<peer>`, or forwarded requests and replies) with these (instant, source,
-/// sequence) keys, each handed at its instant.
-#[derive(Clone, Debug, PartialEq, Eq)]
+/// included), handing each delivery at its instant, in this order.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Grant {
     pub from: SimTime,
     pub to: SimTime,
-    pub deliveries: Vec<(SimTime, PeerId, u64)>,
+    pub deliveries: Vec<Delivery>,
 }
 
-/// Peer -> netem, on `clock/done/<peer>`: stepped through `t` (its grant's `to`), sent `sent`
-/// envelopes stamped within the grant, and may next send on its own at `next_send`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// One delivery of a [`Grant`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Delivery {
+    /// The instant to hand it to the peer at.
+    pub at: SimTime,
+    pub what: Handed,
+}
+
+/// How a delivery reaches the peer.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Handed {
+    /// The envelope travels inside the Grant.
+    Carried(Envelope),
+    /// The envelope travels as a Zenoh query: a negotiation request netem forwards to
+    /// `ctl/<peer>/topology`, or the reply to one of the peer's own requests. The Grant names it.
+    Queried { src: PeerId, seq: u64 },
+}
+
+impl Delivery {
+    /// The (source, sequence) that names the delivered envelope.
+    pub fn key(&self) -> (PeerId, u64) {
+        match &self.what {
+            Handed::Carried(env) => (env.src, env.seq),
+            Handed::Queried { src, seq } => (*src, *seq),
+        }
+    }
+}
+
+/// Peer -> netem, on `clock/done/<peer>`: stepped through `t` (its grant's `to`); may next send on
+/// its own at `next_send`; sent `queried` envelopes of the window as Zenoh queries or replies, and
+/// the envelopes of `sent` (with their destinations, in the order sent) inside this message.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Done {
     pub t: SimTime,
-    pub sent: u32,
     pub next_send: SimTime,
+    pub queried: u32,
+    pub sent: Vec<(PeerId, Envelope)>,
 }
 
 fn header(s: &mut ZSerializer, kind: u8) {
@@ -36,18 +64,41 @@ const KIND_GRANT: u8 = 0x13;
 const KIND_DONE: u8 = 0x14;
 const KIND_START: u8 = 0x12;
 
+/// How a Grant's delivery travels: inside it, or as a query the Grant names.
+const HANDED_CARRIED: u8 = 0;
+const HANDED_QUERIED: u8 = 1;
+
+fn put_peer(s: &mut ZSerializer, peer: PeerId) {
+    let (tag, id) = wire::peer_tag(peer);
+    s.serialize(tag);
+    s.serialize(id);
+}
+
+/// An envelope inside a clock message: its length in bytes (u32), then its encoding.
+fn put_carried(s: &mut ZSerializer, env: &Envelope) {
+    s.serialize(wire::envelope_encoded_len(env) as u32);
+    wire::put_envelope(s, env);
+}
+
 pub fn encode_grant(grant: &Grant) -> ZBytes {
     let mut s = ZSerializer::new();
     header(&mut s, KIND_GRANT);
     s.serialize(grant.from.as_nanos());
     s.serialize(grant.to.as_nanos());
     s.serialize(grant.deliveries.len() as u32);
-    for (at, src, seq) in &grant.deliveries {
-        let (tag, id) = wire::peer_tag(*src);
-        s.serialize(at.as_nanos());
-        s.serialize(tag);
-        s.serialize(id);
-        s.serialize(*seq);
+    for d in &grant.deliveries {
+        s.serialize(d.at.as_nanos());
+        match &d.what {
+            Handed::Carried(env) => {
+                s.serialize(HANDED_CARRIED);
+                put_carried(&mut s, env);
+            }
+            Handed::Queried { src, seq } => {
+                s.serialize(HANDED_QUERIED);
+                put_peer(&mut s, *src);
+                s.serialize(*seq);
+            }
+        }
     }
     s.finish()
 }
@@ -56,8 +107,13 @@ pub fn encode_done(done: &Done) -> ZBytes {
     let mut s = ZSerializer::new();
     header(&mut s, KIND_DONE);
     s.serialize(done.t.as_nanos());
-    s.serialize(done.sent);
     s.serialize(done.next_send.as_nanos());
+    s.serialize(done.queried);
+    s.serialize(done.sent.len() as u32);
+    for (dst, env) in &done.sent {
+        put_peer(&mut s, *dst);
+        put_carried(&mut s, env);
+    }
     s.finish()
 }
 
@@ -87,68 +143,86 @@ pub fn decode_obs_sample(bytes: &ZBytes) -> Result<(SimTime, Observation), WireE
     Ok((SimTime::from_nanos(t), wire::decode_observation(&raw[..split])?))
 }
 
-fn read_header(d: &mut ZDeserializer<'_>, kind: u8) -> Result<(), WireError> {
-    let v: u8 = d.deserialize().map_err(|_| WireError::Truncated { field: "version" })?;
-    if v != PROTOCOL_VERSION {
-        return Err(WireError::WrongVersion { found: v, expected: PROTOCOL_VERSION });
+fn read_header(r: &mut Reader<'_>, kind: u8) -> Result<(), WireError> {
+    r.version()?;
+    match r.u8("kind")? {
+        k if k == kind => Ok(()),
+        k => Err(WireError::UnknownTag { what: "clock message", tag: k }),
     }
-    let k: u8 = d.deserialize().map_err(|_| WireError::Truncated { field: "kind" })?;
-    if k != kind {
-        return Err(WireError::UnknownTag { what: "clock message", tag: k });
-    }
-    Ok(())
 }
 
-fn field<T: zenoh_ext::Deserialize>(d: &mut ZDeserializer<'_>, name: &'static str) -> Result<T, WireError> {
-    d.deserialize().map_err(|_| WireError::Truncated { field: name })
+/// An envelope inside a clock message, checked against its length field.
+fn read_carried(r: &mut Reader<'_>, field: &'static str) -> Result<Envelope, WireError> {
+    let len = r.u32(field)?;
+    let env = r.envelope()?;
+    if wire::envelope_encoded_len(&env) != len as usize {
+        return Err(WireError::LengthMismatch {
+            field,
+            declared: len as usize,
+            actual: wire::envelope_encoded_len(&env),
+        });
+    }
+    Ok(env)
+}
+
+fn read_delivery(r: &mut Reader<'_>) -> Result<Delivery, WireError> {
+    let at = SimTime::from_nanos(r.u64("grant.at")?);
+    let what = match r.u8("grant.how")? {
+        HANDED_CARRIED => Handed::Carried(read_carried(r, "grant.len")?),
+        HANDED_QUERIED => {
+            Handed::Queried { src: r.peer_field("grant.src tag", "grant.src id")?, seq: r.u64("grant.seq")? }
+        }
+        tag => return Err(WireError::UnknownTag { what: "grant delivery", tag }),
+    };
+    Ok(Delivery { at, what })
 }
 
 /// A Grant, checked: its window is not empty and its deliveries are within it, in instant order.
 pub fn decode_grant(bytes: &ZBytes) -> Result<Grant, WireError> {
-    let mut d = ZDeserializer::new(bytes);
-    read_header(&mut d, KIND_GRANT)?;
-    let from = SimTime::from_nanos(field(&mut d, "grant.from")?);
-    let to = SimTime::from_nanos(field(&mut d, "grant.to")?);
-    let n: u32 = field(&mut d, "grant.count")?;
+    let mut r = Reader::new(bytes);
+    read_header(&mut r, KIND_GRANT)?;
+    let from = SimTime::from_nanos(r.u64("grant.from")?);
+    let to = SimTime::from_nanos(r.u64("grant.to")?);
+    let n = r.u32("grant.count")?;
     let mut deliveries = Vec::with_capacity((n as usize).min(4096));
     for _ in 0..n {
-        let at = SimTime::from_nanos(field(&mut d, "grant.at")?);
-        let tag: u8 = field(&mut d, "grant.src tag")?;
-        let id: u16 = field(&mut d, "grant.src id")?;
-        let seq: u64 = field(&mut d, "grant.seq")?;
-        deliveries.push((at, wire::peer_from_tag(tag, id)?, seq));
+        deliveries.push(read_delivery(&mut r)?);
     }
-    if !d.done() {
+    if !r.is_done() {
         return Err(WireError::TrailingBytes { count: 1 });
     }
-    if to < from || deliveries.iter().any(|&(at, _, _)| at < from || at > to) {
+    if to < from || deliveries.iter().any(|d| d.at < from || d.at > to) {
         return Err(WireError::Unordered { field: "grant window" });
     }
-    if !deliveries.windows(2).all(|w| w[0].0 <= w[1].0) {
+    if !deliveries.windows(2).all(|w| w[0].at <= w[1].at) {
         return Err(WireError::Unordered { field: "grant.at" });
     }
     Ok(Grant { from, to, deliveries })
 }
 
 pub fn decode_done(bytes: &ZBytes) -> Result<Done, WireError> {
-    let mut d = ZDeserializer::new(bytes);
-    read_header(&mut d, KIND_DONE)?;
-    let done = Done {
-        t: SimTime::from_nanos(field(&mut d, "done.t")?),
-        sent: field(&mut d, "done.sent")?,
-        next_send: SimTime::from_nanos(field(&mut d, "done.next_send")?),
-    };
-    if !d.done() {
+    let mut r = Reader::new(bytes);
+    read_header(&mut r, KIND_DONE)?;
+    let t = SimTime::from_nanos(r.u64("done.t")?);
+    let next_send = SimTime::from_nanos(r.u64("done.next_send")?);
+    let queried = r.u32("done.queried")?;
+    let n = r.u32("done.count")?;
+    let mut sent = Vec::with_capacity((n as usize).min(4096));
+    for _ in 0..n {
+        let dst = r.peer_field("done.dst tag", "done.dst id")?;
+        sent.push((dst, read_carried(&mut r, "done.len")?));
+    }
+    if !r.is_done() {
         return Err(WireError::TrailingBytes { count: 1 });
     }
-    Ok(done)
+    Ok(Done { t, next_send, queried, sent })
 }
 
 pub fn decode_start(bytes: &ZBytes) -> Result<u64, WireError> {
-    let mut d = ZDeserializer::new(bytes);
-    read_header(&mut d, KIND_START)?;
-    let unix_ns = field(&mut d, "start.unix_ns")?;
-    if !d.done() {
+    let mut r = Reader::new(bytes);
+    read_header(&mut r, KIND_START)?;
+    let unix_ns = r.u64("start.unix_ns")?;
+    if !r.is_done() {
         return Err(WireError::TrailingBytes { count: 1 });
     }
     Ok(unix_ns)
@@ -159,31 +233,54 @@ mod tests {
     use super::*;
     use crate::EnergyLedger;
 
+    fn envelope(src: PeerId, seq: u64, at: SimTime) -> Envelope {
+        Envelope {
+            version: PROTOCOL_VERSION,
+            run_id: 7,
+            src,
+            seq,
+            sent_at: at,
+            body: crate::Body::LeaderFeedback(crate::LeaderFeedback { velocity_m_s: [1.0, -2.0, 0.5] }),
+        }
+    }
+
     #[test]
     fn clock_messages_round_trip_and_reject_garbage() {
         let ms = SimTime::from_millis;
+        let carried = |at, src, seq| Delivery { at, what: Handed::Carried(envelope(src, seq, ms(1))) };
+        let queried = |at, src, seq| Delivery { at, what: Handed::Queried { src, seq } };
         let grant = Grant {
             from: ms(17),
             to: ms(40),
-            deliveries: vec![(ms(17), PeerId::Uav(2), 5), (ms(31), PeerId::Operator, 9)],
+            deliveries: vec![carried(ms(17), PeerId::Uav(2), 5), queried(ms(31), PeerId::Operator, 9)],
         };
         assert_eq!(decode_grant(&encode_grant(&grant)).unwrap(), grant);
-        let done = Done { t: ms(3), sent: 4, next_send: ms(5) };
+        let done = Done {
+            t: ms(3),
+            next_send: ms(5),
+            queried: 2,
+            sent: vec![(PeerId::Uav(1), envelope(PeerId::Operator, 4, ms(2)))],
+        };
         assert_eq!(decode_done(&encode_done(&done)).unwrap(), done);
         assert_eq!(decode_start(&encode_start(123)).unwrap(), 123);
         assert!(decode_grant(&encode_done(&done)).is_err());
         // A delivery outside its window, a window that ends before it starts, deliveries out of order.
         for bad in [
-            Grant { from: ms(17), to: ms(40), deliveries: vec![(ms(41), PeerId::Uav(2), 5)] },
+            Grant { from: ms(17), to: ms(40), deliveries: vec![queried(ms(41), PeerId::Uav(2), 5)] },
             Grant { from: ms(17), to: ms(16), deliveries: vec![] },
             Grant {
                 from: ms(17),
                 to: ms(40),
-                deliveries: vec![(ms(20), PeerId::Uav(2), 5), (ms(18), PeerId::Uav(3), 1)],
+                deliveries: vec![carried(ms(20), PeerId::Uav(2), 5), queried(ms(18), PeerId::Uav(3), 1)],
             },
         ] {
             assert!(decode_grant(&encode_grant(&bad)).is_err(), "{bad:?}");
         }
+        // A carried envelope's length field must be its length.
+        let mut lying = encode_done(&done).to_bytes().into_owned();
+        let len_at = 2 + 8 + 8 + 4 + 4 + 3;
+        lying[len_at] += 1;
+        assert!(matches!(decode_done(&ZBytes::from(lying)), Err(WireError::LengthMismatch { .. })));
         assert!(decode_done(&ZBytes::from(vec![1u8])).is_err());
         let mut long = encode_start(123).to_bytes().into_owned();
         long.push(0);

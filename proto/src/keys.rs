@@ -28,16 +28,26 @@ impl Keys {
     pub fn rx(&self, dst: PeerId) -> String {
         format!("{}/rx/{dst}", self.prefix)
     }
-    /// Netem -> peer, virtual time: step to t.
+    /// Netem -> peer, virtual time: step through a window, with its deliveries.
     pub fn tick(&self, dst: PeerId) -> String {
         format!("{}/clock/tick/{dst}", self.prefix)
     }
-    /// Peer -> netem, virtual time: stepped to t, sent n envelopes.
+    /// Peer -> netem, virtual time: stepped to t, with what the peer sent.
     pub fn done(&self, src: PeerId) -> String {
         format!("{}/clock/done/{src}", self.prefix)
     }
     pub fn done_all(&self) -> String {
         format!("{}/clock/done/*", self.prefix)
+    }
+    /// Virtual time, for observers: a copy of every Grant netem sends `dst`, dropped rather than
+    /// waited for when an observer falls behind.
+    pub fn view_grant(&self, dst: PeerId) -> String {
+        format!("{}/view/grant/{dst}", self.prefix)
+    }
+    /// Virtual time, for observers: a copy of every Done `src` sends, dropped rather than waited
+    /// for when an observer falls behind.
+    pub fn view_done(&self, src: PeerId) -> String {
+        format!("{}/view/done/{src}", self.prefix)
     }
     /// Netem -> everyone: the run is over (virtual and wall time).
     pub fn end(&self) -> String {

@@ -92,6 +92,9 @@ pub enum WireError {
     /// Entries of a list that must be strictly increasing are not (also: an entry twice).
     #[error("`{field}` out of order or repeated")]
     Unordered { field: &'static str },
+    /// A length field that disagrees with the length of what it prefixes.
+    #[error("`{field}` says {declared} bytes, the envelope it prefixes is {actual}")]
+    LengthMismatch { field: &'static str, declared: usize, actual: usize },
 }
 
 // ----- envelopes -----
@@ -99,6 +102,12 @@ pub enum WireError {
 /// Encodes an envelope as zenoh payload bytes, ready for `put`.
 pub fn encode_envelope_zbytes(envelope: &Envelope) -> ZBytes {
     let mut s = ZSerializer::new();
+    put_envelope(&mut s, envelope);
+    s.finish()
+}
+
+/// Writes an envelope's fields onto `s` (also inside the clock messages that carry envelopes).
+pub(crate) fn put_envelope(s: &mut ZSerializer, envelope: &Envelope) {
     s.serialize(envelope.version);
     s.serialize(envelope.run_id);
     let (tag, id) = peer_tag(envelope.src);
@@ -110,23 +119,23 @@ pub fn encode_envelope_zbytes(envelope: &Envelope) -> ZBytes {
         Body::UavState(b) => {
             s.serialize(BODY_UAV_STATE);
             s.serialize(b.id);
-            put_vec3(&mut s, &b.position_m);
-            put_vec3(&mut s, &b.velocity_m_s);
-            put_vec3(&mut s, &b.reference_velocity_m_s);
+            put_vec3(s, &b.position_m);
+            put_vec3(s, &b.velocity_m_s);
+            put_vec3(s, &b.reference_velocity_m_s);
         }
         Body::MasterCommand(b) => {
             s.serialize(BODY_MASTER_COMMAND);
-            put_vec3(&mut s, &b.stylus_position_m);
+            put_vec3(s, &b.stylus_position_m);
         }
         Body::LeaderFeedback(b) => {
             s.serialize(BODY_LEADER_FEEDBACK);
-            put_vec3(&mut s, &b.velocity_m_s);
+            put_vec3(s, &b.velocity_m_s);
         }
         Body::TopologyReport(b) => {
             s.serialize(BODY_TOPOLOGY_REPORT);
             s.serialize(b.id);
             s.serialize(b.epoch);
-            put_vec3(&mut s, &b.position_m);
+            put_vec3(s, &b.position_m);
             s.serialize(list_len(b.silent.len()));
             for id in &b.silent {
                 s.serialize(*id);
@@ -136,7 +145,7 @@ pub fn encode_envelope_zbytes(envelope: &Envelope) -> ZBytes {
             s.serialize(BODY_TOPOLOGY_PREPARE);
             s.serialize(b.epoch);
             s.serialize(b.switch_at.as_nanos());
-            put_arcs(&mut s, &b.arcs);
+            put_arcs(s, &b.arcs);
         }
         Body::TopologyVote(b) => {
             s.serialize(BODY_TOPOLOGY_VOTE);
@@ -148,7 +157,7 @@ pub fn encode_envelope_zbytes(envelope: &Envelope) -> ZBytes {
             s.serialize(BODY_TOPOLOGY_COMMIT);
             s.serialize(b.epoch);
             s.serialize(b.switch_at.as_nanos());
-            put_arcs(&mut s, &b.arcs);
+            put_arcs(s, &b.arcs);
         }
         Body::PeerLost(b) => {
             s.serialize(BODY_PEER_LOST);
@@ -165,7 +174,6 @@ pub fn encode_envelope_zbytes(envelope: &Envelope) -> ZBytes {
             s.serialize(b.leader);
         }
     }
-    s.finish()
 }
 
 /// Encodes an envelope as plain bytes (the same bytes as [`encode_envelope_zbytes`]).
@@ -200,64 +208,72 @@ pub fn decode_envelope(bytes: &[u8]) -> Result<Envelope, WireError> {
 /// Decodes an envelope from a zenoh payload (`sample.payload()`), fragmented or not.
 pub fn decode_envelope_zbytes(bytes: &ZBytes) -> Result<Envelope, WireError> {
     let mut r = Reader::new(bytes);
-    let version = r.version()?;
-    let run_id = r.u64("run_id")?;
-    let src = r.peer()?;
-    let seq = r.u64("seq")?;
-    let sent_at = SimTime::from_nanos(r.u64("sent_at")?);
-    let body = match r.u8("body tag")? {
-        BODY_UAV_STATE => Body::UavState(UavState {
-            id: r.u16("UavState.id")?,
-            position_m: r.vec3("UavState.position_m")?,
-            velocity_m_s: r.vec3("UavState.velocity_m_s")?,
-            reference_velocity_m_s: r.vec3("UavState.reference_velocity_m_s")?,
-        }),
-        BODY_MASTER_COMMAND => {
-            Body::MasterCommand(MasterCommand { stylus_position_m: r.vec3("MasterCommand.stylus_position_m")? })
-        }
-        BODY_LEADER_FEEDBACK => {
-            Body::LeaderFeedback(LeaderFeedback { velocity_m_s: r.vec3("LeaderFeedback.velocity_m_s")? })
-        }
-        BODY_TOPOLOGY_REPORT => Body::TopologyReport(TopologyReport {
-            id: r.u16("TopologyReport.id")?,
-            epoch: r.u64("TopologyReport.epoch")?,
-            position_m: r.vec3("TopologyReport.position_m")?,
-            silent: {
-                let n = r.u16("TopologyReport.silent count")?;
-                (0..n).map(|_| r.u16("TopologyReport.silent")).collect::<Result<_, _>>()?
-            },
-        }),
-        BODY_TOPOLOGY_PREPARE => Body::TopologyPrepare(TopologyPrepare {
-            epoch: r.u64("TopologyPrepare.epoch")?,
-            switch_at: SimTime::from_nanos(r.u64("TopologyPrepare.switch_at")?),
-            arcs: r.arcs("TopologyPrepare.arcs")?,
-        }),
-        BODY_TOPOLOGY_VOTE => Body::TopologyVote(TopologyVote {
-            epoch: r.u64("TopologyVote.epoch")?,
-            id: r.u16("TopologyVote.id")?,
-            accept: match r.u8("TopologyVote.accept")? {
-                0 => false,
-                1 => true,
-                tag => return Err(WireError::UnknownTag { what: "TopologyVote.accept", tag }),
-            },
-        }),
-        BODY_TOPOLOGY_COMMIT => Body::TopologyCommit(TopologyCommit {
-            epoch: r.u64("TopologyCommit.epoch")?,
-            switch_at: SimTime::from_nanos(r.u64("TopologyCommit.switch_at")?),
-            arcs: r.arcs("TopologyCommit.arcs")?,
-        }),
-        BODY_PEER_LOST => {
-            let tag = r.u8("PeerLost.peer_tag")?;
-            let id = r.u16("PeerLost.peer_id")?;
-            Body::PeerLost(PeerLost { peer: peer_from_tag(tag, id)? })
-        }
-        BODY_HANDOVER_OFFER => Body::HandoverOffer(Handover { leader: r.u16("HandoverOffer.leader")? }),
-        BODY_HANDOVER_ACCEPT => Body::HandoverAccept(Handover { leader: r.u16("HandoverAccept.leader")? }),
-        tag => return Err(WireError::UnknownTag { what: "body", tag }),
-    };
-    let envelope = Envelope { version, run_id, src, seq, sent_at, body };
+    let envelope = r.envelope()?;
     r.finish(bytes.len(), envelope_encoded_len(&envelope))?;
     Ok(envelope)
+}
+
+impl Reader<'_> {
+    /// Reads one envelope's fields; what follows it is the caller's to check.
+    pub(crate) fn envelope(&mut self) -> Result<Envelope, WireError> {
+        let r = self;
+        let version = r.version()?;
+        let run_id = r.u64("run_id")?;
+        let src = r.peer()?;
+        let seq = r.u64("seq")?;
+        let sent_at = SimTime::from_nanos(r.u64("sent_at")?);
+        let body = match r.u8("body tag")? {
+            BODY_UAV_STATE => Body::UavState(UavState {
+                id: r.u16("UavState.id")?,
+                position_m: r.vec3("UavState.position_m")?,
+                velocity_m_s: r.vec3("UavState.velocity_m_s")?,
+                reference_velocity_m_s: r.vec3("UavState.reference_velocity_m_s")?,
+            }),
+            BODY_MASTER_COMMAND => {
+                Body::MasterCommand(MasterCommand { stylus_position_m: r.vec3("MasterCommand.stylus_position_m")? })
+            }
+            BODY_LEADER_FEEDBACK => {
+                Body::LeaderFeedback(LeaderFeedback { velocity_m_s: r.vec3("LeaderFeedback.velocity_m_s")? })
+            }
+            BODY_TOPOLOGY_REPORT => Body::TopologyReport(TopologyReport {
+                id: r.u16("TopologyReport.id")?,
+                epoch: r.u64("TopologyReport.epoch")?,
+                position_m: r.vec3("TopologyReport.position_m")?,
+                silent: {
+                    let n = r.u16("TopologyReport.silent count")?;
+                    (0..n).map(|_| r.u16("TopologyReport.silent")).collect::<Result<_, _>>()?
+                },
+            }),
+            BODY_TOPOLOGY_PREPARE => Body::TopologyPrepare(TopologyPrepare {
+                epoch: r.u64("TopologyPrepare.epoch")?,
+                switch_at: SimTime::from_nanos(r.u64("TopologyPrepare.switch_at")?),
+                arcs: r.arcs("TopologyPrepare.arcs")?,
+            }),
+            BODY_TOPOLOGY_VOTE => Body::TopologyVote(TopologyVote {
+                epoch: r.u64("TopologyVote.epoch")?,
+                id: r.u16("TopologyVote.id")?,
+                accept: match r.u8("TopologyVote.accept")? {
+                    0 => false,
+                    1 => true,
+                    tag => return Err(WireError::UnknownTag { what: "TopologyVote.accept", tag }),
+                },
+            }),
+            BODY_TOPOLOGY_COMMIT => Body::TopologyCommit(TopologyCommit {
+                epoch: r.u64("TopologyCommit.epoch")?,
+                switch_at: SimTime::from_nanos(r.u64("TopologyCommit.switch_at")?),
+                arcs: r.arcs("TopologyCommit.arcs")?,
+            }),
+            BODY_PEER_LOST => {
+                let tag = r.u8("PeerLost.peer_tag")?;
+                let id = r.u16("PeerLost.peer_id")?;
+                Body::PeerLost(PeerLost { peer: peer_from_tag(tag, id)? })
+            }
+            BODY_HANDOVER_OFFER => Body::HandoverOffer(Handover { leader: r.u16("HandoverOffer.leader")? }),
+            BODY_HANDOVER_ACCEPT => Body::HandoverAccept(Handover { leader: r.u16("HandoverAccept.leader")? }),
+            tag => return Err(WireError::UnknownTag { what: "body", tag }),
+        };
+        Ok(Envelope { version, run_id, src, seq, sent_at, body })
+    }
 }
 
 // ----- observations -----
@@ -416,28 +432,37 @@ fn put_vec3(s: &mut ZSerializer, v: &[f64; 3]) {
 
 /// A zenoh-ext deserializer that turns its one opaque error into a [`WireError`]. Reading a
 /// fixed-width primitive fails only when the input runs out, so that error means truncation.
-struct Reader<'a> {
+pub(crate) struct Reader<'a> {
     de: ZDeserializer<'a>,
 }
 
 impl<'a> Reader<'a> {
-    fn new(bytes: &'a ZBytes) -> Self {
+    pub(crate) fn new(bytes: &'a ZBytes) -> Self {
         Reader { de: ZDeserializer::new(bytes) }
     }
 
-    fn u8(&mut self, field: &'static str) -> Result<u8, WireError> {
+    /// Whether every byte has been read.
+    pub(crate) fn is_done(&self) -> bool {
+        self.de.done()
+    }
+
+    pub(crate) fn u32(&mut self, field: &'static str) -> Result<u32, WireError> {
+        self.de.deserialize::<u32>().map_err(|_| WireError::Truncated { field })
+    }
+
+    pub(crate) fn u8(&mut self, field: &'static str) -> Result<u8, WireError> {
         self.de.deserialize::<u8>().map_err(|_| WireError::Truncated { field })
     }
 
-    fn u16(&mut self, field: &'static str) -> Result<u16, WireError> {
+    pub(crate) fn u16(&mut self, field: &'static str) -> Result<u16, WireError> {
         self.de.deserialize::<u16>().map_err(|_| WireError::Truncated { field })
     }
 
-    fn u64(&mut self, field: &'static str) -> Result<u64, WireError> {
+    pub(crate) fn u64(&mut self, field: &'static str) -> Result<u64, WireError> {
         self.de.deserialize::<u64>().map_err(|_| WireError::Truncated { field })
     }
 
-    fn version(&mut self) -> Result<u8, WireError> {
+    pub(crate) fn version(&mut self) -> Result<u8, WireError> {
         match self.u8("version")? {
             PROTOCOL_VERSION => Ok(PROTOCOL_VERSION),
             found => Err(WireError::WrongVersion { found, expected: PROTOCOL_VERSION }),
@@ -448,7 +473,7 @@ impl<'a> Reader<'a> {
         self.peer_field("source tag", "source id")
     }
 
-    fn peer_field(&mut self, tag_field: &'static str, id_field: &'static str) -> Result<PeerId, WireError> {
+    pub(crate) fn peer_field(&mut self, tag_field: &'static str, id_field: &'static str) -> Result<PeerId, WireError> {
         let tag = self.u8(tag_field)?;
         // Check the tag before reading the id: an unknown tag is the more useful diagnosis.
         if !matches!(tag, PEER_OPERATOR | PEER_UAV | PEER_NETEM) {

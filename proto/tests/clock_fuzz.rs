@@ -1,15 +1,17 @@
-//! Property tests over the clock decoders (Grant, Done, Start, the observation sample): arbitrary
-//! bytes and mutations of valid messages never panic, and whatever decodes is canonical (encoding
+//! Property tests over the clock decoders (Grant and Done with the envelopes they carry, Start, the
+//! observation sample): arbitrary bytes and mutations of valid messages never panic, and whatever decodes is canonical (encoding
 //! it again gives the same bytes), so no two byte strings mean the same message. The envelope and
 //! observation decoders have the same checks in tests/wire.rs.
 
 use proptest::prelude::*;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use teleswarm_proto::clock::{
-    Done, Grant, decode_done, decode_grant, decode_obs_sample, decode_start, encode_done, encode_grant,
-    encode_obs_sample, encode_start,
+    Delivery, Done, Grant, Handed, decode_done, decode_grant, decode_obs_sample, decode_start, encode_done,
+    encode_grant, encode_obs_sample, encode_start,
 };
-use teleswarm_proto::{EnergyLedger, Observation, PeerId, SimTime};
+use teleswarm_proto::{
+    Body, EnergyLedger, Envelope, LeaderFeedback, Observation, PROTOCOL_VERSION, PeerId, SimTime, TopologyReport,
+};
 use zenoh::bytes::ZBytes;
 
 /// Decodes `bytes` as every clock message; panics (failing the property) if a decoder panics or
@@ -43,17 +45,56 @@ fn peer() -> impl Strategy<Value = PeerId> {
     prop_oneof![Just(PeerId::Operator), Just(PeerId::Netem), (1u16..=u16::MAX).prop_map(PeerId::Uav)]
 }
 
+/// A valid envelope: a fixed-size body or one with a list (its length then varies).
+fn envelope() -> impl Strategy<Value = Envelope> {
+    let finite = || any::<[f64; 3]>().prop_map(|v| v.map(|x| if x.is_finite() { x } else { 0.5 }));
+    let body = prop_oneof![
+        finite().prop_map(|v| Body::LeaderFeedback(LeaderFeedback { velocity_m_s: v })),
+        (1u16..50, any::<u64>(), finite(), prop::collection::vec(1u16..50, 0..4)).prop_map(|(id, epoch, p, silent)| {
+            Body::TopologyReport(TopologyReport { id, epoch, position_m: p, silent })
+        }),
+    ];
+    (peer(), any::<u64>(), any::<u64>(), any::<u64>(), body).prop_map(|(src, run_id, seq, t, body)| Envelope {
+        version: PROTOCOL_VERSION,
+        run_id,
+        src,
+        seq,
+        sent_at: SimTime::from_nanos(t),
+        body,
+    })
+}
+
+/// How a delivery travels: carried, or named.
+fn handed() -> impl Strategy<Value = Handed> {
+    prop_oneof![
+        envelope().prop_map(Handed::Carried),
+        (peer(), any::<u64>()).prop_map(|(src, seq)| Handed::Queried { src, seq }),
+    ]
+}
+
 /// A valid Grant: a window and deliveries inside it, in instant order.
 fn grant() -> impl Strategy<Value = Grant> {
-    (0u64..1u64 << 40, 0u64..5_000, prop::collection::vec((any::<u64>(), peer(), any::<u64>()), 0..12)).prop_map(
+    (0u64..1u64 << 40, 0u64..5_000, prop::collection::vec((any::<u64>(), handed()), 0..12)).prop_map(
         |(from, len, raw)| {
             let (from, to) = (SimTime::from_nanos(from), SimTime::from_nanos(from + len));
-            let mut deliveries: Vec<(SimTime, PeerId, u64)> = raw
+            let mut deliveries: Vec<Delivery> = raw
                 .into_iter()
-                .map(|(at, src, seq)| (SimTime::from_nanos(from.as_nanos() + at % (len + 1)), src, seq))
+                .map(|(at, what)| Delivery { at: SimTime::from_nanos(from.as_nanos() + at % (len + 1)), what })
                 .collect();
-            deliveries.sort_by_key(|d| d.0);
+            deliveries.sort_by_key(|d| d.at);
             Grant { from, to, deliveries }
+        },
+    )
+}
+
+/// A valid Done: any instants, and carried envelopes to any peers.
+fn done() -> impl Strategy<Value = Done> {
+    (any::<u64>(), any::<u64>(), any::<u32>(), prop::collection::vec((peer(), envelope()), 0..6)).prop_map(
+        |(t, next, queried, sent)| Done {
+            t: SimTime::from_nanos(t),
+            next_send: SimTime::from_nanos(next),
+            queried,
+            sent,
         },
     )
 }
@@ -71,10 +112,7 @@ fn valid_messages() -> impl Strategy<Value = Vec<u8>> {
     });
     prop_oneof![
         grant().prop_map(|g| encode_grant(&g).to_bytes().into_owned()),
-        (any::<u64>(), any::<u32>(), any::<u64>()).prop_map(|(t, sent, next)| {
-            let d = Done { t: SimTime::from_nanos(t), sent, next_send: SimTime::from_nanos(next) };
-            encode_done(&d).to_bytes().into_owned()
-        }),
+        done().prop_map(|d| encode_done(&d).to_bytes().into_owned()),
         any::<u64>().prop_map(|t| encode_start(t).to_bytes().into_owned()),
         obs,
     ]
@@ -140,8 +178,18 @@ proptest! {
     #[test]
     fn every_truncation_of_a_valid_grant_is_refused(g in grant()) {
         let bytes = encode_grant(&g).to_bytes().into_owned();
+        prop_assert_eq!(&decode_grant(&ZBytes::from(bytes.clone())).unwrap(), &g);
         for len in 0..bytes.len() {
             prop_assert!(decode_grant(&ZBytes::from(bytes[..len].to_vec())).is_err(), "prefix {len} accepted");
+        }
+    }
+
+    #[test]
+    fn every_truncation_of_a_valid_done_is_refused(d in done()) {
+        let bytes = encode_done(&d).to_bytes().into_owned();
+        prop_assert_eq!(&decode_done(&ZBytes::from(bytes.clone())).unwrap(), &d);
+        for len in 0..bytes.len() {
+            prop_assert!(decode_done(&ZBytes::from(bytes[..len].to_vec())).is_err(), "prefix {len} accepted");
         }
     }
 }

@@ -4,8 +4,11 @@
     python3 decode_live.py --listen tcp/127.0.0.1:7450 [--run-prefix 'teleswarm/*'] [--seconds 120]
 
 Opens a peer-mode session listening on the endpoint (multicast scouting off), subscribes to the
-observation samples (`obs/*`), the sent envelopes (`tx/*/*`) and the end of the run
-(`clock/end`), prints `ready` once subscribed, then decodes every sample with `struct` alone.
+observation samples (`obs/*`), the sent envelopes (`tx/*/*` in wall time; in virtual time the
+observers' copies of every Done and Grant, `view/done/*` and `view/grant/*`, which carry them) and
+the end of the run (`clock/end`), prints `ready` once subscribed, then decodes every sample with
+`struct` alone. `--stall-ms` sleeps that long inside every sample's callback, to play an observer
+too slow for the run (the run must not wait for it).
 The run is over on `clock/end` (plus a short grace for samples still on their way), or when no
 sample came for --idle seconds after at least one, or after --seconds in all. Then one JSON line:
 the counts per key kind, each peer's last observation, a few envelopes per source, and the errors.
@@ -110,6 +113,60 @@ def decode_envelope(b):
     return env
 
 
+GRANT_HEAD = struct.Struct("<BBQQI")  # version, kind 0x13, from_ns, to_ns, count
+DONE_HEAD = struct.Struct("<BBQQII")  # version, kind 0x14, t_ns, next_send_ns, queried, count
+
+
+def carried(b, off, what):
+    """An envelope inside a clock message: len u32 LE, then the envelope. Returns (envelope, end)."""
+    (n,) = struct.unpack_from("<I", b, off)
+    end = off + 4 + n
+    if end > len(b):
+        raise DecodeError(f"{what}: an envelope of {n} bytes runs past the message")
+    return decode_envelope(b[off + 4 : end]), end
+
+
+def decode_grant(b):
+    """docs/wire.md, "Clock messages": a Grant and its deliveries (carried or named)."""
+    version, kind, from_ns, to_ns, count = GRANT_HEAD.unpack_from(b, 0)
+    if version != VERSION or kind != 0x13:
+        raise DecodeError(f"not a Grant: version {version}, kind {kind:#x}")
+    off, out = GRANT_HEAD.size, []
+    for _ in range(count):
+        at_ns, how = struct.unpack_from("<QB", b, off)
+        off += 9
+        if how == 0:
+            env, off = carried(b, off, "grant")
+            out.append(dict(at_ns=at_ns, envelope=env))
+        elif how == 1:
+            tag, pid, seq = struct.unpack_from("<BHQ", b, off)
+            off += 11
+            out.append(dict(at_ns=at_ns, src=peer_name(tag, pid), seq=seq))
+        else:
+            raise DecodeError(f"grant delivery `how` byte {how}")
+        if not from_ns <= at_ns <= to_ns:
+            raise DecodeError(f"a delivery at {at_ns} outside the window {from_ns}..={to_ns}")
+    if off != len(b):
+        raise DecodeError(f"Grant of {len(b)} bytes, its fields end at {off}")
+    return dict(from_ns=from_ns, to_ns=to_ns, deliveries=out)
+
+
+def decode_done(b):
+    """docs/wire.md, "Clock messages": a Done and the envelopes it carries, with their destinations."""
+    version, kind, t_ns, next_send_ns, queried, count = DONE_HEAD.unpack_from(b, 0)
+    if version != VERSION or kind != 0x14:
+        raise DecodeError(f"not a Done: version {version}, kind {kind:#x}")
+    off, sent = DONE_HEAD.size, []
+    for _ in range(count):
+        tag, pid = struct.unpack_from("<BH", b, off)
+        env, off = carried(b, off + 3, "done")
+        env["dst"] = peer_name(tag, pid)
+        sent.append(env)
+    if off != len(b):
+        raise DecodeError(f"Done of {len(b)} bytes, its fields end at {off}")
+    return dict(t_ns=t_ns, next_send_ns=next_send_ns, queried=queried, sent=sent)
+
+
 ENERGY = struct.Struct("<QQdQQdQQH")  # tx msgs, bits, J; rx msgs, bits, J; transmissions, unknown, links
 ENERGY_LINK = struct.Struct("<BHBQQd")  # peer tag, peer id, direction, messages, bits, joules
 
@@ -189,6 +246,7 @@ def main():
     ap.add_argument("--grace", type=float, default=0.5, help="keep listening this long after clock/end")
     ap.add_argument("--keep", type=int, default=3, help="envelopes to report per source")
     ap.add_argument("--align-ns", type=int, default=20_000_000, help="also report the last obs at a multiple of this")
+    ap.add_argument("--stall-ms", type=float, default=0.0, help="sleep this long in every sample's callback")
     args = ap.parse_args()
     prefix = args.run_prefix.rstrip("/")
     prefix_chunks = len(prefix.split("/"))
@@ -204,13 +262,16 @@ def main():
     def on_sample(sample):
         # On a zenoh thread: copy out and hand over; decoding happens on the main thread.
         inbox.put((str(sample.key_expr), sample.payload.to_bytes()))
+        if args.stall_ms > 0:
+            time.sleep(args.stall_ms / 1000.0)
 
-    counts = {"obs": 0, "tx": 0, "end": 0, "other": 0}
+    counts = {"obs": 0, "tx": 0, "grant": 0, "done": 0, "end": 0, "other": 0}
     last_obs = {}  # peer -> the last decoded observation (largest t_ns)
     last_aligned = {}  # peer -> the last decoded observation at a multiple of --align-ns
     obs_per_peer = {}
     envelopes = {}  # src -> the first few decoded envelopes
     tx_per_src = {}
+    delivered_per_dst = {}  # carried in the Grants (virtual time)
     runs, run_ids = set(), set()
     errors = []
 
@@ -219,6 +280,16 @@ def main():
             errors.append(f"{key}: {msg}")
         else:
             errors[-1] = f"... and more ({key}: {msg})"
+
+    def sent(src_key, e):
+        if e["src"] != src_key:
+            raise DecodeError(f"an envelope from {e['src']} on the key of {src_key}")
+        run_ids.add(e["run_id"])
+        s = e["src"]
+        tx_per_src[s] = tx_per_src.get(s, 0) + 1
+        kept = envelopes.setdefault(s, [])
+        if len(kept) < args.keep:
+            kept.append(e)
 
     def handle(key, payload):
         try:
@@ -242,15 +313,18 @@ def main():
         elif kind == "tx" and len(rest) == 2:
             counts["tx"] += 1
             e = decode_envelope(payload)
-            if e["src"] != rest[0]:
-                raise DecodeError(f"an envelope from {e['src']} on the key of {rest[0]}")
             e["dst"] = rest[1]
-            run_ids.add(e["run_id"])
-            s = e["src"]
-            tx_per_src[s] = tx_per_src.get(s, 0) + 1
-            kept = envelopes.setdefault(s, [])
-            if len(kept) < args.keep:
-                kept.append(e)
+            sent(rest[0], e)
+        elif kind == "view" and len(rest) == 2 and rest[0] == "done":
+            counts["done"] += 1
+            for e in decode_done(payload)["sent"]:
+                sent(rest[1], e)
+        elif kind == "view" and len(rest) == 2 and rest[0] == "grant":
+            counts["grant"] += 1
+            for d in decode_grant(payload)["deliveries"]:
+                if "envelope" in d:
+                    run_ids.add(d["envelope"]["run_id"])
+                    delivered_per_dst[rest[1]] = delivered_per_dst.get(rest[1], 0) + 1
         elif kind == "clock" and rest == ["end"]:
             counts["end"] += 1
             if len(payload) != 0:
@@ -264,6 +338,7 @@ def main():
         subs = [
             session.declare_subscriber(f"{prefix}/obs/*", on_sample),
             session.declare_subscriber(f"{prefix}/tx/*/*", on_sample),
+            session.declare_subscriber(f"{prefix}/view/*/*", on_sample),
             session.declare_subscriber(f"{prefix}/clock/end", on_sample),
         ]
         print("ready", flush=True)
@@ -317,6 +392,7 @@ def main():
         "counts": counts,
         "obs_per_peer": obs_per_peer,
         "tx_per_src": tx_per_src,
+        "delivered_per_dst": delivered_per_dst,
         "last_obs": {p: pos(o) for p, o in sorted(last_obs.items())},
         "last_obs_aligned": {p: pos(o) for p, o in sorted(last_aligned.items())},
         "envelopes": {
@@ -338,7 +414,7 @@ def main():
     print(json.dumps(report), flush=True)
     if errors:
         return 1
-    if counts["obs"] + counts["tx"] == 0:
+    if counts["obs"] + counts["tx"] + counts["done"] == 0:
         return 2
     return 0
 

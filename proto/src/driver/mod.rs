@@ -12,7 +12,7 @@ pub mod queries;
 mod session;
 pub mod watchdog;
 
-pub use peer_runner::{ClockMode, PeerReport, PeerRunOptions, run_peer};
+pub use peer_runner::{ClockMode, PeerReport, PeerRunOptions, observer_publisher, run_peer};
 pub use process::{ClockArg, PeerProcessArgs, Timing, WindowArg, run_peer_process, runtime};
 pub use session::{ZenohEndpoints, open_session, parse_endpoint};
 

@@ -1,23 +1,22 @@
 //! Runs one peer state machine behind Zenoh, in virtual time (conducted by netem) or wall time.
 //!
-//! Virtual time: netem publishes a window's deliveries on `rx/<me>` (and forwards requests, replies
-//! to queries), then a Grant on `clock/tick/<me>` naming them (instant, source, sequence) in
-//! delivery order. The runner waits until it holds all of them, steps the peer through every
-//! instant of the window, handing each delivery at its instant and publishing what it sends on
-//! `tx/<me>/<dst>` as it goes, then `clock/done/<me>` with the count and the peer's next send
-//! instant. Samples and the grant may arrive in any order across keys; the counts make that
-//! harmless.
-//!
-//! The negotiation's requests and replies travel as Zenoh queries through netem's proxies
-//! ([`super::queries`]); a forwarded request and a returned reply are deliveries like the others.
+//! Virtual time: netem sends a Grant on `clock/tick/<me>`: a window of instants and its deliveries
+//! in order, each with its instant. Ordinary envelopes travel inside the Grant; the negotiation's
+//! requests and replies travel as Zenoh queries through netem's proxies ([`super::queries`]) and
+//! the Grant names them (source, sequence). The runner waits until it holds every named one, steps
+//! the peer through every instant of the window, handing each delivery at its instant, and answers
+//! with a Done on `clock/done/<me>` that carries the window's ordinary envelopes (with their
+//! destinations), the count of those it sent as queries or replies, and its next send instant. A
+//! copy of the Done goes to `view/done/<me>` for observers, with Drop congestion control.
 //!
 //! Wall time: the runner steps the peer on the physics grid of a monotonic clock whose zero is the
-//! start instant netem announces, handing it everything that arrived since the last tick; a
+//! start instant netem announces, publishing each envelope on `tx/<me>/<dst>` as it is sent and
+//! handing the peer everything that arrived on `rx/<me>` since the last tick; a
 //! [`super::metronome`] thread wakes it at each step's due instant.
 
 use super::DriverError;
 use super::queries::{self, HeldRequest};
-use crate::clock::{Done, Grant, decode_grant, decode_start, encode_done, encode_obs_sample};
+use crate::clock::{Done, Grant, Handed, decode_grant, decode_start, encode_done, encode_obs_sample};
 use crate::keys::Keys;
 use crate::reject::{Cause, KeyFamily, RejectCounter, Rejects, accept_envelope};
 use crate::trace::TraceWriter;
@@ -97,6 +96,8 @@ struct Wiring {
     _token: zenoh::liveliness::LivelinessToken,
     tx: HashMap<PeerId, Publisher<'static>>,
     done: Publisher<'static>,
+    /// Virtual time: the observers' copy of each Done.
+    view: Option<Publisher<'static>>,
     obs: Publisher<'static>,
     /// The `--obs-log` file: each sample is written before it is published, unbuffered, so that
     /// what a killed peer published before its kill is on disk.
@@ -141,9 +142,10 @@ async fn wire_up(
     let rejects = Arc::new(RejectCounter::default());
     let r = &rejects;
     // Each subscription only decodes, checks and pushes into the channel or counts: callbacks never
-    // block. An envelope must be of this run and not from `me` (netem never hands a peer its own).
+    // block. An envelope must be of this run and not from `me` (netem never hands a peer its own);
+    // in virtual time netem delivers inside the Grant, so nothing belongs on rx.
     let rx = move |p: &ZBytes| match accept_envelope(p, run_id) {
-        Ok(env) if env.src == me => Err(Cause::WrongKey),
+        Ok(env) if env.src == me || clock == ClockMode::Virtual => Err(Cause::WrongKey),
         Ok(env) => Ok(Event::Rx(env)),
         Err(cause) => Err(cause),
     };
@@ -181,12 +183,6 @@ async fn wire_up(
         .await
         .map_err(DriverError::zenoh)?;
     let token = session.liveliness().declare_token(keys.alive(me)).await.map_err(DriverError::zenoh)?;
-    // State streams drop rather than block in wall time (a dead link must not stall a sender);
-    // in virtual time every message is part of the deterministic run and must get through.
-    let cc = match clock {
-        ClockMode::Virtual => CongestionControl::Block,
-        ClockMode::Wall => CongestionControl::Drop,
-    };
     let tx = HashMap::new();
     let done = session
         .declare_publisher(keys.done(me))
@@ -194,7 +190,17 @@ async fn wire_up(
         .priority(Priority::RealTime)
         .await
         .map_err(DriverError::zenoh)?;
-    let obs = session.declare_publisher(keys.obs(me)).congestion_control(cc).await.map_err(DriverError::zenoh)?;
+    // Ground truth drops rather than blocks in both clocks: the figures come from the obs log, and
+    // a slow observer of `obs/*` must not hold the run back.
+    let obs = session
+        .declare_publisher(keys.obs(me))
+        .congestion_control(CongestionControl::Drop)
+        .await
+        .map_err(DriverError::zenoh)?;
+    let view = match clock {
+        ClockMode::Virtual => Some(observer_publisher(session, keys.view_done(me)).await?),
+        ClockMode::Wall => None,
+    };
     Ok(Wiring {
         events,
         send,
@@ -204,6 +210,7 @@ async fn wire_up(
         _token: token,
         tx,
         done,
+        view,
         obs,
         obs_log: None,
         events_log: None,
@@ -211,21 +218,35 @@ async fn wire_up(
     })
 }
 
+/// A publisher for observers only: what it sends is dropped rather than waited for when an
+/// observer's queue is full, at low priority, so that a slow observer never slows the run.
+pub async fn observer_publisher(session: &Session, key: String) -> Result<Publisher<'static>, DriverError> {
+    session
+        .declare_publisher(key)
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::DataLow)
+        .await
+        .map_err(DriverError::zenoh)
+}
+
+/// Wall time: the publisher of `tx/<me>/<dst>`. It drops rather than blocks, as a radio does: a
+/// dead link must not stall a sender.
 async fn publisher_for<'a>(
     tx: &'a mut HashMap<PeerId, Publisher<'static>>,
     session: &Session,
     keys: &Keys,
     me: PeerId,
     dst: PeerId,
-    clock: ClockMode,
 ) -> Result<&'a Publisher<'static>, DriverError> {
     use std::collections::hash_map::Entry;
     match tx.entry(dst) {
         Entry::Occupied(e) => Ok(e.into_mut()),
         Entry::Vacant(e) => {
-            let cc = if clock == ClockMode::Virtual { CongestionControl::Block } else { CongestionControl::Drop };
-            let p =
-                session.declare_publisher(keys.tx(me, dst)).congestion_control(cc).await.map_err(DriverError::zenoh)?;
+            let p = session
+                .declare_publisher(keys.tx(me, dst))
+                .congestion_control(CongestionControl::Drop)
+                .await
+                .map_err(DriverError::zenoh)?;
             Ok(e.insert(p))
         }
     }
@@ -274,13 +295,13 @@ impl Stamper {
     }
 }
 
-/// Steps the peer at `now`, publishes its sends, its observation and trace row when due.
+/// Steps the peer at `now`, sends what it sends (into `batch` in virtual time, except queries and
+/// replies), publishes its observation and writes its trace row when due.
 #[allow(clippy::too_many_arguments)]
 async fn step_and_publish(
     session: &Session,
     keys: &Keys,
     peer: &mut (dyn Peer + Send),
-    opts: &PeerRunOptions,
     w: &mut Wiring,
     trace: &mut TraceWriter,
     stamper: &mut Stamper,
@@ -289,6 +310,7 @@ async fn step_and_publish(
     inbox: &[Envelope],
     held: &mut Vec<HeldRequest>,
     out: &mut Vec<Outgoing>,
+    mut batch: Option<&mut Vec<(PeerId, Envelope)>>,
     report: &mut PeerReport,
 ) -> Result<u32, DriverError> {
     out.clear();
@@ -316,8 +338,10 @@ async fn step_and_publish(
             .await?;
         } else if let Some(query) = queries::take_answered(held, dst, &env.body) {
             queries::reply(&query, &env).await?;
+        } else if let Some(batch) = batch.as_deref_mut() {
+            batch.push((dst, env));
         } else {
-            let p = publisher_for(&mut w.tx, session, keys, stamper.src, dst, opts.clock).await?;
+            let p = publisher_for(&mut w.tx, session, keys, stamper.src, dst).await?;
             p.put(encode_envelope_zbytes(&env)).await.map_err(DriverError::zenoh)?;
         }
         sent += 1;
@@ -359,6 +383,7 @@ async fn run_virtual(
         ),
         pending: BTreeMap::new(),
         open: HashMap::new(),
+        window_end: SimTime::ZERO,
         report: PeerReport::default(),
     };
     // The last instant of the grid at or before the end, as the conductor steps it.
@@ -379,10 +404,16 @@ async fn run_virtual(
             }
             Some(Event::Start(_)) | Some(Event::Rx(_)) | Some(Event::Request(..)) => {}
             Some(Event::Grant(grant)) => {
-                let sent = step_window(session, keys, peer, opts, w, trace, &mut state, &grant).await?;
-                let done = Done { t: grant.to, sent, next_send: peer.next_send() };
-                w.done.put(encode_done(&done)).await.map_err(DriverError::zenoh)?;
-                last_tick = Some(grant.to);
+                let mut batch = Vec::new();
+                let sent = step_window(session, keys, peer, opts, w, trace, &mut state, grant, &mut batch).await?;
+                let to = state.window_end;
+                let queried = sent - batch.len() as u32;
+                let done = encode_done(&Done { t: to, next_send: peer.next_send(), queried, sent: batch });
+                w.done.put(done.clone()).await.map_err(DriverError::zenoh)?;
+                if let Some(view) = &w.view {
+                    view.put(done).await.map_err(DriverError::zenoh)?;
+                }
+                last_tick = Some(to);
             }
         }
     }
@@ -392,10 +423,13 @@ async fn run_virtual(
 struct VirtualState {
     stamper: Stamper,
     schedules: (RateSchedule, RateSchedule),
-    /// Deliveries that arrived, by (source, sequence), until their grant hands them over.
+    /// Deliveries that arrived as queries or replies, by (source, sequence), until their grant
+    /// hands them over.
     pending: BTreeMap<(PeerId, u64), Envelope>,
     /// The open queries of forwarded requests in `pending`, by the same key.
     open: HashMap<(PeerId, u64), Query>,
+    /// The last instant of the latest grant.
+    window_end: SimTime,
     report: PeerReport,
 }
 
@@ -416,8 +450,8 @@ impl VirtualState {
     }
 }
 
-/// Waits for a grant's deliveries, then steps the peer through its window; returns how many
-/// envelopes it sent.
+/// Waits for a grant's queried deliveries, then steps the peer through its window; returns how
+/// many envelopes it sent (those not sent as queries or replies are in `batch`).
 #[allow(clippy::too_many_arguments)]
 async fn step_window(
     session: &Session,
@@ -427,11 +461,17 @@ async fn step_window(
     w: &mut Wiring,
     trace: &mut TraceWriter,
     st: &mut VirtualState,
-    grant: &Grant,
+    grant: Grant,
+    batch: &mut Vec<(PeerId, Envelope)>,
 ) -> Result<u32, DriverError> {
     let me = peer.id();
-    // The deliveries may still be on their way on rx/<me> or as forwarded queries.
-    while !grant.deliveries.iter().all(|&(_, src, seq)| st.pending.contains_key(&(src, seq))) {
+    st.window_end = grant.to;
+    let queried = |what: &Handed| match what {
+        Handed::Queried { src, seq } => Some((*src, *seq)),
+        Handed::Carried(_) => None,
+    };
+    // The queried deliveries may still be on their way as forwarded requests or replies.
+    while !grant.deliveries.iter().filter_map(|d| queried(&d.what)).all(|k| st.pending.contains_key(&k)) {
         let ev = tokio::time::timeout(opts.netem_timeout, w.events.recv()).await.map_err(|_| {
             DriverError::Timeout(format!("{me}: deliveries of the grant from {} s never came", grant.from))
         })?;
@@ -446,23 +486,30 @@ async fn step_window(
         }
     }
     let (mut inbox, mut held, mut out) = (Vec::new(), Vec::new(), Vec::new());
-    let mut deliveries = grant.deliveries.iter().peekable();
+    let mut deliveries = grant.deliveries.into_iter().peekable();
     let mut sent = 0;
     let mut now = grant.from;
     while now <= grant.to {
         inbox.clear();
-        while let Some(&(_, src, seq)) = deliveries.next_if(|d| d.0 == now) {
-            let env = st.pending.remove(&(src, seq)).expect("waited for above");
-            if let Some(query) = st.open.remove(&(src, seq)) {
-                held.push(HeldRequest { src, request: env.body.clone(), query });
+        while let Some(d) = deliveries.next_if(|d| d.at == now) {
+            match d.what {
+                Handed::Carried(env) => match carried_cause(&env, me, opts.run_id) {
+                    None => inbox.push(env),
+                    Some(cause) => w.rejects.count(KeyFamily::Tick, cause),
+                },
+                Handed::Queried { src, seq } => {
+                    let env = st.pending.remove(&(src, seq)).expect("waited for above");
+                    if let Some(query) = st.open.remove(&(src, seq)) {
+                        held.push(HeldRequest { src, request: env.body.clone(), query });
+                    }
+                    inbox.push(env);
+                }
             }
-            inbox.push(env);
         }
         sent += step_and_publish(
             session,
             keys,
             peer,
-            opts,
             w,
             trace,
             &mut st.stamper,
@@ -471,12 +518,25 @@ async fn step_window(
             &inbox,
             &mut held,
             &mut out,
+            Some(batch),
             &mut st.report,
         )
         .await?;
         now = now + opts.step;
     }
     Ok(sent)
+}
+
+/// Why an envelope carried in a Grant is not for this peer, if it is not: another run's, or the
+/// peer's own (netem never hands a peer its own).
+fn carried_cause(env: &Envelope, me: PeerId, run_id: u64) -> Option<Cause> {
+    if env.run_id != run_id {
+        Some(Cause::WrongRun)
+    } else if env.src == me {
+        Some(Cause::WrongKey)
+    } else {
+        None
+    }
 }
 
 async fn run_wall(
@@ -550,7 +610,6 @@ async fn run_wall(
                 session,
                 keys,
                 peer,
-                opts,
                 w,
                 trace,
                 &mut stamper,
@@ -559,6 +618,7 @@ async fn run_wall(
                 delivered,
                 requests,
                 &mut out,
+                None,
                 &mut report,
             )
             .await?;
