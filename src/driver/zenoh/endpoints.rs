@@ -1,0 +1,87 @@
+//! Where every process of a run listens and connects: the scenario's `network.endpoints` when it
+//! spans several hosts, free loopback ports otherwise. The recorder (this supervisor) listens too
+//! and every peer connects to it, so ground truth goes straight to it instead of relying on netem
+//! to broker between peers.
+
+use anyhow::{Context, Result};
+use teleswarm_config::Scenario;
+use teleswarm_proto::PeerId;
+use teleswarm_proto::driver::parse_endpoint;
+
+pub(super) struct Endpoints {
+    /// `network.endpoints` is set: each peer uses its own entry (it may be on another host).
+    on_hosts: bool,
+    /// Where the peers, and the recorder, reach netem.
+    pub netem_at: Vec<String>,
+    /// Where the recorder listens.
+    pub recorder: String,
+    recorder_port: u16,
+}
+
+impl Endpoints {
+    /// Picks the ports. Netem's free loopback port is taken before the recorder's.
+    pub fn resolve(s: &Scenario, recorder_listen: Option<&str>) -> Result<Self> {
+        let on_hosts = !s.network.endpoints.is_empty();
+        let netem_at = if on_hosts {
+            s.netem_connect_endpoints()
+        } else {
+            vec![format!("tcp/127.0.0.1:{}", free_loopback_port()?)]
+        };
+        let recorder = match recorder_listen {
+            Some(ep) => {
+                parse_endpoint(ep).map_err(|e| anyhow::anyhow!("the recorder's endpoint: {e}"))?;
+                ep.to_string()
+            }
+            None if on_hosts => {
+                let (host, _) = parse_endpoint(&netem_at[0]).map_err(anyhow::Error::msg)?;
+                free_endpoint_on(&host).with_context(|| {
+                    format!("the recorder listens on netem's address {host} unless told where (--recorder-listen)")
+                })?
+            }
+            None => format!("tcp/127.0.0.1:{}", free_loopback_port()?),
+        };
+        let (_, recorder_port) = parse_endpoint(&recorder).map_err(anyhow::Error::msg)?;
+        Ok(Endpoints { on_hosts, netem_at, recorder, recorder_port })
+    }
+
+    /// The run's name, its key prefix: unique to this supervisor and its port, so that two runs
+    /// on one network never hear each other.
+    pub fn run_name(&self) -> String {
+        format!("run{}x{}", std::process::id(), self.recorder_port)
+    }
+
+    /// `peer`'s `--listen` and `--connect` flags. They are always passed, and override the
+    /// scenario's: its own endpoints, then the recorder and the `observers`.
+    pub fn peer_args(&self, s: &Scenario, peer: PeerId, observers: &[String]) -> Vec<String> {
+        let (listen, mut connect) = if self.on_hosts {
+            let e = s.peer_endpoints(&peer.to_string());
+            (e.listen, e.connect)
+        } else if peer == PeerId::Netem {
+            (self.netem_at.clone(), Vec::new())
+        } else {
+            (Vec::new(), self.netem_at.clone())
+        };
+        connect.push(self.recorder.clone());
+        connect.extend(observers.iter().cloned());
+        let mut a = flags("--listen", &listen);
+        a.extend(flags("--connect", &connect));
+        a
+    }
+}
+
+fn flags(flag: &str, values: &[String]) -> Vec<String> {
+    values.iter().flat_map(|v| [flag.to_string(), v.clone()]).collect()
+}
+
+fn free_loopback_port() -> Result<u16> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
+    Ok(l.local_addr()?.port())
+}
+
+/// A free TCP port on `host` (an address of this machine), as an endpoint.
+fn free_endpoint_on(host: &str) -> Result<String> {
+    let ip: std::net::IpAddr = host.parse().with_context(|| format!("`{host}` is not an IP address"))?;
+    let l = std::net::TcpListener::bind((ip, 0)).with_context(|| format!("no free port on {host}"))?;
+    let port = l.local_addr()?.port();
+    Ok(if ip.is_ipv6() { format!("tcp/[{ip}]:{port}") } else { format!("tcp/{ip}:{port}") })
+}

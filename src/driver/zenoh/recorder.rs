@@ -1,0 +1,90 @@
+//! The recorder: the supervisor's own Zenoh session. It hears the live `obs` stream (for the
+//! progress bar, and in wall time for the simulated time) and netem's grants (the simulated time
+//! in virtual time, for the process faults). The figures do not come from here but from the
+//! peers' observation logs (collect.rs): a stream may lose samples under load.
+
+use super::endpoints::Endpoints;
+use anyhow::Result;
+use std::sync::Arc;
+use teleswarm_proto::clock::decode_obs_sample;
+use teleswarm_proto::driver::{ZenohEndpoints, open_session};
+use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects};
+use teleswarm_proto::{Keys, PeerId, SimTime};
+use tokio::sync::mpsc::UnboundedReceiver;
+
+pub(super) struct Recorder {
+    /// Each sample on `obs/*` of one of the run's peers, as (peer, its time).
+    pub samples: UnboundedReceiver<(PeerId, SimTime)>,
+    /// The end of each of netem's grants (only when there are process faults to place).
+    pub grants: UnboundedReceiver<SimTime>,
+    /// What the recorder drops from `obs/*` (docs/wire.md, "Bad input").
+    rejects: Arc<RejectCounter>,
+    _token: zenoh::liveliness::LivelinessToken,
+    _grants: Option<zenoh::pubsub::Subscriber<()>>,
+    _obs: zenoh::pubsub::Subscriber<()>,
+    session: zenoh::Session,
+}
+
+impl Recorder {
+    /// Joins the run, subscribes, and then declares the recorder alive: netem starts the clock
+    /// only once it sees that token, so no sample is published unheard.
+    pub async fn join(ep: &Endpoints, keys: &Keys, peers: &[PeerId], hear_grants: bool) -> Result<Self> {
+        let session = open_session(&ZenohEndpoints {
+            listen: vec![ep.recorder.clone()],
+            connect: ep.netem_at.clone(),
+            ..Default::default()
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("the supervisor cannot join the run: {e}"))?;
+        let rejects = Arc::new(RejectCounter::default());
+        let (tx, samples) = tokio::sync::mpsc::unbounded_channel();
+        // The callback only counts what it drops.
+        let counter = Arc::clone(&rejects);
+        let observed = peers.to_vec();
+        let obs = session
+            .declare_subscriber(keys.obs_all())
+            .callback(move |sample| {
+                let peer = Keys::last_peer(sample.key_expr().as_str()).filter(|p| observed.contains(p));
+                match (peer, decode_obs_sample(sample.payload())) {
+                    (Some(peer), Ok((t, obs))) if obs.peer() == peer => {
+                        let _ = tx.send((peer, t));
+                    }
+                    (_, Err(e)) => counter.count(KeyFamily::Obs, Cause::of(&e)),
+                    (_, Ok(_)) => counter.count(KeyFamily::Obs, Cause::WrongKey),
+                }
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot subscribe to obs: {e}"))?;
+        // In virtual time the clock waits at a kill's tick until the victim is gone, so the ends
+        // of the grants say when a fault is due.
+        let (grant_tx, grants) = tokio::sync::mpsc::unbounded_channel();
+        let grant_key = keys.tick(PeerId::Operator).replace("/clock/tick/operator", "/clock/tick/*");
+        let grants_sub = if hear_grants {
+            Some(
+                session
+                    .declare_subscriber(grant_key)
+                    .callback(move |sample| {
+                        if let Ok(g) = teleswarm_proto::clock::decode_grant(sample.payload()) {
+                            let _ = grant_tx.send(g.to);
+                        }
+                    })
+                    .await
+                    .map_err(|e| anyhow::anyhow!("cannot subscribe to the clock: {e}"))?,
+            )
+        } else {
+            None
+        };
+        let token = session
+            .liveliness()
+            .declare_token(keys.recorder_alive())
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot declare the recorder: {e}"))?;
+        Ok(Recorder { samples, grants, rejects, _token: token, _grants: grants_sub, _obs: obs, session })
+    }
+
+    /// Leaves the run; returns what the recorder dropped.
+    pub async fn close(self) -> Rejects {
+        let _ = self.session.close().await;
+        self.rejects.snapshot()
+    }
+}
