@@ -1,0 +1,234 @@
+//! Every flag of the `teleswarm` command line, and nothing else: one `Args` struct per command,
+//! which `main` hands whole to that command's module. Their doc comments are the help text.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use teleswarm::driver::Transport;
+use teleswarm_proto::driver::{ClockArg, PeerProcessArgs, WindowArg};
+
+#[derive(Parser)]
+#[command(name = "teleswarm", version, about = "Emulator of a bilaterally teleoperated UAV formation")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Run a scenario and write its results to a run directory.
+    Run(RunArgs),
+    /// Run one UAV as a Zenoh peer (what `teleswarm-agent` runs).
+    Agent(AgentArgs),
+    /// Run the operator as a Zenoh peer (what `teleswarm-operator` runs).
+    Operator(PeerArgs),
+    /// Run the network emulator and virtual-time conductor as a Zenoh peer (what `teleswarm-netem` runs).
+    Netem(PeerArgs),
+    /// Run the scenario under each topology (full, min-weighted, persistent) with the same seed, in
+    /// process, and write the comparison table (DIR/compare.md) and each run (DIR/<topology>/).
+    Compare(CompareArgs),
+    /// Run a grid of in-process runs: every combination of the `--set` lists, times N seeds, on all
+    /// cores, into DIR/sweep.csv, one row per run (docs/experiments.md).
+    Sweep(SweepArgs),
+    /// Print the commands that start SCENARIO across several hosts, host by host, to copy and paste.
+    Plan(PlanArgs),
+    /// Benchmarks.
+    Bench(BenchArgs),
+    /// Validate a scenario and check the conditions of Theorem 1 for its gains and delay bounds.
+    Check(CheckArgs),
+    /// The minimum-weight minimally rigid graph of some UAV positions and its persistent orientation.
+    ///
+    /// An arc `a hears b` (JSON: `{"from": a, "to": b}`) means a listens to b; a UAV's out-degree is
+    /// how many UAVs it hears. Exit status 1 when the configuration admits no rigid graph, 2 on bad input.
+    Topology(TopologyArgs),
+}
+
+// The structs below carry no doc comment of their own: a command's help is its variant's above.
+
+// The scenario a command loads: a file or the default, then `--set` overrides.
+#[derive(clap::Args)]
+pub struct ScenarioArgs {
+    /// Scenario file (TOML). Without it, the embedded default (config/scenarios/paper.toml).
+    pub scenario: Option<PathBuf>,
+    /// Override a scenario key before validation, e.g. --set obstacles.field=potential (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+#[derive(clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Output directory [default: runs/<scenario name>]. An existing, non-empty one is refused
+    /// unless --force.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Replace an existing --out that holds an earlier run (scenario.toml and summary.json):
+    /// it is deleted once the new run has succeeded. Any other non-empty --out is still refused.
+    #[arg(long)]
+    pub force: bool,
+    /// Seed of every random stream (overrides the scenario's `seed`), 0..=9223372036854775807.
+    #[arg(long, value_parser = parse_seed, allow_hyphen_values = true)]
+    pub seed: Option<u64>,
+    /// zenoh: one OS process per peer on loopback; inproc: every peer in this process.
+    #[arg(long, value_enum, default_value_t = Transport::Zenoh)]
+    pub transport: Transport,
+    /// virtual: reproducible, as fast as the machine allows; wall: real time (zenoh only).
+    #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
+    pub clock: ClockArg,
+    /// virtual time: grant each peer time up to the lookahead, or one physics step at a time
+    /// (the lockstep: the same traces, slower; docs/architecture.md).
+    #[arg(long, value_enum, default_value_t = WindowArg::Lookahead)]
+    pub window: WindowArg,
+    /// zenoh: every peer also connects to this endpoint, where an observer listens (repeatable).
+    #[arg(long = "observer", value_name = "ENDPOINT")]
+    pub observers: Vec<String>,
+    /// zenoh: start PEER through this command prefix, e.g. --peer-exec 'uav2=ip netns exec h3'
+    /// (the prefix must exec the peer); for runs across hosts with `network.endpoints` (repeatable).
+    #[arg(long = "peer-exec", value_name = "PEER=COMMAND")]
+    pub peer_exec: Vec<String>,
+    /// zenoh: where the recorder (this process) listens [default: loopback, or with
+    /// `network.endpoints` a free port on netem's address].
+    #[arg(long, value_name = "ENDPOINT")]
+    pub recorder_listen: Option<String>,
+}
+
+#[derive(clap::Args)]
+pub struct AgentArgs {
+    /// The UAV's id in the scenario.
+    #[arg(long)]
+    pub id: u16,
+    #[command(flatten)]
+    pub peer: PeerProcessArgs,
+}
+
+// The operator's and netem's flags: those of every peer process.
+#[derive(clap::Args)]
+pub struct PeerArgs {
+    #[command(flatten)]
+    pub peer: PeerProcessArgs,
+}
+
+#[derive(clap::Args)]
+pub struct CompareArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Output directory [default: runs/<scenario name>-compare].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long, value_parser = parse_seed, allow_hyphen_values = true)]
+    pub seed: Option<u64>,
+}
+
+#[derive(clap::Args)]
+pub struct SweepArgs {
+    /// Scenario file (TOML). Without it, the embedded default (config/scenarios/paper.toml).
+    pub scenario: Option<PathBuf>,
+    /// A swept key and its values, e.g. --set gains.k_c=0.05,0.08; commas inside [...], {...}
+    /// and quotes do not split, e.g. --set 'uavs[1].initial_position_m=[0,0,1],[1,0,1]' (repeatable).
+    #[arg(long = "set", value_name = "KEY=V1,V2,...")]
+    pub sets: Vec<String>,
+    /// How many seeds per grid point: the first seed, the first seed + 1, ...
+    #[arg(long, default_value_t = 1)]
+    pub seeds: u64,
+    /// The first seed [default: the scenario's `seed`].
+    #[arg(long, value_parser = parse_seed, allow_hyphen_values = true)]
+    pub first_seed: Option<u64>,
+    /// Output directory (must not exist or be empty) [default: runs/<scenario name>-sweep].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Keep each run's directory as DIR/runs/<index>/.
+    #[arg(long)]
+    pub keep_runs: bool,
+    /// Worker threads [default: the available parallelism].
+    #[arg(long)]
+    pub jobs: Option<usize>,
+}
+
+#[derive(clap::Args)]
+pub struct PlanArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    #[arg(long, value_parser = parse_seed, allow_hyphen_values = true)]
+    pub seed: Option<u64>,
+    /// How many hosts: netem on host 1, the operator and the leader on host 2, the followers on the rest.
+    #[arg(long)]
+    pub hosts: usize,
+    /// Each host's IP address, in host order (repeat once per host) [default: 10.0.0.1, 10.0.0.2, ...].
+    #[arg(long = "address", value_name = "IP")]
+    pub addresses: Vec<std::net::IpAddr>,
+    /// The TCP port netem listens on, on host 1.
+    #[arg(long, default_value_t = 7447)]
+    pub port: u16,
+    /// The run's name (the key prefix) [default: the scenario's name].
+    #[arg(long)]
+    pub run: Option<String>,
+    #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
+    pub clock: ClockArg,
+    /// How long each peer waits for the others, s (they are started by hand).
+    #[arg(long, default_value_t = 600.0)]
+    pub timeout_s: f64,
+    /// Write the resolved scenario, with netem's endpoint in `network.endpoints`, to this file.
+    #[arg(long, value_name = "FILE")]
+    pub write_scenario: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    pub what: Bench,
+}
+
+#[derive(Subcommand)]
+pub enum Bench {
+    /// The raw Zenoh round trip against the conducted virtual-time run with N agents, windowed
+    /// and in lockstep, and the default scenario in process (docs/performance.md).
+    #[command(alias = "lockstep")]
+    Virtual(BenchVirtualArgs),
+}
+
+#[derive(clap::Args)]
+pub struct BenchVirtualArgs {
+    /// Ping-pong round trips of the raw Zenoh measurement.
+    #[arg(long, default_value_t = 2000)]
+    pub round_trips: usize,
+    /// Agent counts (a generated grid formation each).
+    #[arg(long, value_delimiter = ',', default_value = "5,20,50")]
+    pub agents: Vec<usize>,
+    /// Simulated seconds of each grid run [default: 50 / N, in 1..=10].
+    #[arg(long)]
+    pub sim_s: Option<f64>,
+    /// Simulated seconds of the default scenario's run (its real-time factor).
+    #[arg(long, default_value_t = 20.0)]
+    pub default_sim_s: f64,
+    /// Write the figures as JSON here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+}
+
+#[derive(clap::Args)]
+pub struct TopologyArgs {
+    /// CSV with the header `id,x,y,z`, or a JSON array of {"id", "x", "y", "z"} (metres).
+    pub positions: PathBuf,
+    /// Take the leader, the obstacles (line of sight) and `radio.range_m` from this scenario;
+    /// without it the smallest id leads and every edge is usable.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Print a JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A `--seed`: a whole number in 0..=i64::MAX. The seed is written into the resolved
+/// scenario.toml, and a TOML integer is a signed 64-bit one.
+fn parse_seed(arg: &str) -> Result<u64, String> {
+    match arg.trim().parse::<i128>() {
+        Ok(v) if (0..=i64::MAX as i128).contains(&v) => Ok(v as u64),
+        _ => Err(format!("`{arg}` is not a seed: a seed is a whole number in 0..={}", i64::MAX)),
+    }
+}

@@ -1,0 +1,42 @@
+//! `teleswarm plan`: the commands that start a scenario across hosts (src/plan.rs).
+
+use super::flags::PlanArgs;
+use anyhow::Result;
+use teleswarm::plan::{PlanOptions, plan, render, shell_word};
+
+pub fn run(args: &PlanArgs) -> Result<()> {
+    let (scenario, source) = super::load(&args.scenario, args.seed)?;
+    let run = args.run.clone().unwrap_or_else(|| {
+        scenario.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
+    });
+    teleswarm_proto::Keys::new(&run).map_err(|e| anyhow::anyhow!("--run {run}: {e}"))?;
+    let opts = PlanOptions {
+        hosts: args.hosts,
+        addresses: args.addresses.clone(),
+        port: args.port,
+        run,
+        clock: args.clock.into(),
+        timeout_s: args.timeout_s,
+    };
+    let p = plan(&scenario, &opts)?;
+    print!("{}", render(&p, &opts, &source, &this_command_writing_scenario()));
+    if let Some(path) = &args.write_scenario {
+        super::write(path, p.scenario.to_toml())?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// The command that writes scenario.toml, for the plan to show: this one, with
+/// `--write-scenario scenario.toml` in place of any it had, quoted for a shell.
+fn this_command_writing_scenario() -> String {
+    let mut argv: Vec<String> = std::env::args().collect();
+    argv[0] = "teleswarm".into();
+    if let Some(i) = argv.iter().position(|a| a == "--write-scenario") {
+        argv.drain(i..(i + 2).min(argv.len()));
+    }
+    argv.retain(|a| !a.starts_with("--write-scenario="));
+    argv.extend(["--write-scenario".into(), "scenario.toml".into()]);
+    let quoted: Vec<String> = argv.iter().map(|a| shell_word(a)).collect();
+    quoted.join(" ")
+}

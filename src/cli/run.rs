@@ -1,0 +1,103 @@
+//! `teleswarm run`: one scenario into a run directory (src/run.rs), with a progress bar, then
+//! the summary's table.
+
+use super::flags::RunArgs;
+use super::progress::{Bar, Eta};
+use anyhow::{Result, bail};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use teleswarm::run::{RunMode, run_scenario};
+use teleswarm::run_dir::{Existing, check_target};
+use teleswarm::summary::Summary;
+use teleswarm_proto::PeerId;
+
+pub fn run(args: &RunArgs) -> Result<()> {
+    let mode = RunMode {
+        transport: args.transport,
+        clock: args.clock.into(),
+        observers: args.observers.clone(),
+        peer_exe: None,
+        launchers: launchers(&args.peer_exec)?,
+        recorder_listen: args.recorder_listen.clone(),
+        force: args.force,
+        window: args.window.into(),
+    };
+    let (scenario, source) = super::load(&args.scenario, args.seed)?;
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
+    // Refused before anything runs, not after.
+    check_target(&out, if mode.force { Existing::Replace } else { Existing::Refuse })?;
+    eprintln!(
+        "running `{}` from {source} (seed {}, {} s simulated)",
+        scenario.name, scenario.seed, scenario.duration_s
+    );
+    let bar = Bar::new(1, Eta::Shown);
+    let (summary, dir) = run_scenario(&scenario, &out, mode, |f| {
+        bar.show(f, format!("sim {:.1} s", f * scenario.duration_s));
+    })?;
+    bar.clear();
+    print_table(&summary);
+    println!("results in {}", dir.display());
+    Ok(())
+}
+
+/// `--peer-exec PEER=COMMAND` options: the command split on whitespace.
+fn launchers(specs: &[String]) -> Result<BTreeMap<PeerId, Vec<String>>> {
+    let mut out = BTreeMap::new();
+    for spec in specs {
+        let (peer, cmd) = spec.split_once('=').ok_or_else(|| {
+            anyhow::anyhow!("--peer-exec {spec}: expected PEER=COMMAND, e.g. uav2='ip netns exec h3'")
+        })?;
+        let peer: PeerId = peer
+            .trim()
+            .parse()
+            .map_err(|_| anyhow::anyhow!("--peer-exec {spec}: `{peer}` is not a peer (netem, operator, uav<N>)"))?;
+        let words: Vec<String> = cmd.split_whitespace().map(String::from).collect();
+        if words.is_empty() {
+            bail!("--peer-exec {spec}: empty command");
+        }
+        if out.insert(peer, words).is_some() {
+            bail!("--peer-exec: `{peer}` is given twice");
+        }
+    }
+    Ok(out)
+}
+
+/// The summary as a table on stdout: the figures, the energy, the trace's hash, and in wall time
+/// how well the run kept to the clock.
+fn print_table(s: &Summary) {
+    let mut rows = vec![
+        (
+            "scenario",
+            format!("{} (seed {}, {} field, {} variant, {} law)", s.scenario, s.seed, s.field, s.variant, s.law),
+        ),
+        ("sim time / wall time", format!("{:.1} s / {:.2} s", s.sim_time_s, s.wall_time_s)),
+    ];
+    // The figures, `null` ones as `n/a (reason)` (src/summary.rs).
+    rows.extend(s.figure_rows());
+    rows.extend([
+        (
+            "radio energy (tx + rx)",
+            format!("{:.6} J ({:.6} J tx + {:.6} J rx)", s.energy.total_j, s.energy.tx_j, s.energy.rx_j),
+        ),
+        ("trace sha256", s.trace_sha256.clone()),
+    ]);
+    for (k, v) in rows {
+        println!("  {k:<36} {v}");
+    }
+    // Wall time: how far the delivered delays were from the model's, on the worst link.
+    let worst = s
+        .links
+        .iter()
+        .filter_map(|(name, l)| l.wall_delay_error_ms.as_ref().map(|e| (name, e)))
+        .max_by(|a, b| a.1.p99_ms.total_cmp(&b.1.p99_ms));
+    if let Some((name, e)) = worst {
+        let v = format!("{:.3} / {:.3} / {:.3} ms ({name})", e.p50_ms, e.p99_ms, e.max_ms);
+        println!("  {:<36} {v}", "delay error p50 / p99 / max, worst");
+    }
+    if let Some(c) = &s.wall_clock {
+        let late: u64 = c.peers.values().map(|p| p.late_steps).sum();
+        let lag = c.peers.values().map(|p| p.max_step_lag_ms).fold(0.0, f64::max);
+        let v = format!("{:.2} s after the command; {late} late steps, max step lag {lag:.3} ms", c.start_after_s);
+        println!("  {:<36} {v}", "clock start, steps behind the clock");
+    }
+}
