@@ -87,6 +87,7 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         Some(exe) => exe.clone(),
         None => std::env::current_exe().context("cannot find the teleswarm executable")?,
     };
+    // The peers that publish observations (netem does not), in the order they are recorded.
     let peers: Vec<PeerId> =
         std::iter::once(PeerId::Operator).chain(s.uav_ids().into_iter().map(PeerId::Uav)).collect();
     for p in z.launchers.keys() {
