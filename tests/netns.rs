@@ -7,12 +7,17 @@
 //! peer (`--peer-exec 'uav3=ip netns exec C'`): `ip netns exec` execs the peer, so the supervisor
 //! still owns every peer as its child and keeps its guarantees (a dead peer is named, nothing is
 //! left behind). The guard below kills whatever is still in the namespaces and deletes them, even
-//! when the test fails. Without root or without `ip netns`, the test says why it skips and passes.
+//! when the test fails. Without root or without `ip netns`, the test says why it skips (in `cargo
+//! test`'s output) and passes, or fails when `TELESWARM_REQUIRE_ALL_TESTS` is set, as `.ci/run` sets
+//! it (`tests/support/skip.rs`).
 //!
 //! The outage tests take host C's `eth0` down in the middle of such a run and bring it back up:
 //! shorter than the Zenoh lease (the default 10 s, proto's session config does not change it), the
 //! TCP connections survive, the lockstep waits, and the trace is the in-process one; longer than
 //! the lease, Zenoh declares the followers' sessions dead and the run ends with an error.
+
+#[path = "support/skip.rs"]
+mod skip;
 
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -118,16 +123,17 @@ fn build_network(prefix: &str) -> Result<(Namespaces, [String; 3]), String> {
 /// anyway (a prefix per test), so that a killed run never collides with another test's namespaces.
 static SERIAL: Mutex<()> = Mutex::new(());
 
-/// The three hosts, or `None` after saying why `test` skips.
+/// The three hosts, or `None` after saying why `test` skips (a failure with
+/// `TELESWARM_REQUIRE_ALL_TESTS` set, as in CI: see `tests/support/skip.rs`).
 fn hosts_or_skip(test: &str, prefix: &str) -> Option<(Namespaces, [String; 3])> {
     if effective_uid() != Some(0) {
-        eprintln!("SKIPPED {test}: not root (network namespaces need it)");
+        skip::skip(test, "not root (network namespaces need it)");
         return None;
     }
     match build_network(&format!("{prefix}{}", std::process::id())) {
         Ok(x) => Some(x),
         Err(e) if e.starts_with("ip: ") || e.contains("netns add") => {
-            eprintln!("SKIPPED {test}: no `ip netns`: {e}");
+            skip::skip(test, &format!("no `ip netns`: {e}"));
             None
         }
         Err(e) => panic!("cannot build the namespaces: {e}"),

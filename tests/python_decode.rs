@@ -2,7 +2,12 @@
 //! listens to a live Zenoh run with the `eclipse-zenoh` package and decodes the observation
 //! samples and the envelopes with Python's `struct`. Its last positions must be the run's trace.
 //!
-//! Skipped (with a message) when `python3 -c "import zenoh"` fails; CI installs the package.
+//! Skipped (with a message in `cargo test`'s output) when `python3 -c "import zenoh"` fails; CI
+//! installs the package and sets `TELESWARM_REQUIRE_ALL_TESTS`, which makes the skip a failure
+//! (`tests/support/skip.rs`).
+
+#[path = "support/skip.rs"]
+mod skip;
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -74,7 +79,8 @@ fn assert_matches_trace(what: &str, obs: &serde_json::Value, trace: &[(u64, [f64
 #[test]
 fn python_decodes_a_live_run_with_only_the_wire_doc() {
     if !python_has_zenoh() {
-        println!("skipped: eclipse-zenoh not installed (python3 -m pip install 'eclipse-zenoh==1.10.*')");
+        let why = "eclipse-zenoh not installed (python3 -m pip install 'eclipse-zenoh==1.10.*')";
+        skip::skip("python_decodes_a_live_run_with_only_the_wire_doc", why);
         return;
     }
     let dir = tempfile::tempdir().unwrap();
