@@ -148,6 +148,10 @@ fn over_zenoh_a_kill_and_a_freeze_give_the_in_process_traces() {
     assert_eq!(inproc.faults[0].time_to_topology_s, z.faults[1].time_to_topology_s.or(z.faults[0].time_to_topology_s));
 }
 
+/// No clock in the assertions: the bound is the supervisor's. It gives the peers Zenoh's lease
+/// and a margin (`NETEM_LOSS_LIMIT` in src/driver/zenoh.rs) to notice on their own, then stops
+/// whoever is left and says "not every peer stopped"; the test asserts the other verdict, that
+/// every peer exited by itself after reporting the loss, and what each said.
 #[test]
 fn killing_netem_ends_the_run_with_an_error_naming_netem_within_the_lease() {
     let tmp = tempfile::tempdir().unwrap();
@@ -156,15 +160,32 @@ fn killing_netem_ends_the_run_with_an_error_naming_netem_within_the_lease() {
         "[[faults]]\nkind = \"kill\"\npeer = \"netem\"\nat_s = 10.0\n",
     );
     let out = tmp.path().join("run");
-    let err = run_scenario(&s, &out, zenoh(ClockMode::Virtual), |_| {}).unwrap_err();
+    // The progress reports (the slowest peer's simulated time over the run's) until the error.
+    let mut progress = Vec::new();
+    let err = run_scenario(&s, &out, zenoh(ClockMode::Virtual), |f| progress.push(f)).unwrap_err();
     let msg = format!("{err:#}");
-    assert!(msg.contains("netem is gone (the scenario's fault `kill netem at 10 s`)"), "{msg}");
-    assert!(msg.contains("lost netem"), "the peers say why they stopped: {msg}");
-    // "every peer stopped within X s of the kill": within Zenoh's lease (10 s).
-    let after: f64 =
-        msg.split("every peer stopped within ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
-    println!("the peers stopped {after:.3} s after netem was killed");
-    assert!(after < 10.0, "{msg}");
+    println!("{msg}");
+    // First the run: it got under way and never reached its end (the kill came a third of the way).
+    let furthest = progress.iter().copied().fold(0.0, f64::max);
+    assert!(furthest > 0.0 && furthest < 1.0, "progress reported up to {furthest}: {msg}");
+    // Then the supervisor's verdict, once every other peer had exited: named netem and the fault.
+    let (verdict, peers) = msg.split_once(":\n").unwrap_or_else(|| panic!("no per-peer lines: {msg}"));
+    let expected = "netem is gone (the scenario's fault `kill netem at 10 s`); every peer stopped within ";
+    assert!(verdict.starts_with(expected), "the peers did not all stop by themselves: {msg}");
+    // And each peer's own account: it exited with an error, and its last word was netem's loss.
+    let lines: Vec<&str> = peers.lines().collect();
+    let names = ["operator", "uav1", "uav2", "uav3", "uav4", "uav5"];
+    assert_eq!(lines.len(), names.len(), "one line per peer but netem: {msg}");
+    for (line, peer) in lines.iter().zip(names) {
+        let (status, said) = line
+            .strip_prefix(&format!("  {peer} exited with exit status: "))
+            .and_then(|rest| rest.split_once(": "))
+            .unwrap_or_else(|| panic!("{peer} did not exit by itself: {line}"));
+        assert_ne!(status, "0", "{peer} exited as if the run had ended: {line}");
+        // Its liveliness token gone, or (a race) noticed while waiting inside a grant.
+        let lost = format!("error: netem is gone: {peer} lost netem");
+        assert!(said.starts_with(&lost), "{peer}'s last word is not netem's loss: {line}");
+    }
     assert!(!out.exists(), "a failed run writes no results");
 }
 
