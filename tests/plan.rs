@@ -49,6 +49,15 @@ fn the_plan_has_one_section_per_host_and_every_peer_once() {
 
 #[test]
 fn a_wrong_number_of_addresses_is_refused() {
-    let (_, status) = plan(&["--hosts", "3", "--address", "10.1.1.1"]);
-    assert!(!status.success());
+    // Too few (an index past the end, were it not checked) and too many: a usage error (2), one
+    // line that says what is wanted, and no plan.
+    for (given, addresses) in [(1, vec!["10.1.1.1"]), (4, vec!["10.1.1.1", "10.1.1.2", "10.1.1.3", "10.1.1.4"])] {
+        let mut args = vec!["plan", "--hosts", "3"];
+        args.extend(addresses.iter().flat_map(|a| ["--address", a]));
+        let out = Command::new(env!("CARGO_BIN_EXE_teleswarm")).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err, format!("error: --address: give one per host, 3 in all (got {given})\n"), "{args:?}");
+        assert!(out.stdout.is_empty(), "{args:?}: {}", String::from_utf8_lossy(&out.stdout));
+    }
 }
