@@ -7,11 +7,22 @@ use teleswarm::run::{RunMode, run_scenario};
 use teleswarm_config::default_scenario;
 use teleswarm_proto::driver::ClockMode;
 
+/// Determinism pin: the trace hash of the default scenario (seed 1, 170 s), the one README.md
+/// shows. Both drivers must give it, in every build: the other determinism tests compare two runs
+/// of one build. It moves with any change to the physics, the controllers, the topology, the
+/// network model, the random streams (pinned in proto/ and netem/tests/determinism_pins.rs) or the
+/// trace format. Update it deliberately, with README.md, saying why in the commit; never to make
+/// this test pass. (Seed 2 gives
+/// e1eb75be66182118331b96a44af38d96e9e04af65422048c08d4a8c438fec474, run but not pinned by
+/// tests/end_to_end.rs.)
+const DEFAULT_TRACE_SHA256: &str = "5c037dec139f5d68bd140c04a8a105ba10b62d1f46d922cd0690f213f0e6af92";
+
 #[test]
 fn zenoh_virtual_time_gives_the_in_process_traces_bit_for_bit() {
     let tmp = tempfile::tempdir().unwrap();
     let s = default_scenario();
     let (inproc, _) = run_scenario(&s, &tmp.path().join("inproc"), RunMode::INPROC, |_| {}).unwrap();
+    assert_eq!(inproc.trace_sha256, DEFAULT_TRACE_SHA256, "determinism pin: the default trace moved (see above)");
     // The peers are the CLI's subcommands (this test binary has none).
     let mode = RunMode { peer_exe: Some(env!("CARGO_BIN_EXE_teleswarm").into()), ..RunMode::zenoh(ClockMode::Virtual) };
     let (zenoh, dir) = run_scenario(&s, &tmp.path().join("zenoh"), mode, |_| {}).unwrap();
