@@ -281,19 +281,33 @@ fn bad_scenarios_are_refused_with_an_error() {
         edit(&mut s);
         OperatorPeer::new(&s).err()
     };
-    // A workspace the arm cannot reach.
-    assert!(matches!(
-        refuse(&|s| s.operator.workspace_half_m = [0.2, 0.06, 0.035]),
-        Some(OperatorError::Unreachable { .. })
-    ));
+    // An invalid parameter, named by its key, with the problem said in `problem`.
+    let invalid = |e: Option<OperatorError>, key: &str, problem: &str| match e {
+        Some(OperatorError::InvalidParameter { key: k, problem: p }) if k == key && p.contains(problem) => {}
+        other => panic!("expected `{key}`: ...{problem}..., got {other:?}"),
+    };
+    // A workspace the arm cannot reach: the survey meets a point of the box beyond the arm's reach.
+    match refuse(&|s| s.operator.workspace_half_m = [0.2, 0.06, 0.035]) {
+        Some(OperatorError::Unreachable { reason, .. }) if reason == "beyond the arm's reach" => {}
+        other => panic!("expected an unreachable corner, got {other:?}"),
+    }
     // Stops that let M(theta) lose positive definiteness (about 68 deg) or reach a singularity.
-    assert!(refuse(&|s| s.operator.device.max_joint_difference_rad = 1.3).is_some());
-    assert!(refuse(&|s| s.operator.device.max_joint_difference_rad = 1.6).is_some());
-    assert!(refuse(&|s| s.operator.device.joint_min_rad[1] = 2.0).is_some());
-    assert!(refuse(&|s| s.operator.device.link_lengths_m[0] = f64::NAN).is_some());
-    assert!(refuse(&|s| s.time.haptic_rate_hz = 0).is_some());
-    assert!(refuse(&|s| s.time.physics_step_ms = 0).is_some());
-    assert!(refuse(&|s| s.gains.max_feedback_force_n = 0.0).is_some());
-    assert!(refuse(&|s| s.operator.script.waypoints.clear()).is_some());
+    let limits = "operator.device.joint_min_rad/joint_max_rad/max_joint_difference_rad";
+    invalid(refuse(&|s| s.operator.device.max_joint_difference_rad = 1.3), limits, "not positive definite");
+    invalid(
+        refuse(&|s| s.operator.device.max_joint_difference_rad = 1.6),
+        "operator.device.max_joint_difference_rad",
+        "must be in (0, pi/2)",
+    );
+    invalid(
+        refuse(&|s| s.operator.device.joint_min_rad[1] = 2.0),
+        "operator.device.joint_max_rad[1]",
+        "must exceed joint_min_rad",
+    );
+    invalid(refuse(&|s| s.operator.device.link_lengths_m[0] = f64::NAN), "operator.device.link_lengths_m[0]", "finite");
+    invalid(refuse(&|s| s.time.haptic_rate_hz = 0), "time.haptic_rate_hz", "must be >= 1 Hz");
+    invalid(refuse(&|s| s.time.physics_step_ms = 0), "time.physics_step_ms", "must be > 0");
+    invalid(refuse(&|s| s.gains.max_feedback_force_n = 0.0), "gains.max_feedback_force_n[0]", "must be > 0");
+    invalid(refuse(&|s| s.operator.script.waypoints.clear()), "operator.script.waypoints", "at least one waypoint");
     assert!(refuse(&|_| {}).is_none());
 }
