@@ -92,12 +92,60 @@ pub fn inverse_kinematics(p: &OmniParams, hip: &Vector3<f64>) -> Result<Vector3<
 mod tests {
     use super::*;
 
+    use crate::limits::JointLimits;
+    use crate::mapping::StylusFrame;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
     #[test]
     fn inverse_round_trips_at_home() {
         let p = OmniParams::default();
         let home = Vector3::from(p.home_joint_rad);
         let back = inverse_kinematics(&p, &hip_position(&p, &home)).unwrap();
         assert!((back - home).norm() < 1e-12, "{back} vs {home}");
+    }
+
+    /// Random poses everywhere the stops allow (th1 to either side, th2 and th3 over their whole
+    /// range, |th2 - th3| up to the band's edge): the inverse gives back the pose that made the
+    /// point. Home alone would pass a wrong sign of th1 (0 there) or a wrong elbow branch.
+    #[test]
+    fn inverse_round_trips_random_poses_within_the_stops() {
+        let p = OmniParams::default();
+        let lim = JointLimits::from_params(&p).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(51);
+        let (mut tried, mut checked) = (0, 0);
+        while checked < 20_000 {
+            tried += 1;
+            let th = Vector3::from([0, 1, 2].map(|i| rng.random_range(lim.min[i]..=lim.max[i])));
+            // Inside the band, and away from the singularities (where the inverse refuses).
+            if !lim.contains(&th) || singularity_margin(&p, &th) < 1e-3 {
+                continue;
+            }
+            let hip = hip_position(&p, &th);
+            let back = inverse_kinematics(&p, &hip).unwrap_or_else(|e| panic!("theta {th}: {e}"));
+            assert!((back - th).norm() < 1e-9, "theta {th} -> HIP {hip} -> {back}");
+            checked += 1;
+        }
+        assert!(checked * 2 > tried, "most draws are inside the stops: {checked} of {tried}");
+    }
+
+    /// Random points of the default workspace box (world axes): the forward kinematics of the
+    /// inverse is the point, and the pose is inside the stops.
+    #[test]
+    fn inverse_round_trips_random_points_of_the_workspace() {
+        let p = OmniParams::default();
+        let lim = JointLimits::from_params(&p).unwrap();
+        let frame = StylusFrame::new(&p);
+        let half = teleswarm_config::default_scenario().operator.workspace_half_m;
+        let mut rng = ChaCha8Rng::seed_from_u64(53);
+        for _ in 0..20_000 {
+            let q = Vector3::from([0, 1, 2].map(|i| rng.random_range(-half[i]..=half[i])));
+            let hip = frame.hip(&q);
+            let th = inverse_kinematics(&p, &hip).unwrap_or_else(|e| panic!("q_m {q}: {e}"));
+            assert!(lim.contains(&th), "q_m {q} needs theta {th}, outside the stops");
+            let back = hip_position(&p, &th);
+            assert!((back - hip).norm() < 1e-12, "q_m {q}: HIP {hip} -> theta {th} -> {back}");
+        }
     }
 
     #[test]
