@@ -15,6 +15,16 @@ fn check_passes_on_the_default_scenario() {
     assert!(text.contains("conservative") && text.contains("uav5") && text.contains("all conditions hold"));
 }
 
+/// The graph `check` computes for the default scenario is the one the run flies first, which
+/// config/tests/stability.rs writes down (`FLOWN_EPOCH_1`) to check Theorem 1 on it.
+#[test]
+fn check_uses_the_persistent_graph_the_default_scenario_flies_first() {
+    let g = teleswarm::check::initial_graph(&teleswarm_config::default_scenario()).unwrap();
+    let flown: Vec<(u16, Vec<u16>)> =
+        vec![(1, vec![]), (2, vec![1, 4, 5]), (3, vec![1]), (4, vec![1, 3]), (5, vec![1, 3, 4])];
+    assert_eq!(g, flown, "update FLOWN_EPOCH_1 in config/tests/stability.rs with it");
+}
+
 #[test]
 fn check_fails_when_a_condition_fails_unless_expected() {
     let out = teleswarm().args(["check", "--set", "gains.beta=0.5"]).output().unwrap();

@@ -77,3 +77,52 @@ fn the_leader_condition_depends_on_its_effective_mass() {
     let r = theorem1(&s, &full_graph(&s));
     assert!(!r.master[1].holds());
 }
+
+/// The persistent graphs the default scenario flies (for each UAV, the UAVs it hears), from its
+/// run's `topology_epoch` events: epoch 1 (the initial graph, committed at 1.008 s, flown from
+/// 3.8 s; `teleswarm check` reports it) and epoch 2 (the re-optimisation committed at 109.034 s).
+/// tests/cli.rs checks that `check` computes epoch 1 from the scenario.
+const FLOWN_EPOCH_1: [(u16, &[u16]); 5] = [(1, &[]), (2, &[1, 4, 5]), (3, &[1]), (4, &[1, 3]), (5, &[1, 3, 4])];
+const FLOWN_EPOCH_2: [(u16, &[u16]); 5] = [(1, &[]), (2, &[1, 5]), (3, &[1, 2, 5]), (4, &[2, 3, 5]), (5, &[1])];
+
+#[test]
+fn the_default_scenario_satisfies_theorem_1_on_the_persistent_graphs_it_flies() {
+    let s = default_scenario();
+    let g = &s.gains;
+    let st = &s.stability;
+    // Every UAV link has the same delay bound; (45) per vertex of degree d, by hand:
+    // paper (delta + epsilon) k_c / 2 d + d T^2 / (2 delta) - k_v, conservative (k_c / 2) d 2T.
+    let t = s.link_spec(teleswarm_proto::PeerId::Uav(2), teleswarm_proto::PeerId::Uav(1)).delay_bound_s;
+    assert_eq!(t, 1.2);
+    let paper = |d: f64| (st.delta + st.epsilon) * g.k_c / 2.0 * d + d * t * t / (2.0 * st.delta) - g.k_v;
+    let conservative = |d: f64| g.k_c / 2.0 * d * 2.0 * t;
+    for (name, flown) in [("epoch 1", FLOWN_EPOCH_1), ("epoch 2", FLOWN_EPOCH_2)] {
+        let graph: Vec<(u16, Vec<u16>)> = flown.iter().map(|(i, ns)| (*i, ns.to_vec())).collect();
+        assert_eq!(graph.iter().map(|(_, ns)| ns.len()).sum::<usize>(), 3 * 5 - 6, "{name}: minimally persistent");
+        let r = theorem1(&s, &graph);
+        assert!(r.all_hold(), "{name}: {r:?}");
+        assert_eq!(r.position_gain, g.k_c, "{name}: the displacement law's gain");
+        assert_eq!(r.vertices.len(), 5, "{name}");
+        for (v, (id, ns)) in r.vertices.iter().zip(flown) {
+            let d = ns.len() as f64;
+            assert_eq!((v.id, v.degree), (id, ns.len()), "{name}");
+            assert!(
+                (v.paper_required - paper(d)).abs() < 1e-12,
+                "{name} uav{id}: {} vs {}",
+                v.paper_required,
+                paper(d)
+            );
+            let c = conservative(d);
+            assert!((v.conservative_required - c).abs() < 1e-12, "{name} uav{id}: {} vs {c}", v.conservative_required);
+        }
+        // The leader hears nobody: only -k_v is left of (45), the loosest vertex of all.
+        assert_eq!(r.vertices[0].paper_required, -g.k_v, "{name}");
+    }
+    // Degree 3 is the most any vertex of the flown graphs hears: the tightest margin, 0.520 (check's).
+    let worst = theorem1(&s, &FLOWN_EPOCH_1.iter().map(|(i, ns)| (*i, ns.to_vec())).collect::<Vec<_>>())
+        .vertices
+        .iter()
+        .map(|v| v.paper_margin())
+        .fold(f64::INFINITY, f64::min);
+    assert!((worst - (g.beta - paper(3.0))).abs() < 1e-12 && (worst - 0.520).abs() < 5e-4, "{worst}");
+}
