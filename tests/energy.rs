@@ -50,18 +50,37 @@ fn a_short_run_has_the_same_ledgers_twice_and_rx_is_exactly_what_netem_delivered
 #[test]
 fn with_loss_the_senders_pay_for_messages_nobody_receives() {
     let r = run(&["network.uav_to_uav.loss={ model = \"bernoulli\", p = 0.3 }"]);
-    let mut lost = 0;
+    let bits = 400; // paper.toml: radio.message_bits
+    let (mut sent, mut lost, mut undelivered) = (0, 0, 0);
     for (src, dst, st) in &r.link_stats {
+        // netem's tally adds up: every message sent was delivered, lost, or is still on its way.
+        assert_eq!(st.sent, st.delivered + st.lost + st.dropped_by_fault + st.in_flight, "{src}->{dst}: {st:?}");
+        assert_eq!(st.dropped_by_fault, 0, "{src}->{dst}: no fault in this scenario");
+        // The sender pays for every message it sent, the receiver for exactly those delivered.
         let tx = ledgers(&r)[src].link(*dst, Direction::Tx);
         let rx = ledgers(&r)[dst].link(*src, Direction::Rx);
-        assert!(tx.bits >= rx.bits, "{src}->{dst}");
-        assert_eq!(rx.messages, st.delivered, "{src}->{dst}");
-        lost += st.lost;
+        assert_eq!((tx.messages, tx.bits), (st.sent, st.sent * bits), "{src}->{dst} at {src}");
+        assert_eq!((rx.messages, rx.bits), (st.delivered, st.delivered * bits), "{src}->{dst} at {dst}");
+        // The loss is configured on the UAV-to-UAV links only.
+        let between_uavs = matches!((src, dst), (PeerId::Uav(_), PeerId::Uav(_)));
+        if between_uavs {
+            sent += st.sent;
+            lost += st.lost;
+        } else {
+            assert_eq!(st.lost, 0, "{src}->{dst} has no loss model: {st:?}");
+        }
+        undelivered += st.sent - st.delivered;
     }
-    assert!(lost > 0);
+    // Bernoulli(0.3) over the UAV links: the share lost is 0.3 within 5 standard deviations
+    // (the run is deterministic; this says the loss is the configured one, not just some).
+    let share = lost as f64 / sent as f64;
+    let sigma = (0.3 * 0.7 / sent as f64).sqrt();
+    assert!((share - 0.3).abs() < 5.0 * sigma, "lost {lost} of {sent} UAV-link messages ({share:.3})");
+    // What the senders paid beyond what the receivers did is exactly the undelivered messages.
     let tx: u64 = ledgers(&r).values().map(|l| l.tx.bits).sum();
     let rx: u64 = ledgers(&r).values().map(|l| l.rx.bits).sum();
-    assert!(tx > rx, "tx {tx} bits, rx {rx} bits");
+    assert_eq!(tx - rx, undelivered * bits, "tx {tx} bits, rx {rx} bits");
+    assert!(lost > 0 && undelivered >= lost);
 }
 
 #[test]
