@@ -560,9 +560,10 @@ fn the_basis_stays_orthonormal_and_reports_its_floor() {
 }
 
 /// Regression for the rounding floor (see `rigidity`): with the angle test alone, seed 0 here accepted
-/// exactly dependent rows and its graph could not be oriented.
+/// exactly dependent rows and its graph could not be oriented. Not ignored: in a release build (the
+/// README's test command) the three swarms take about 3.4 s on the 2-core CI machine under load
+/// (about a minute in a debug build).
 #[test]
-#[ignore = "about a minute in a debug build: cargo test --release -p teleswarm-agents --test topology -- --ignored"]
 fn large_random_swarms_are_minimally_rigid_and_orientable() {
     let n = 300usize;
     let side = 5.0 * (n as f64).cbrt();
