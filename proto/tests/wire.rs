@@ -632,10 +632,41 @@ fn fuzz_flipped_bytes_never_panic() {
     assert!(accepted > 0 && rejected > 0, "accepted {accepted}, rejected {rejected}");
 }
 
+/// What a decoder made of some bytes, coarsely: the body (or observation) it accepted, or the
+/// error's variant and the field or tag it names. The fuzz tally of these shows how deep the
+/// mutated inputs got: an error deep in a body, or an accepted body after a mutation, means the
+/// decoder was walked all the way there.
+fn outcome<T>(r: &Result<T, WireError>, accepted: impl Fn(&T) -> String) -> String {
+    match r {
+        Ok(x) => format!("ok {}", accepted(x)),
+        Err(WireError::Truncated { field }) => format!("truncated in {field}"),
+        Err(WireError::TrailingBytes { .. }) => "trailing bytes".into(),
+        Err(WireError::UnknownTag { what, .. }) => format!("unknown {what} tag"),
+        Err(WireError::WrongVersion { .. }) => "wrong version".into(),
+        Err(WireError::NonFinite { field, .. }) => format!("non-finite {field}"),
+        Err(WireError::InvalidPeerId { .. }) => "invalid peer id".into(),
+        Err(WireError::Unordered { field }) => format!("unordered {field}"),
+    }
+}
+
+fn body_name(e: &Envelope) -> String {
+    format!("{:?}", e.body).split(['(', ' ', '{']).next().unwrap().to_string()
+}
+
+fn observation_name(o: &Observation) -> String {
+    match o {
+        Observation::Uav { .. } => "uav".into(),
+        Observation::Operator { .. } => "operator".into(),
+    }
+}
+
 #[test]
 fn fuzz_random_bytes_never_panic() {
     let mut rng = ChaCha8Rng::seed_from_u64(0x7e1e_5a12);
     let valid = valid_encodings();
+    // Outcomes of the mutated valid messages (the third kind of input), by decoder.
+    let mut envelopes = std::collections::BTreeMap::<String, usize>::new();
+    let mut observations = std::collections::BTreeMap::<String, usize>::new();
     for round in 0..20_000 {
         let bytes: Vec<u8> = match round % 3 {
             // Pure noise.
@@ -678,7 +709,52 @@ fn fuzz_random_bytes_never_panic() {
                 b
             }
         };
-        let _ = decode_anything(&bytes);
+        let (e, o) = decode_anything(&bytes);
+        if round % 3 == 2 {
+            *envelopes.entry(outcome(&e, body_name)).or_default() += 1;
+            *observations.entry(outcome(&o, observation_name)).or_default() += 1;
+        }
+    }
+    println!("mutated valid messages, as envelopes: {envelopes:#?}\nas observations: {observations:#?}");
+    // Every kind of body and of observation still decodes after some mutations (a float or a
+    // count overwritten in range): the mutations walk each decoder to its end.
+    let bodies: std::collections::BTreeSet<String> = sample_envelopes().iter().map(body_name).collect();
+    let kinds: std::collections::BTreeSet<String> = sample_observations().iter().map(observation_name).collect();
+    assert!(bodies.len() >= 10 && kinds.len() == 2, "{bodies:?} {kinds:?}");
+    let deep_envelope = bodies.iter().map(|b| format!("ok {b}")).chain(
+        [
+            "non-finite UavState.position_m",
+            "truncated in UavState.reference_velocity_m_s",
+            "truncated in TopologyPrepare.arcs",
+            "truncated in TopologyCommit.arcs",
+            "truncated in TopologyReport.silent",
+            "unknown TopologyVote.accept tag",
+            "unknown body tag",
+            "unknown source tag",
+            "invalid peer id",
+            "trailing bytes",
+            "wrong version",
+        ]
+        .map(String::from),
+    );
+    for reached in deep_envelope {
+        assert!(envelopes.contains_key(&reached), "no mutated envelope reached `{reached}`: {envelopes:#?}");
+    }
+    let deep_observation = kinds.iter().map(|k| format!("ok {k}")).chain(
+        [
+            "unknown commanded_velocity_m_s presence tag",
+            "non-finite Operator.feedback_force_n",
+            "truncated in energy.link",
+            "non-finite energy.link",
+            "unknown energy link direction tag",
+            "unordered energy.links",
+            "trailing bytes",
+            "wrong version",
+        ]
+        .map(String::from),
+    );
+    for reached in deep_observation {
+        assert!(observations.contains_key(&reached), "no mutated observation reached `{reached}`: {observations:#?}");
     }
 }
 
