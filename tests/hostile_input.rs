@@ -96,9 +96,59 @@ struct Attacker {
     run_id: u64,
     seq: u64,
     sent: BTreeMap<(String, Kind), u64>,
+    /// The attacker's own tally of what it sent, by (receiver, key family, the cause the receiver
+    /// must count it under): the most each receiver can have counted.
+    expected: Tally,
+}
+
+/// (receiver, key family, cause) -> messages.
+type Tally = BTreeMap<(String, String, &'static str), u64>;
+
+/// The cause under which a receiver must drop `bytes` of `kind` sent on a key of `family`
+/// (docs/wire.md, "Bad input"). Random garbage that happened to be a valid message would not be
+/// dropped at all, which the tally allows for: it is an upper bound.
+fn predicted_cause(family: &str, kind: Kind, bytes: &[u8]) -> &'static str {
+    // clock/end: anything but the empty payload of the real end.
+    if family == "clock/end" {
+        return "malformed";
+    }
+    let envelope_key = matches!(family, "tx" | "rx" | "net" | "ctl/topology");
+    match kind {
+        // The version byte is checked first; a cut message keeps it (or is empty).
+        Kind::Garbage if bytes.first().is_some_and(|&v| v != PROTOCOL_VERSION) => "wrong_version",
+        Kind::Garbage | Kind::Truncated => "malformed",
+        Kind::WrongVersion => "wrong_version",
+        // On a key that carries no envelope, an envelope does not decode.
+        Kind::WrongRun if envelope_key => "wrong_run",
+        Kind::WrongRun => "malformed",
+        Kind::WrongKey => "wrong_key",
+    }
+}
+
+/// Who receives what is put (or queried) on `key` of `family`.
+fn receivers(family: &str, key: &str, peers: &[PeerId]) -> Vec<String> {
+    let segments: Vec<&str> = key.split('/').collect();
+    match family {
+        "tx" | "clock/done" | "net" => vec!["netem".into()],
+        "obs" => vec!["recorder".into()],
+        "rx" | "clock/tick" => vec![segments.last().unwrap().to_string()],
+        "ctl/topology" => vec![segments[segments.len() - 2].to_string()],
+        "clock/start" | "clock/end" => peers.iter().map(|p| p.to_string()).collect(),
+        _ => panic!("no receivers known for {family}"),
+    }
 }
 
 impl Attacker {
+    fn tally(&mut self, out: &[(String, String, Kind, Vec<u8>)], peers: &[PeerId]) {
+        for (family, key, kind, bytes) in out {
+            *self.sent.entry((family.clone(), *kind)).or_default() += 1;
+            let cause = predicted_cause(family, *kind, bytes);
+            for r in receivers(family, key, peers) {
+                *self.expected.entry((r, family.clone(), cause)).or_default() += 1;
+            }
+        }
+    }
+
     fn garbage(&mut self, min_len: usize) -> Vec<u8> {
         let len = self.rng.random_range(min_len..160);
         (0..len).map(|_| self.rng.random()).collect()
@@ -209,9 +259,7 @@ impl Attacker {
         push("clock/end", keys.end(), Kind::Truncated, self.truncated(&env, 1));
         push("clock/end", keys.end(), Kind::WrongVersion, self.wrong_version(&start));
         push("clock/end", keys.end(), Kind::WrongRun, self.foreign(PeerId::Operator));
-        for (family, _, kind, _) in &out {
-            *self.sent.entry((family.clone(), *kind)).or_default() += 1;
-        }
+        self.tally(&out, peers);
         out
     }
 }
@@ -242,9 +290,7 @@ impl Attacker {
             push("ctl/topology", key.clone(), Kind::WrongRun, self.foreign(dst));
             push("ctl/topology", key, Kind::WrongKey, valid);
         }
-        for (family, _, kind, _) in &out {
-            *self.sent.entry((family.clone(), *kind)).or_default() += 1;
-        }
+        self.tally(&out, peers);
         out
     }
 }
@@ -301,7 +347,7 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
                     Some(name) = names.recv() => break name,
                     _ = tokio::time::sleep(Duration::from_millis(20)) => {
                         if stop.load(Ordering::Relaxed) {
-                            return (None, BTreeMap::new(), 0u64);
+                            return (None, BTreeMap::new(), Tally::new(), 0u64);
                         }
                     }
                 }
@@ -312,6 +358,7 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
                 run_id: teleswarm_proto::stream_seed(0, &run),
                 seq: 1_000_000,
                 sent: BTreeMap::new(),
+                expected: Tally::new(),
             };
             let mut rounds = 0u64;
             while !stop.load(Ordering::Relaxed) {
@@ -325,7 +372,7 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
                 rounds += 1;
                 tokio::time::sleep(Duration::from_millis(25)).await;
             }
-            (Some(run), attacker.sent, rounds)
+            (Some(run), attacker.sent, attacker.expected, rounds)
         })
     };
 
@@ -345,7 +392,7 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
     );
     let status = run.0.wait().unwrap();
     stop.store(true, Ordering::Relaxed);
-    let (run_name, sent, rounds) = rt.block_on(attack).unwrap();
+    let (run_name, sent, tally, rounds) = rt.block_on(attack).unwrap();
     rt.block_on(async { session.close().await }).unwrap();
     println!("attacked run {run_name:?}: {rounds} rounds; sent per (key, kind): {sent:?}");
     assert!(status.success(), "the attacked run failed ({status}):\n{}", std::fs::read_to_string(&log).unwrap());
@@ -404,8 +451,28 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
             );
         }
     }
-    // The totals add up.
+    // And never more than the attacker sent it of that cause: not counted twice, not under
+    // another cause, not on another key (what the attacker sent no receiver on a key family
+    // under a cause, that receiver counts none of there). Not exactly as many: the messages sent
+    // before a receiver subscribed or after it left are not delivered to it.
     let by_peer = hostile["rejected"]["peers"].as_object().unwrap();
+    let mut counted = 0;
+    for (peer, r) in by_peer {
+        for (family, causes) in r["by_key"].as_object().unwrap() {
+            for (cause, n) in causes.as_object().unwrap() {
+                let n = n.as_u64().unwrap();
+                let most =
+                    tally.iter().find(|((p, f, c), _)| p == peer && f == family && c == cause).map_or(0, |e| *e.1);
+                println!("{peer:>9} {family:<13} {cause:<14} counted {n:>5} of at most {most:>5}");
+                assert!(n <= most, "{peer} counted {n} `{cause}` on {family}; the attacker sent it {most} such");
+                counted += n;
+            }
+        }
+    }
+    let delivered: u64 = tally.values().sum();
+    println!("the receivers counted {counted} of the {delivered} (receiver, message) pairs the attacker sent");
+    assert_eq!(hostile["rejected"]["total"].as_u64(), Some(counted), "the total is the sum by key");
+    // The totals add up.
     assert_eq!(by_peer.len(), peers.len() + 2, "{by_peer:?}");
     let sum: u64 = by_peer.values().map(|r| r["total"].as_u64().unwrap()).sum();
     assert_eq!(hostile["rejected"]["total"].as_u64(), Some(sum));
