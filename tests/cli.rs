@@ -1,10 +1,7 @@
 //! The command line: exit statuses and messages a user sees.
 
-use std::process::Command;
-
-fn teleswarm() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_teleswarm"))
-}
+mod common;
+use common::teleswarm;
 
 #[test]
 fn check_passes_on_the_default_scenario() {

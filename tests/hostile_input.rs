@@ -12,7 +12,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Stdio;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -25,19 +25,8 @@ use teleswarm_proto::{
     Body, EnergyLedger, Envelope, Keys, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime, UavState,
 };
 
-/// A child process that is killed and reaped whatever happens to the test.
-struct Reaped(Child);
-
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn free_loopback_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
+mod common;
+use common::{Reaped, free_loopback_port};
 
 const SETTINGS: [&str; 4] = ["--set", "duration_s=20", "--set", "metrics.final_hover_s=5"];
 
@@ -384,7 +373,7 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
     let attacked = tmp.path().join("attacked");
     let log = tmp.path().join("attacked.stderr");
     let mut run = Reaped(
-        Command::new(env!("CARGO_BIN_EXE_teleswarm"))
+        common::teleswarm()
             .args(["run", "--transport", "zenoh", "--clock", "virtual", "--observer", &endpoint])
             .args(SETTINGS)
             .arg("--out")
@@ -404,7 +393,7 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
     assert!(run_name.is_some() && rounds > 0, "the attacker never found the run");
 
     let clean = tmp.path().join("clean");
-    let out = Command::new(env!("CARGO_BIN_EXE_teleswarm"))
+    let out = common::teleswarm()
         .args(["run", "--transport", "inproc"])
         .args(SETTINGS)
         .arg("--out")

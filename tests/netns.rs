@@ -16,8 +16,8 @@
 //! TCP connections survive, the lockstep waits, and the trace is the in-process one; longer than
 //! the lease, Zenoh declares the followers' sessions dead and the run ends with an error.
 
-#[path = "support/skip.rs"]
-mod skip;
+mod common;
+use common::skip;
 
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};

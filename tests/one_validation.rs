@@ -2,10 +2,12 @@
 //! the dotted key; the seed and `--set` errors say what was wrong and what is allowed; `check`
 //! estimates the run's cost.
 
-use std::process::{Command, Output};
+use std::process::Output;
+
+mod common;
 
 fn teleswarm(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_teleswarm")).args(args).output().unwrap()
+    common::teleswarm().args(args).output().unwrap()
 }
 
 fn stderr(o: &Output) -> String {

@@ -1,10 +1,10 @@
 //! `teleswarm plan --hosts N`: one section per host, every peer started exactly once, on its host,
 //! with commands that connect to netem's endpoint; `--write-scenario` writes a loadable scenario.
 
-use std::process::Command;
+mod common;
 
 fn plan(args: &[&str]) -> (String, std::process::ExitStatus) {
-    let out = Command::new(env!("CARGO_BIN_EXE_teleswarm")).arg("plan").args(args).output().unwrap();
+    let out = common::teleswarm().arg("plan").args(args).output().unwrap();
     (String::from_utf8(out.stdout).unwrap(), out.status)
 }
 
@@ -54,7 +54,7 @@ fn a_wrong_number_of_addresses_is_refused() {
     for (given, addresses) in [(1, vec!["10.1.1.1"]), (4, vec!["10.1.1.1", "10.1.1.2", "10.1.1.3", "10.1.1.4"])] {
         let mut args = vec!["plan", "--hosts", "3"];
         args.extend(addresses.iter().flat_map(|a| ["--address", a]));
-        let out = Command::new(env!("CARGO_BIN_EXE_teleswarm")).args(&args).output().unwrap();
+        let out = common::teleswarm().args(&args).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert_eq!(err, format!("error: --address: give one per host, 3 in all (got {given})\n"), "{args:?}");

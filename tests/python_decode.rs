@@ -6,24 +6,14 @@
 //! installs the package and sets `TELESWARM_REQUIRE_ALL_TESTS`, which makes the skip a failure
 //! (`tests/support/skip.rs`).
 
-#[path = "support/skip.rs"]
-mod skip;
+mod common;
+use common::{Reaped, free_loopback_port, skip};
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-
-/// A child process that is killed and reaped whatever happens to the test.
-struct Reaped(Child);
-
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 fn python_has_zenoh() -> bool {
     Command::new("python3")
@@ -32,10 +22,6 @@ fn python_has_zenoh() -> bool {
         .stderr(Stdio::null())
         .status()
         .is_ok_and(|s| s.success())
-}
-
-fn free_loopback_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
 /// `3.020000000` -> 3_020_000_000: the trace's time column is exact decimal seconds.
@@ -112,7 +98,7 @@ fn python_decodes_a_live_run_with_only_the_wire_doc() {
     let out = dir.path().join("run");
     let run_log = dir.path().join("run.log");
     let mut run = Reaped(
-        Command::new(env!("CARGO_BIN_EXE_teleswarm"))
+        common::teleswarm()
             .args(["run", "--transport", "zenoh", "--clock", "virtual", "--observer", &endpoint])
             .args(["--set", "duration_s=3", "--set", "metrics.final_hover_s=1", "--out"])
             .arg(&out)

@@ -2,11 +2,13 @@
 //! then only an earlier run's directory is replaced), and a run name must be one path component.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
+
+mod common;
 
 /// `teleswarm ARGS` in `dir`, a short in-process run when ARGS start with `run`.
 fn teleswarm(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_teleswarm")).current_dir(dir).args(args).output().unwrap()
+    common::teleswarm().current_dir(dir).args(args).output().unwrap()
 }
 
 fn short_run(dir: &Path, extra: &[&str]) -> Output {

@@ -6,9 +6,11 @@
 //! names one under the test's own temporary directory, which no other process mentions.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
+
+mod common;
 
 /// One run at a time: seven processes each on a 2-core machine.
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -59,7 +61,7 @@ fn within(limit: Duration, mut done: impl FnMut() -> bool) -> Option<Duration> {
 /// `teleswarm run` of the default scenario, shortened, into `tmp/run`; stderr into `tmp/stderr`.
 fn start_run(tmp: &Path, extra: &[&str]) -> Child {
     let err = std::fs::File::create(tmp.join("stderr")).unwrap();
-    Command::new(env!("CARGO_BIN_EXE_teleswarm"))
+    common::teleswarm()
         .arg("run")
         .arg("--out")
         .arg(tmp.join("run"))
@@ -254,7 +256,7 @@ fn a_peer_exits_when_its_supervisors_token_goes_and_only_then() {
     let key = teleswarm_proto::Keys::new("teleswarm").unwrap().recorder_alive();
     let token = rt.block_on(async { session.liveliness().declare_token(key).await }).unwrap();
     let agent = |id: &str, extra: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_teleswarm"))
+        common::teleswarm()
             .args(["agent", "--id", id, "--timeout-s", "60", "--connect", &nobody])
             .arg("--scenario")
             .arg(&scenario)

@@ -1,11 +1,10 @@
 //! `teleswarm sweep`: the grid, the CSV's rows and columns, determinism, and bad input.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn teleswarm() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_teleswarm"))
-}
+mod common;
+use common::teleswarm;
 
 /// Short runs: 3 s simulated with a 1 s final hover (the metrics need hover <= duration).
 const SHORT: [&str; 4] = ["--set", "duration_s=3", "--set", "metrics.final_hover_s=1"];

@@ -7,6 +7,8 @@ use teleswarm::run::{RunMode, run_scenario};
 use teleswarm_config::default_scenario;
 use teleswarm_proto::driver::ClockMode;
 
+mod common;
+
 /// Determinism pin: the trace hash of the default scenario (seed 1, 170 s), the one README.md
 /// shows. Both drivers must give it, in every build: the other determinism tests compare two runs
 /// of one build. It moves with any change to the physics, the controllers, the topology, the
@@ -73,7 +75,7 @@ fn alive(pid: u32) -> bool {
 fn a_peer_killed_mid_run_ends_the_run_naming_it_and_no_process_is_left() {
     let tmp = tempfile::tempdir().unwrap();
     let out_dir = tmp.path().join("run");
-    let mut run = Command::new(env!("CARGO_BIN_EXE_teleswarm"))
+    let mut run = common::teleswarm()
         .args(["run", "--transport", "zenoh", "--set", "duration_s=120", "--out"])
         .arg(&out_dir)
         .stdout(Stdio::null())

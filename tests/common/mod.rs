@@ -1,0 +1,29 @@
+//! What the root crate's integration tests share, in the way quinn-proto's tests share one
+//! harness: the `teleswarm` binary, free loopback ports, child processes that are always reaped,
+//! and skipping where it shows. Each test file takes it with `mod common;`; not every file uses
+//! every item, hence the `dead_code` allowance.
+#![allow(dead_code)]
+
+pub mod skip;
+
+use std::process::{Child, Command};
+
+/// The `teleswarm` binary this test run built.
+pub fn teleswarm() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_teleswarm"))
+}
+
+/// A TCP port on 127.0.0.1 that was free a moment ago (the OS picked it), for a Zenoh endpoint.
+pub fn free_loopback_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// A child process that is killed and reaped whatever happens to the test.
+pub struct Reaped(pub Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
