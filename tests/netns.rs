@@ -9,7 +9,7 @@
 //! left behind). The guard below kills whatever is still in the namespaces and deletes them, even
 //! when the test fails. Without root or without `ip netns`, the test says why it skips (in `cargo
 //! test`'s output) and passes, or fails when `TELESWARM_REQUIRE_ALL_TESTS` is set, as `.ci/run` sets
-//! it (`tests/support/skip.rs`).
+//! it (`tests/common/skip.rs`).
 //!
 //! The outage tests take host C's `eth0` down in the middle of such a run and bring it back up:
 //! shorter than the Zenoh lease (the default 10 s, proto's session config does not change it), the
@@ -124,7 +124,7 @@ fn build_network(prefix: &str) -> Result<(Namespaces, [String; 3]), String> {
 static SERIAL: Mutex<()> = Mutex::new(());
 
 /// The three hosts, or `None` after saying why `test` skips (a failure with
-/// `TELESWARM_REQUIRE_ALL_TESTS` set, as in CI: see `tests/support/skip.rs`).
+/// `TELESWARM_REQUIRE_ALL_TESTS` set, as in CI: see `tests/common/skip.rs`).
 fn hosts_or_skip(test: &str, prefix: &str) -> Option<(Namespaces, [String; 3])> {
     if effective_uid() != Some(0) {
         skip::skip(test, "not root (network namespaces need it)");

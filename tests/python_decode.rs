@@ -4,7 +4,7 @@
 //!
 //! Skipped (with a message in `cargo test`'s output) when `python3 -c "import zenoh"` fails; CI
 //! installs the package and sets `TELESWARM_REQUIRE_ALL_TESTS`, which makes the skip a failure
-//! (`tests/support/skip.rs`).
+//! (`tests/common/skip.rs`).
 
 mod common;
 use common::{Reaped, free_loopback_port, skip};
