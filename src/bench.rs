@@ -19,7 +19,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use teleswarm_config::{Scenario, UavSpec, default_scenario};
 use teleswarm_netem::conductor::{Window, WindowStats};
-use teleswarm_proto::driver::{ClockMode, ZenohEndpoints, open_session, runtime};
+use teleswarm_runner::{ClockMode, ZenohEndpoints, open_session, runtime};
 use zenoh::qos::{CongestionControl, Priority};
 
 #[derive(Clone, Debug)]

@@ -7,7 +7,7 @@
 //! reading their logs). Peers are registered by pidfd, so a peer that has already been reaped
 //! cannot be confused with an unrelated process that got its pid. Two more layers stop peers the
 //! handler cannot reach (a SIGKILLed supervisor, a launcher that forks): PR_SET_PDEATHSIG in each
-//! child and the peers' liveliness watchdog (`--supervisor`, proto/src/driver/watchdog.rs).
+//! child and the peers' liveliness watchdog (`--supervisor`, runner/src/watchdog.rs).
 
 use std::io::{IsTerminal, Write};
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};

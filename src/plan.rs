@@ -12,7 +12,7 @@ use std::fmt::Write;
 use std::net::IpAddr;
 use teleswarm_config::{PeerEndpoints, Scenario};
 use teleswarm_proto::PeerId;
-use teleswarm_proto::driver::ClockMode;
+use teleswarm_runner::ClockMode;
 
 #[derive(Clone, Debug)]
 pub struct PlanOptions {
@@ -207,7 +207,7 @@ pub fn render(p: &Plan, o: &PlanOptions, source: &str, scenario_cmd: &str) -> St
 mod tests {
     use super::*;
     use clap::Parser;
-    use teleswarm_proto::driver::PeerProcessArgs;
+    use teleswarm_runner::PeerProcessArgs;
 
     #[derive(Parser)]
     struct Peer {

@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use teleswarm_config::Scenario;
 use teleswarm_netem::conductor::Window;
-use teleswarm_proto::driver::ClockMode;
 use teleswarm_proto::{PeerEvent, PeerId, SimTime};
+use teleswarm_runner::ClockMode;
 
 /// How to run: which transport and which clock.
 #[derive(Clone, Debug)]

@@ -5,7 +5,7 @@ use std::path::Path;
 use teleswarm::run::{RunMode, run_scenario};
 use teleswarm::summary::Summary;
 use teleswarm_config::{DEFAULT_SCENARIO_TOML, Scenario, load_str};
-use teleswarm_proto::driver::ClockMode;
+use teleswarm_runner::ClockMode;
 
 /// The default scenario with `extra` (TOML: `key = value` lines and `[[faults]]` tables) appended.
 fn scenario_with(overrides: &[(&str, &str)], extra: &str) -> Scenario {

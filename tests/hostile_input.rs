@@ -16,14 +16,14 @@ use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
-use teleswarm_proto::clock::{
-    Delivery, Done, Grant, Handed, encode_done, encode_grant, encode_obs_sample, encode_start,
-};
-use teleswarm_proto::driver::{ZenohEndpoints, open_session, runtime};
-use teleswarm_proto::wire::encode_envelope;
 use teleswarm_proto::{
     Body, EnergyLedger, Envelope, Keys, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime, UavState,
 };
+use teleswarm_runner::{ZenohEndpoints, open_session, runtime};
+use teleswarm_wire::clock::{
+    Delivery, Done, Grant, Handed, encode_done, encode_grant, encode_obs_sample, encode_start,
+};
+use teleswarm_wire::encode_envelope;
 
 /// A child process that is killed and reaped whatever happens to the test.
 struct Reaped(Child);

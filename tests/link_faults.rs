@@ -6,7 +6,7 @@ use std::path::Path;
 use teleswarm::run::{RunMode, run_scenario};
 use teleswarm::summary::Summary;
 use teleswarm_config::{DEFAULT_SCENARIO_TOML, Fault, Scenario, default_scenario, load_str};
-use teleswarm_proto::driver::ClockMode;
+use teleswarm_runner::ClockMode;
 
 fn run(s: &Scenario, dir: &Path) -> Summary {
     run_scenario(s, dir, RunMode::INPROC, |_| {}).expect("the run succeeds").0

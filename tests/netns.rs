@@ -431,7 +431,7 @@ fn a_follower_host_outage_longer_than_the_lease_fails_the_run() {
     assert!(!r.out.exists(), "a failed run writes no results");
     assert!(r.stderr.contains("error: peer "), "the supervisor names the peer that failed first: {}", r.stderr);
     // The cut-off peers lose netem's token and the supervisor's (their watchdog,
-    // proto/src/driver/watchdog.rs) alike; whichever they notice first is named.
+    // runner/src/watchdog.rs) alike; whichever they notice first is named.
     let causes = ["lost netem", "left the run", "the supervisor is gone"];
     assert!(causes.iter().any(|c| r.stderr.contains(c)), "{}", r.stderr);
     drop(ns);

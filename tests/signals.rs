@@ -239,7 +239,7 @@ fn a_sigstopped_peer_is_named_first_when_the_run_fails() {
 /// no watchdog and keeps waiting for netem as long as it is told to.
 #[test]
 fn a_peer_exits_when_its_supervisors_token_goes_and_only_then() {
-    use teleswarm_proto::driver::{ZenohEndpoints, open_session, runtime};
+    use teleswarm_runner::{ZenohEndpoints, open_session, runtime};
     let tmp = tempfile::tempdir().unwrap();
     let scenario = tmp.path().join("scenario.toml");
     std::fs::write(&scenario, teleswarm_config::DEFAULT_SCENARIO_TOML).unwrap();

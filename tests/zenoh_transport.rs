@@ -5,7 +5,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use teleswarm::run::{RunMode, run_scenario};
 use teleswarm_config::default_scenario;
-use teleswarm_proto::driver::ClockMode;
+use teleswarm_runner::ClockMode;
 
 /// Determinism pin: the trace hash of the default scenario (seed 1, 170 s), the one README.md
 /// shows. Both drivers must give it, in every build: the other determinism tests compare two runs

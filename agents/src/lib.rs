@@ -13,7 +13,6 @@ pub mod motor;
 pub mod negotiation;
 pub mod obstacles;
 pub mod peer;
-pub mod process;
 pub mod quadrotor;
 pub mod topology;
 

@@ -15,7 +15,75 @@
 
 use crate::Scenario;
 use serde::{Deserialize, Serialize};
-use teleswarm_proto::driver::{ZenohEndpoints, parse_endpoint};
+
+/// A peer's Zenoh endpoints as the runner opens its session with them (teleswarm-runner's
+/// `open_session`): plain data, so that the scenario names them without linking Zenoh.
+#[derive(Clone, Debug, Default)]
+pub struct ZenohEndpoints {
+    /// e.g. `tcp/127.0.0.1:7447`
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+    /// Multicast scouting finds peers on the LAN by itself; off unless asked for.
+    pub multicast_scouting: bool,
+}
+
+/// The form every Zenoh endpoint takes (zenoh's own message, without its source location).
+const ENDPOINT_FORM: &str = "Endpoints must be of the form <protocol>/<address>[?<metadata>][#<config>]";
+const ENDPOINT_PARAMS: &str =
+    "Endpoint metadata and config must contain at least one valid parameter with a non-empty key";
+
+/// Zenoh's own check of an endpoint string (`zenoh::config::EndPoint`'s parser, 1.10), without
+/// Zenoh: `<protocol>/<address>[?<metadata>][#<config>]`, protocol and the rest non-empty, metadata
+/// after the `/`, config after the metadata, each a non-empty `k=v;...` list with non-empty keys.
+/// Returns the protocol and the address.
+fn split_endpoint(s: &str) -> Result<(&str, &str), String> {
+    let form = || format!("{ENDPOINT_FORM}: {s}");
+    let params = || format!("{ENDPOINT_PARAMS}: {s}");
+    let well_formed = |p: &str| {
+        let mut items = p.split(';').filter(|i| !i.is_empty()).map(|i| i.split_once('=').map_or(i, |(k, _)| k));
+        items.clone().next().is_some() && items.all(|k| !k.is_empty())
+    };
+    let pidx = s.find('/').filter(|&i| !s[..i].is_empty() && !s[i + 1..].is_empty()).ok_or_else(form)?;
+    match (s.find('?'), s.find('#')) {
+        (None, None) => {}
+        (Some(m), None) if m > pidx && !s[m + 1..].is_empty() => {
+            if !well_formed(&s[m + 1..]) {
+                return Err(params());
+            }
+        }
+        (None, Some(c)) if c > pidx && !s[c + 1..].is_empty() => {
+            if !well_formed(&s[c + 1..]) {
+                return Err(params());
+            }
+        }
+        (Some(m), Some(c)) if m > pidx && c > m && !s[m + 1..c].is_empty() && !s[c + 1..].is_empty() => {
+            if !well_formed(&s[m + 1..c]) || !well_formed(&s[c + 1..]) {
+                return Err(params());
+            }
+        }
+        _ => return Err(form()),
+    }
+    let end = [s.find('?'), s.find('#')].into_iter().flatten().min().unwrap_or(s.len());
+    Ok((&s[..pidx], &s[pidx + 1..end]))
+}
+
+/// Checks that `s` is a Zenoh endpoint this build can use: `tcp/<host>:<port>` (TCP is the only
+/// transport compiled in), e.g. `tcp/10.0.0.1:7447`, `tcp/[::1]:7447`, `tcp/0.0.0.0:7447`.
+/// Returns the host and the port.
+pub fn parse_endpoint(s: &str) -> Result<(String, u16), String> {
+    let (protocol, addr) =
+        split_endpoint(s).map_err(|e| format!("`{s}` is not a Zenoh endpoint (like tcp/10.0.0.1:7447): {e}"))?;
+    if protocol != "tcp" {
+        return Err(format!("`{s}`: only tcp endpoints are built in (like tcp/10.0.0.1:7447)"));
+    }
+    let (host, port) = addr.rsplit_once(':').ok_or_else(|| format!("`{s}`: the address needs a port, host:port"))?;
+    let port: u16 = port.parse().map_err(|_| format!("`{s}`: `{port}` is not a port (0..=65535)"))?;
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    if host.is_empty() || host.contains(char::is_whitespace) {
+        return Err(format!("`{s}`: the address needs a host, host:port"));
+    }
+    Ok((host.to_string(), port))
+}
 
 /// One peer's Zenoh endpoints.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -102,4 +170,18 @@ pub(crate) fn validate(s: &Scenario) -> Result<(), (String, String)> {
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_endpoint;
+
+    #[test]
+    fn endpoints_parse_strictly() {
+        assert_eq!(parse_endpoint("tcp/10.0.0.1:7447"), Ok(("10.0.0.1".into(), 7447)));
+        assert_eq!(parse_endpoint("tcp/[::1]:7447"), Ok(("::1".into(), 7447)));
+        for bad in ["10.0.0.1:7447", "udp/10.0.0.1:7447", "tcp/10.0.0.1", "tcp/10.0.0.1:99999", "tcp/:7447", ""] {
+            assert!(parse_endpoint(bad).is_err(), "{bad}");
+        }
+    }
 }

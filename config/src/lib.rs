@@ -4,6 +4,10 @@
 //! A scenario is parsed strictly (unknown keys rejected), checked for non-finite numbers, then
 //! validated; the first problem is reported as one [`ConfigError`] naming the file, the key and
 //! what is allowed. Nothing downstream ever sees an invalid scenario.
+//!
+//! A peer process's [`Timing`] and its [`ZenohEndpoints`] are plain data defined here, and
+//! [`parse_endpoint`] checks an endpoint string without Zenoh: this crate depends on
+//! teleswarm-proto and serde/toml only, never on zenoh, tokio, clap or the runner.
 
 mod airframe;
 mod delay_trace;
@@ -26,7 +30,7 @@ mod validate;
 
 pub use airframe::{Airframe, AttitudeLoop};
 pub use delay_trace::{DelayTrace, load_delay_trace};
-pub use endpoints::PeerEndpoints;
+pub use endpoints::{PeerEndpoints, ZenohEndpoints, parse_endpoint};
 pub use error::ConfigError;
 pub use failsafe::Failsafe;
 pub use faults::Fault;
@@ -40,3 +44,4 @@ pub use obstacles::{FieldKind, FluxField, ObstacleSpec, Obstacles, PotentialFiel
 pub use operator::{HandParams, Interpolation, OmniParams, OperatorConfig, StylusScript, Waypoint};
 pub use radio::RadioConfig;
 pub use scenario::{MetricsConfig, Rates, Scenario, UavSpec};
+pub use timing::Timing;

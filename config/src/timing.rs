@@ -2,7 +2,15 @@
 
 use crate::Scenario;
 use teleswarm_proto::SimTime;
-use teleswarm_proto::driver::Timing;
+
+/// The timing a peer runner needs from the scenario.
+#[derive(Clone, Copy, Debug)]
+pub struct Timing {
+    pub step: SimTime,
+    pub end: SimTime,
+    pub control_rate_hz: u32,
+    pub trace_rate_hz: u32,
+}
 
 impl Scenario {
     pub fn physics_step(&self) -> SimTime {

@@ -6,15 +6,15 @@ use crate::shuttle::{self, ConductorOptions};
 use crate::{LinkStats, Relay, wall};
 use serde::Serialize;
 use std::collections::BTreeMap;
-use teleswarm_proto::driver::{ClockMode, PeerProcessArgs, open_session, runtime};
 use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::{Keys, PeerId};
+use teleswarm_runner::{ClockMode, PeerProcessArgs, open_session, runtime};
 
-impl From<teleswarm_proto::driver::WindowArg> for Window {
-    fn from(w: teleswarm_proto::driver::WindowArg) -> Self {
+impl From<teleswarm_runner::WindowArg> for Window {
+    fn from(w: teleswarm_runner::WindowArg) -> Self {
         match w {
-            teleswarm_proto::driver::WindowArg::Lookahead => Window::Lookahead,
-            teleswarm_proto::driver::WindowArg::Step => Window::Step,
+            teleswarm_runner::WindowArg::Lookahead => Window::Lookahead,
+            teleswarm_runner::WindowArg::Step => Window::Step,
         }
     }
 }
@@ -57,7 +57,7 @@ pub struct NetemReport {
 
 pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
     // Agents and the operator arm theirs in run_peer_process; netem's runner is its own.
-    teleswarm_proto::driver::watchdog::arm(args, "netem")?;
+    teleswarm_runner::watchdog::arm(args, "netem")?;
     let scenario = teleswarm_config::load_file(&args.scenario).map_err(|e| e.to_string())?;
     let relay = Relay::new(&scenario).map_err(|e| e.to_string())?;
     let peers: Vec<PeerId> =

@@ -25,7 +25,6 @@ pub mod kinematics;
 pub mod limits;
 pub mod mapping;
 pub mod peer;
-pub mod process;
 pub mod script;
 
 pub use controller::MasterController;

@@ -17,7 +17,7 @@
 //!   their links; every recipient still pays its own rx.
 //!
 //! A message's length l is the configured `message_bits` or, when none is configured, the real
-//! encoded size of its envelope (`8 * wire::envelope_encoded_len`). Tx bits and messages are counted
+//! encoded size of its envelope (`8 * layout::envelope_encoded_len`). Tx bits and messages are counted
 //! per link, as netem counts them (a broadcast to k recipients counts k messages of l bits, one
 //! transmission): so on every link the sender's tx bits are at least the receiver's rx bits, equal
 //! when nothing is lost or still in flight.
@@ -27,7 +27,7 @@
 //! amplifier term being ~0.5 % of it at swarm spacings) and counts the message in
 //! [`EnergyLedger::unknown_distance`].
 
-use crate::wire::{ENVELOPE_HEADER_LEN, body_encoded_len, envelope_encoded_len};
+use crate::layout::{ENVELOPE_HEADER_LEN, body_encoded_len, envelope_encoded_len};
 use crate::{Body, Envelope, Outgoing, PeerId};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

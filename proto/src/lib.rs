@@ -4,14 +4,17 @@
 //! ([`Envelope`], [`Body`]), the ground-truth observations they expose ([`Observation`]),
 //! and the [`Peer`] trait: a deterministic state machine that is handed time and messages
 //! and returns the messages it sends. The peers themselves have no sockets, threads, clocks or
-//! global randomness; the Zenoh [`driver`] that runs them over the network lives here too, so that
-//! every peer binary shares it.
+//! global randomness. Also here: the radio [`energy`] ledger, the peers' [`schedule`]s, the
+//! counter-based [`seed`]s, the Zenoh key names ([`keys`], plain strings), the trace writer, the
+//! reject counters ([`reject`]) and the wire [`layout`]'s tags and lengths.
+//!
+//! This crate is pure: it must not depend on zenoh, zenoh-ext, tokio or clap. The encoding is
+//! teleswarm-wire's, the Zenoh runner of a peer process teleswarm-runner's.
 
-pub mod clock;
-pub mod driver;
 pub mod energy;
 pub mod ids;
 pub mod keys;
+pub mod layout;
 pub mod message;
 pub mod peer;
 pub mod reject;
@@ -19,11 +22,11 @@ pub mod schedule;
 pub mod seed;
 pub mod time;
 pub mod trace;
-pub mod wire;
 
 pub use energy::{EnergyLedger, EnergyMeter, Radio, RadioMode, RadioModel};
 pub use ids::PeerId;
 pub use keys::Keys;
+pub use layout::WireError;
 pub use message::{
     Arc, Body, Envelope, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerLost,
     TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote, UavState,
@@ -32,4 +35,3 @@ pub use peer::{Outgoing, Peer, PeerEvent};
 pub use schedule::RateSchedule;
 pub use seed::stream_seed;
 pub use time::SimTime;
-pub use wire::WireError;

@@ -4,13 +4,13 @@
 //! with the key it came on.
 //!
 //! The counters are atomics so that a Zenoh callback can count without blocking or locking.
+//! Checking a payload from the wire (`teleswarm_wire::accept_envelope`) is the wire crate's: this
+//! file only names the causes and counts them.
 
-use crate::Envelope;
-use crate::wire::WireError;
+use crate::layout::WireError;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
-use zenoh::bytes::ZBytes;
 
 /// Why a message from the wire was dropped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -174,15 +174,6 @@ impl Rejects {
     pub fn get(&self, family: KeyFamily, cause: Cause) -> u64 {
         self.by_key.get(family.name()).and_then(|c| c.get(cause.name())).copied().unwrap_or(0)
     }
-}
-
-/// An envelope from the wire, checked against the run: it decodes and carries `run_id`.
-pub fn accept_envelope(payload: &ZBytes, run_id: u64) -> Result<Envelope, Cause> {
-    let env = crate::wire::decode_envelope_zbytes(payload).map_err(|e| Cause::of(&e))?;
-    if env.run_id != run_id {
-        return Err(Cause::WrongRun);
-    }
-    Ok(env)
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use teleswarm::driver::Transport;
-use teleswarm_proto::driver::{ClockArg, PeerProcessArgs, WindowArg};
+use teleswarm_runner::{ClockArg, PeerProcessArgs, WindowArg};
 
 #[derive(Parser)]
 #[command(name = "teleswarm", version, about = "Emulator of a bilaterally teleoperated UAV formation")]

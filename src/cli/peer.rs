@@ -3,13 +3,30 @@
 
 use super::flags::{AgentArgs, PeerArgs};
 use std::process::ExitCode;
+use teleswarm_agents::AgentPeer;
+use teleswarm_operator::OperatorPeer;
+use teleswarm_runner::run_peer_process;
 
+/// The same as `teleswarm-agent` (agents/src/bin/teleswarm-agent.rs).
 pub fn agent(args: &AgentArgs) -> ExitCode {
-    exit(teleswarm_agents::process::run(&args.peer, args.id).map(|_| ()))
+    let (peer, id) = (&args.peer, args.id);
+    let run = run_peer_process(peer, || {
+        let scenario = teleswarm_config::load_file(&peer.scenario).map_err(|e| e.to_string())?;
+        let uav = AgentPeer::new(&scenario, id).map_err(|e| e.to_string())?;
+        Ok((Box::new(uav), scenario.timing(), scenario.zenoh_endpoints(&format!("uav{id}"))))
+    });
+    exit(run.map(|_| ()))
 }
 
+/// The same as `teleswarm-operator` (operator/src/bin/teleswarm-operator.rs).
 pub fn operator(args: &PeerArgs) -> ExitCode {
-    exit(teleswarm_operator::process::run(&args.peer).map(|_| ()))
+    let peer = &args.peer;
+    let run = run_peer_process(peer, || {
+        let scenario = teleswarm_config::load_file(&peer.scenario).map_err(|e| e.to_string())?;
+        let op = OperatorPeer::new(&scenario).map_err(|e| e.to_string())?;
+        Ok((Box::new(op), scenario.timing(), scenario.zenoh_endpoints("operator")))
+    });
+    exit(run.map(|_| ()))
 }
 
 pub fn netem(args: &PeerArgs) -> ExitCode {

@@ -32,8 +32,8 @@ use anyhow::{Context, Result, bail};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use teleswarm_config::Scenario;
-use teleswarm_proto::driver::{ClockMode, runtime};
 use teleswarm_proto::{Keys, PeerId};
+use teleswarm_runner::{ClockMode, runtime};
 
 pub struct ZenohRun {
     pub clock: ClockMode,

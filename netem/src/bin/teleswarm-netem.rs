@@ -3,7 +3,7 @@
 
 use clap::Parser;
 use std::process::ExitCode;
-use teleswarm_proto::driver::PeerProcessArgs;
+use teleswarm_runner::PeerProcessArgs;
 
 #[derive(Parser)]
 #[command(name = "teleswarm-netem", version, about = "The teleswarm network emulator as a Zenoh peer")]

@@ -2,7 +2,8 @@
 
 use clap::Parser;
 use std::process::ExitCode;
-use teleswarm_proto::driver::PeerProcessArgs;
+use teleswarm_operator::OperatorPeer;
+use teleswarm_runner::{PeerProcessArgs, PeerReport, run_peer_process};
 
 #[derive(Parser)]
 #[command(
@@ -16,11 +17,20 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    match teleswarm_operator::process::run(&Args::parse().peer) {
+    match run(&Args::parse().peer) {
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE
         }
     }
+}
+
+/// Loads the scenario, builds the operator and runs it to the end of the run.
+fn run(args: &PeerProcessArgs) -> Result<PeerReport, String> {
+    run_peer_process(args, || {
+        let scenario = teleswarm_config::load_file(&args.scenario).map_err(|e| e.to_string())?;
+        let peer = OperatorPeer::new(&scenario).map_err(|e| e.to_string())?;
+        Ok((Box::new(peer), scenario.timing(), scenario.zenoh_endpoints("operator")))
+    })
 }

@@ -15,9 +15,9 @@ use std::path::Path;
 use std::time::SystemTime;
 use teleswarm_config::Scenario;
 use teleswarm_netem::process::NetemReport;
-use teleswarm_proto::clock::decode_obs_sample;
 use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::{Observation, PeerEvent, PeerId, SimTime};
+use teleswarm_wire::clock::decode_obs_sample;
 
 /// The part of a peer's `--report` JSON the supervisor reads.
 #[derive(serde::Deserialize)]

@@ -6,7 +6,7 @@
 use anyhow::{Context, Result};
 use teleswarm_config::Scenario;
 use teleswarm_proto::PeerId;
-use teleswarm_proto::driver::parse_endpoint;
+use teleswarm_runner::parse_endpoint;
 
 pub(super) struct Endpoints {
     /// `network.endpoints` is set: each peer uses its own entry (it may be on another host).

@@ -6,10 +6,10 @@
 use super::endpoints::Endpoints;
 use anyhow::Result;
 use std::sync::Arc;
-use teleswarm_proto::clock::decode_obs_sample;
-use teleswarm_proto::driver::{ZenohEndpoints, open_session};
 use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects};
 use teleswarm_proto::{Keys, PeerId, SimTime};
+use teleswarm_runner::{ZenohEndpoints, open_session};
+use teleswarm_wire::clock::decode_obs_sample;
 use tokio::sync::mpsc::UnboundedReceiver;
 
 pub(super) struct Recorder {
@@ -64,7 +64,7 @@ impl Recorder {
                 session
                     .declare_subscriber(grant_key)
                     .callback(move |sample| {
-                        if let Ok(g) = teleswarm_proto::clock::decode_grant(sample.payload()) {
+                        if let Ok(g) = teleswarm_wire::clock::decode_grant(sample.payload()) {
                             let _ = grant_tx.send(g.to);
                         }
                     })

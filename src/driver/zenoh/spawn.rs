@@ -10,7 +10,7 @@ use std::process::{Child, Command, Stdio};
 use teleswarm_config::Scenario;
 use teleswarm_netem::conductor::Window;
 use teleswarm_proto::PeerId;
-use teleswarm_proto::driver::ClockMode;
+use teleswarm_runner::ClockMode;
 
 /// A peer's process, killed and waited for when dropped if it is still running.
 pub(super) struct Supervised {
@@ -53,7 +53,7 @@ pub(super) fn spawn_peers(
         clock.into(),
         "--trace-dir".into(),
         z.trace_dir.display().to_string(),
-        // Every peer exits when this process's liveliness token goes (proto/src/driver/watchdog.rs).
+        // Every peer exits when this process's liveliness token goes (runner/src/watchdog.rs).
         "--supervisor".into(),
         ep.recorder.clone(),
     ];

@@ -9,8 +9,8 @@ use super::spawn::Supervised;
 use anyhow::{Result, bail};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
-use teleswarm_proto::driver::ClockMode;
 use teleswarm_proto::{PeerId, SimTime};
+use teleswarm_runner::ClockMode;
 
 /// How long the peers have to notice that netem was killed (Zenoh's default lease, 10 s, plus margin).
 const NETEM_LOSS_LIMIT: Duration = Duration::from_secs(15);

@@ -1,5 +1,12 @@
-//! The Zenoh driver shared by every peer binary: sessions with explicit endpoints, the
-//! virtual-time and wall-time runners of one [`crate::Peer`], and their errors.
+//! teleswarm-runner: one peer as a Zenoh process, shared by every peer binary and by the
+//! `teleswarm agent|operator|netem` subcommands: sessions with explicit endpoints, the peer
+//! process's arguments and runtime, the virtual-time and wall-time runners of one
+//! `teleswarm_proto::Peer` (with its query client, metronome and supervisor watchdog), and their errors.
+//!
+//! It depends on teleswarm-proto (the peer and its messages), teleswarm-wire (the bytes),
+//! teleswarm-config (a peer's [`Timing`] and [`ZenohEndpoints`], re-exported here), zenoh, tokio
+//! and clap. It must not depend on the peer crates (agents, operator, netem): they, their
+//! binaries and the root crate depend on it.
 //!
 //! Zenoh rules kept here: explicit endpoints, multicast scouting off unless asked for, sessions
 //! opened only inside a multi-thread tokio runtime (the binaries build one), and callbacks that only
@@ -13,8 +20,9 @@ mod session;
 pub mod watchdog;
 
 pub use peer_runner::{ClockMode, PeerReport, PeerRunOptions, observer_publisher, run_peer};
-pub use process::{ClockArg, PeerProcessArgs, Timing, WindowArg, run_peer_process, runtime};
-pub use session::{ZenohEndpoints, open_session, parse_endpoint};
+pub use process::{ClockArg, PeerProcessArgs, WindowArg, run_peer_process, runtime};
+pub use session::open_session;
+pub use teleswarm_config::{Timing, ZenohEndpoints, parse_endpoint};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DriverError {

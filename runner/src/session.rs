@@ -1,16 +1,8 @@
 //! Opening a Zenoh session: peer mode, explicit listen/connect endpoints, no multicast scouting.
 
 use super::DriverError;
+use teleswarm_config::ZenohEndpoints;
 use zenoh::{Config, Session};
-
-#[derive(Clone, Debug, Default)]
-pub struct ZenohEndpoints {
-    /// e.g. `tcp/127.0.0.1:7447`
-    pub listen: Vec<String>,
-    pub connect: Vec<String>,
-    /// Multicast scouting finds peers on the LAN by itself; off unless asked for.
-    pub multicast_scouting: bool,
-}
 
 /// How long a blocked put waits for room before Zenoh closes the link (µs): longer than any
 /// stall a loaded 2-core host shows, shorter than "forever".
@@ -53,36 +45,61 @@ pub async fn open_session(endpoints: &ZenohEndpoints) -> Result<Session, DriverE
     zenoh::open(config(endpoints)?).await.map_err(DriverError::zenoh)
 }
 
-/// Checks that `s` is a Zenoh endpoint this build can use: `tcp/<host>:<port>` (TCP is the only
-/// transport compiled in), e.g. `tcp/10.0.0.1:7447`, `tcp/[::1]:7447`, `tcp/0.0.0.0:7447`.
-/// Returns the host and the port.
-pub fn parse_endpoint(s: &str) -> Result<(String, u16), String> {
-    let ep: zenoh::config::EndPoint =
-        s.parse().map_err(|e| format!("`{s}` is not a Zenoh endpoint (like tcp/10.0.0.1:7447): {e}"))?;
-    if ep.protocol().as_str() != "tcp" {
-        return Err(format!("`{s}`: only tcp endpoints are built in (like tcp/10.0.0.1:7447)"));
-    }
-    let addr = ep.address();
-    let addr = addr.as_str();
-    let (host, port) = addr.rsplit_once(':').ok_or_else(|| format!("`{s}`: the address needs a port, host:port"))?;
-    let port: u16 = port.parse().map_err(|_| format!("`{s}`: `{port}` is not a port (0..=65535)"))?;
-    let host = host.trim_start_matches('[').trim_end_matches(']');
-    if host.is_empty() || host.contains(char::is_whitespace) {
-        return Err(format!("`{s}`: the address needs a host, host:port"));
-    }
-    Ok((host.to_string(), port))
-}
-
 #[cfg(test)]
 mod tests {
-    use super::parse_endpoint;
+    use teleswarm_config::parse_endpoint;
 
+    /// Config's parse (without Zenoh) accepts what Zenoh's `EndPoint` parser accepts, and of that
+    /// the tcp endpoints with a host and a port, and reads the same address.
     #[test]
-    fn endpoints_parse_strictly() {
-        assert_eq!(parse_endpoint("tcp/10.0.0.1:7447"), Ok(("10.0.0.1".into(), 7447)));
-        assert_eq!(parse_endpoint("tcp/[::1]:7447"), Ok(("::1".into(), 7447)));
-        for bad in ["10.0.0.1:7447", "udp/10.0.0.1:7447", "tcp/10.0.0.1", "tcp/10.0.0.1:99999", "tcp/:7447", ""] {
-            assert!(parse_endpoint(bad).is_err(), "{bad}");
+    fn config_parses_endpoints_as_zenoh_does() {
+        let cases = [
+            "tcp/10.0.0.1:7447",
+            "tcp/[::1]:7447",
+            "tcp/0.0.0.0:7447",
+            "tcp/host.lan:1",
+            "tcp/10.0.0.1:7447?a=b",
+            "tcp/10.0.0.1:7447#iface=eth0",
+            "tcp/10.0.0.1:7447?a=b;c=d#e=f",
+            "tcp/10.0.0.1:7447?",
+            "tcp/10.0.0.1:7447#",
+            "tcp/10.0.0.1:7447?=b",
+            "tcp/10.0.0.1:7447#a=b?c=d",
+            "tcp/10.0.0.1:7447?;;",
+            "tcp/",
+            "/x",
+            "tcp",
+            "",
+            "udp/10.0.0.1:7447",
+            "tcp/10.0.0.1",
+            "tcp/10.0.0.1:99999",
+            "tcp/:7447",
+            "tcp/ :7447",
+            "tcp/a b:7447",
+            "tcp/10.0.0.1:7447/x",
+            "tcp?a=b/x:1",
+            "10.0.0.1:7447",
+        ];
+        for s in cases {
+            let zenoh: Result<zenoh::config::EndPoint, _> = s.parse();
+            let ours = parse_endpoint(s);
+            match &zenoh {
+                Err(_) => assert!(ours.is_err(), "{s}: zenoh rejects it, config accepts it"),
+                Ok(ep) => {
+                    let addr = ep.address();
+                    let tcp_with_port = ep.protocol().as_str() == "tcp" && addr.as_str().contains(':');
+                    if !tcp_with_port {
+                        assert!(ours.is_err(), "{s}");
+                    } else if let Ok((host, port)) = &ours {
+                        let (h, p) = addr.as_str().rsplit_once(':').unwrap();
+                        assert_eq!(
+                            (h.trim_start_matches('[').trim_end_matches(']'), p),
+                            (host.as_str(), &*port.to_string()),
+                            "{s}"
+                        );
+                    }
+                }
+            }
         }
     }
 }

@@ -16,16 +16,16 @@
 
 use super::DriverError;
 use super::queries::{self, HeldRequest};
-use crate::clock::{Done, Grant, Handed, decode_grant, decode_start, encode_done, encode_obs_sample};
-use crate::keys::Keys;
-use crate::reject::{Cause, KeyFamily, RejectCounter, Rejects, accept_envelope};
-use crate::trace::TraceWriter;
-use crate::wire::encode_envelope_zbytes;
-use crate::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerId, RateSchedule, SimTime};
 use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use teleswarm_proto::keys::Keys;
+use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects};
+use teleswarm_proto::trace::TraceWriter;
+use teleswarm_proto::{Envelope, Outgoing, PROTOCOL_VERSION, Peer, PeerId, RateSchedule, SimTime};
+use teleswarm_wire::clock::{Done, Grant, Handed, decode_grant, decode_start, encode_done, encode_obs_sample};
+use teleswarm_wire::{accept_envelope, encode_envelope_zbytes};
 use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
 use zenoh::Session;
 use zenoh::bytes::ZBytes;
@@ -49,7 +49,7 @@ pub struct PeerRunOptions {
     pub control_rate_hz: u32,
     pub trace_rate_hz: u32,
     pub trace_dir: PathBuf,
-    /// Where to write every observation sample too (`--obs-log`, proto/src/driver/process.rs).
+    /// Where to write every observation sample too (`--obs-log`, runner/src/process.rs).
     pub obs_log: Option<PathBuf>,
     /// Where to write every event too, as it is raised (`--events-log`).
     pub events_log: Option<PathBuf>,
@@ -78,7 +78,7 @@ pub struct PeerReport {
     /// What the peer dropped from the wire, by key and cause (docs/wire.md, "Bad input").
     pub rejected: Rejects,
     /// What the peer raised for `events.csv`, in order.
-    pub events: Vec<crate::PeerEvent>,
+    pub events: Vec<teleswarm_proto::PeerEvent>,
     /// Wall time only: steps taken after the next one was already due (the peer fell behind the
     /// clock and caught up without deliveries), and the largest lag of a step's start behind its
     /// due instant.
@@ -149,7 +149,7 @@ async fn wire_up(
         Ok(env) => Ok(Event::Rx(env)),
         Err(cause) => Err(cause),
     };
-    let wire = |e: crate::WireError| Cause::of(&e);
+    let wire = |e: teleswarm_proto::WireError| Cause::of(&e);
     let subs = vec![
         subscribe(session, keys.rx(me), &send, r, KeyFamily::Rx, rx).await?,
         subscribe(session, keys.tick(me), &send, r, KeyFamily::Tick, move |p| {

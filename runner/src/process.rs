@@ -1,8 +1,9 @@
 //! What every peer process shares: its command-line arguments and its runtime.
 
-use super::{ClockMode, ZenohEndpoints};
+use super::ClockMode;
 use std::path::PathBuf;
 use std::time::Duration;
+use teleswarm_config::{Timing, ZenohEndpoints};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum ClockArg {
@@ -77,7 +78,7 @@ pub struct PeerProcessArgs {
     pub events_log: Option<PathBuf>,
     /// The endpoint of the supervisor (`teleswarm run`, which passes it): this peer watches the
     /// supervisor's liveliness token there and exits as soon as it is gone, so that no peer
-    /// outlives its run (proto/src/driver/watchdog.rs). Without it, as for a peer started by
+    /// outlives its run (runner/src/watchdog.rs). Without it, as for a peer started by
     /// hand (`teleswarm plan`), nothing is watched.
     #[arg(long, value_name = "ENDPOINT")]
     pub supervisor: Option<String>,
@@ -106,7 +107,7 @@ impl PeerProcessArgs {
 
     /// The envelope run id: a hash of the run name, so that strangers' runs are told apart.
     pub fn run_id(&self) -> u64 {
-        crate::stream_seed(0, &self.run)
+        teleswarm_proto::stream_seed(0, &self.run)
     }
 }
 
@@ -115,28 +116,19 @@ pub fn runtime() -> std::io::Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()
 }
 
-/// The timing a peer runner needs from the scenario.
-#[derive(Clone, Copy, Debug)]
-pub struct Timing {
-    pub step: crate::SimTime,
-    pub end: crate::SimTime,
-    pub control_rate_hz: u32,
-    pub trace_rate_hz: u32,
-}
-
 /// Runs one peer process to the end of the run: a multi-thread runtime, a session with the given
 /// endpoints, the peer behind [`super::run_peer`]. `build` loads the scenario and makes the peer;
 /// it also returns the scenario's endpoints for it, which `--listen`/`--connect` override.
 /// Returns a one-line error for the supervisor to show.
 pub fn run_peer_process(
     args: &PeerProcessArgs,
-    build: impl FnOnce() -> Result<(Box<dyn crate::Peer + Send>, Timing, ZenohEndpoints), String>,
+    build: impl FnOnce() -> Result<(Box<dyn teleswarm_proto::Peer + Send>, Timing, ZenohEndpoints), String>,
 ) -> Result<super::PeerReport, String> {
     let (peer, timing, from_scenario) = build()?;
     let endpoints = args.endpoints_over(from_scenario);
     let me = peer.id();
     super::watchdog::arm(args, &me.to_string())?;
-    let keys = crate::Keys::new(&args.run)?;
+    let keys = teleswarm_proto::Keys::new(&args.run)?;
     std::fs::create_dir_all(&args.trace_dir).map_err(|e| format!("{}: {e}", args.trace_dir.display()))?;
     let opts = super::PeerRunOptions {
         clock: args.clock.into(),

@@ -1,8 +1,9 @@
 //! Conductor messages of the virtual clock, and the ground-truth sample on `obs`, in the same
 //! zenoh-ext layout as envelopes (docs/wire.md): version byte first, little-endian fixed-width fields.
 
-use crate::wire::{self, Reader, WireError};
-use crate::{Envelope, Observation, PROTOCOL_VERSION, PeerId, SimTime};
+use crate::codec::{self as wire, Reader};
+use teleswarm_proto::layout::{WireError, envelope_encoded_len};
+use teleswarm_proto::{Envelope, Observation, PROTOCOL_VERSION, PeerId, SimTime};
 use zenoh::bytes::ZBytes;
 use zenoh_ext::ZSerializer;
 
@@ -76,7 +77,7 @@ fn put_peer(s: &mut ZSerializer, peer: PeerId) {
 
 /// An envelope inside a clock message: its length in bytes (u32), then its encoding.
 fn put_carried(s: &mut ZSerializer, env: &Envelope) {
-    s.serialize(wire::envelope_encoded_len(env) as u32);
+    s.serialize(envelope_encoded_len(env) as u32);
     wire::put_envelope(s, env);
 }
 
@@ -155,12 +156,8 @@ fn read_header(r: &mut Reader<'_>, kind: u8) -> Result<(), WireError> {
 fn read_carried(r: &mut Reader<'_>, field: &'static str) -> Result<Envelope, WireError> {
     let len = r.u32(field)?;
     let env = r.envelope()?;
-    if wire::envelope_encoded_len(&env) != len as usize {
-        return Err(WireError::LengthMismatch {
-            field,
-            declared: len as usize,
-            actual: wire::envelope_encoded_len(&env),
-        });
+    if envelope_encoded_len(&env) != len as usize {
+        return Err(WireError::LengthMismatch { field, declared: len as usize, actual: envelope_encoded_len(&env) });
     }
     Ok(env)
 }
@@ -231,7 +228,7 @@ pub fn decode_start(bytes: &ZBytes) -> Result<u64, WireError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::EnergyLedger;
+    use teleswarm_proto::EnergyLedger;
 
     fn envelope(src: PeerId, seq: u64, at: SimTime) -> Envelope {
         Envelope {
@@ -240,7 +237,9 @@ mod tests {
             src,
             seq,
             sent_at: at,
-            body: crate::Body::LeaderFeedback(crate::LeaderFeedback { velocity_m_s: [1.0, -2.0, 0.5] }),
+            body: teleswarm_proto::Body::LeaderFeedback(teleswarm_proto::LeaderFeedback {
+                velocity_m_s: [1.0, -2.0, 0.5],
+            }),
         }
     }
 

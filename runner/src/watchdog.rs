@@ -24,7 +24,7 @@ const RETRY: Duration = Duration::from_millis(100);
 pub fn arm(args: &PeerProcessArgs, me: &str) -> Result<(), String> {
     let Some(endpoint) = args.supervisor.clone() else { return Ok(()) };
     super::parse_endpoint(&endpoint).map_err(|e| format!("--supervisor: {e}"))?;
-    let key = crate::Keys::new(&args.run)?.recorder_alive();
+    let key = teleswarm_proto::Keys::new(&args.run)?.recorder_alive();
     let patience = args.timeout();
     let me = me.to_string();
     std::thread::Builder::new()

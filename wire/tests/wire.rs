@@ -5,14 +5,14 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use teleswarm_proto::energy::{Direction, LinkTally, Tally};
-use teleswarm_proto::wire::{
-    ENERGY_FIXED_LEN, decode_envelope, decode_envelope_zbytes, decode_observation, decode_observation_zbytes,
-    encode_envelope, encode_envelope_zbytes, encode_observation, encode_observation_zbytes, envelope_encoded_len,
-    observation_encoded_len,
-};
 use teleswarm_proto::{
     Arc, Body, EnergyLedger, Envelope, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, SimTime,
     TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote, UavState, WireError,
+};
+use teleswarm_wire::{
+    ENERGY_FIXED_LEN, decode_envelope, decode_envelope_zbytes, decode_observation, decode_observation_zbytes,
+    encode_envelope, encode_envelope_zbytes, encode_observation, encode_observation_zbytes, envelope_encoded_len,
+    observation_encoded_len,
 };
 use zenoh::bytes::ZBytes;
 
@@ -279,7 +279,7 @@ fn docs_wire_md_shows_the_tested_bytes() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/wire.md");
     let doc = std::fs::read_to_string(path).expect("docs/wire.md exists");
     // The annotated example: the first ```text block after the marker, `hex bytes  # comment`.
-    let marker = "<!-- example-envelope: checked by proto/tests/wire.rs -->";
+    let marker = "<!-- example-envelope: checked by wire/tests/wire.rs -->";
     let after = &doc[doc.find(marker).expect("docs/wire.md has the example marker") + marker.len()..];
     let block = &after[after.find("```text\n").expect("a ```text block follows the marker") + 8..];
     let block = &block[..block.find("```").expect("the block is closed")];
@@ -646,6 +646,7 @@ fn outcome<T>(r: &Result<T, WireError>, accepted: impl Fn(&T) -> String) -> Stri
         Err(WireError::NonFinite { field, .. }) => format!("non-finite {field}"),
         Err(WireError::InvalidPeerId { .. }) => "invalid peer id".into(),
         Err(WireError::Unordered { field }) => format!("unordered {field}"),
+        Err(WireError::LengthMismatch { field, .. }) => format!("length mismatch in {field}"),
     }
 }
 

@@ -5,12 +5,12 @@
 
 use proptest::prelude::*;
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use teleswarm_proto::clock::{
-    Delivery, Done, Grant, Handed, decode_done, decode_grant, decode_obs_sample, decode_start, encode_done,
-    encode_grant, encode_obs_sample, encode_start,
-};
 use teleswarm_proto::{
     Body, EnergyLedger, Envelope, LeaderFeedback, Observation, PROTOCOL_VERSION, PeerId, SimTime, TopologyReport,
+};
+use teleswarm_wire::clock::{
+    Delivery, Done, Grant, Handed, decode_done, decode_grant, decode_obs_sample, decode_start, encode_done,
+    encode_grant, encode_obs_sample, encode_start,
 };
 use zenoh::bytes::ZBytes;
 

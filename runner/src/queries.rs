@@ -13,11 +13,11 @@
 //! virtual-time tick names a forwarded request or a returned reply like any other delivery, so
 //! the negotiation is as deterministic as the rest of the run.
 
-use crate::reject::{Cause, KeyFamily, RejectCounter, accept_envelope};
-use crate::wire::encode_envelope_zbytes;
-use crate::{Body, Envelope, Keys, PeerId};
 use std::sync::Arc;
 use std::time::Duration;
+use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter};
+use teleswarm_proto::{Body, Envelope, Keys, PeerId};
+use teleswarm_wire::{accept_envelope, encode_envelope_zbytes};
 use zenoh::Session;
 use zenoh::query::{ConsolidationMode, Query, QueryTarget, Queryable};
 
