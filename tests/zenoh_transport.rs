@@ -5,7 +5,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use teleswarm::run::{RunMode, run_scenario};
 use teleswarm_config::default_scenario;
-use teleswarm_proto::driver::ClockMode;
+use teleswarm_runner::ClockMode;
 
 mod common;
 
