@@ -175,6 +175,71 @@ mod tests {
         }
     }
 
+    /// The position law's potential for UAV `id` at `q`, written from the template and the gains
+    /// alone: displacement (k_c / 2) sum_j |q - q_j - d_ij|^2, distance (k_d / 4) sum_j
+    /// (|q - q_j|^2 - |d_ij|^2)^2 (ERRATA, eq. 19), d_ij = p_i - p_j of the template.
+    fn potential(s: &Scenario, id: u16, q: &Vector3<f64>, others: &BTreeMap<u16, NeighbourSample>) -> f64 {
+        let p = |j: u16| Vector3::from(s.formation.template_m[(j - 1) as usize]);
+        others
+            .iter()
+            .map(|(&j, n)| {
+                let (r, d) = (q - n.position, p(id) - p(j));
+                match s.formation.law {
+                    FormationLaw::Displacement => 0.5 * s.gains.k_c * (r - d).norm_squared(),
+                    FormationLaw::Distance => 0.25 * s.gains.k_d * (r.norm_squared() - d.norm_squared()).powi(2),
+                }
+            })
+            .sum()
+    }
+
+    #[test]
+    fn a_displaced_uav_feels_minus_the_gradient_of_the_law_s_potential() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(19);
+        let mut worst = 0.0f64;
+        for law in [FormationLaw::Displacement, FormationLaw::Distance] {
+            let mut s = default_scenario();
+            s.formation.law = law;
+            for id in s.uav_ids() {
+                let c = FormationController::new(&s, id);
+                // Neighbours near their template places, everyone at rest (no velocity or damping
+                // terms): what is left of eq. (19) is the position law alone.
+                let mut neighbours = in_formation(&s, Vector3::zeros(), id);
+                for n in neighbours.values_mut() {
+                    n.position += Vector3::from_fn(|_, _| rng.random_range(-0.3..0.3));
+                }
+                for _ in 0..20 {
+                    let home = Vector3::from(s.formation.template_m[(id - 1) as usize]);
+                    let q = home + Vector3::from_fn(|_, _| rng.random_range(-1.5..1.5));
+                    let out = c.control(&ControlInput {
+                        position: q,
+                        velocity: Vector3::zeros(),
+                        neighbours: &neighbours,
+                        commanded_velocity: None,
+                        obstacle_force: Vector3::zeros(),
+                    });
+                    let e = 1e-6;
+                    let grad = Vector3::from_fn(|i, _| {
+                        let mut dq = Vector3::zeros();
+                        dq[i] = e;
+                        (potential(&s, id, &(q + dq), &neighbours) - potential(&s, id, &(q - dq), &neighbours))
+                            / (2.0 * e)
+                    });
+                    // The leader's force is scaled by m / (m + alpha_s) (its effective mass, ERRATA).
+                    let (m, a) = (s.airframe.mass_kg, s.gains.alpha_s);
+                    let scale = if id == s.formation.leader { m / (m + a) } else { 1.0 };
+                    let expected = -scale * grad;
+                    let err = (out.force - expected).norm() / expected.norm().max(1e-3);
+                    worst = worst.max(err);
+                    let (q, f, x) = (q.as_slice(), out.force.as_slice(), expected.as_slice());
+                    assert!(err < 1e-6, "{law:?} uav{id} at {q:.3?}: force {f:.4?} vs -grad V {x:.4?}");
+                }
+            }
+        }
+        // Central differences with e = 1e-6 on a quartic at most: measured ~8e-10 relative.
+        println!("worst relative error against -grad V: {worst:e}");
+    }
+
     #[test]
     fn a_displaced_follower_is_pulled_back_with_k_c_per_neighbour() {
         let s = default_scenario();
