@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{Rng, max_abs};
+use common::{Rng, max_abs, potential_energy, potential_gradient};
 use nalgebra::{Matrix3, Vector3};
 use teleswarm_config::OmniParams;
 use teleswarm_operator::dynamics::{coriolis, coriolis_as_printed, gravity, inertia, kinetic_energy};
@@ -180,9 +180,36 @@ fn joint_limits_hold_under_large_forces() {
 }
 
 #[test]
+fn gravity_is_the_gradient_of_the_arm_s_potential_energy() {
+    // Eq. (54) puts +g(theta) on the left: g must be +dV/dtheta of the arm's own potential.
+    let p = OmniParams::default();
+    let mut rng = Rng::new(5);
+    let mut worst = 0.0f64;
+    for i in 0..2000 {
+        // Inside the stops, and anywhere (g is a trigonometric identity, not a fit to the box).
+        let th = if i % 2 == 0 { rng.pose(&p) } else { rng.vector(std::f64::consts::PI) };
+        // The potential's geometry is the model's: its HIP height is eq. (51)'s.
+        let [l1, l2] = p.link_lengths_m;
+        let hip_y = l1 * th[1].sin() - l2 * th[2].cos() + p.offsets_m[0];
+        assert!((hip_position(&p, &th)[1] - hip_y).abs() < 1e-15);
+        let err = (gravity(&p, &th) - potential_gradient(&p, &th)).norm();
+        worst = worst.max(err);
+        assert!(
+            err < 1e-8,
+            "g(theta) = {:?} vs dV/dtheta = {:?} at {th:?}",
+            gravity(&p, &th),
+            potential_gradient(&p, &th)
+        );
+    }
+    // Torques ~0.1 N m; central differences with e = 1e-6 err by ~1e-11.
+    println!("worst |g - dV/dtheta|: {worst:e} N m");
+}
+
+#[test]
 fn gravity_compensation_keeps_a_resting_stylus_at_rest() {
     let p = OmniParams::default();
     let mut rng = Rng::new(4);
+    let mut smallest_drop = f64::INFINITY;
     for _ in 0..20 {
         let th = rng.pose(&p);
         let mut omni = Omni::new(&p).unwrap();
@@ -193,17 +220,30 @@ fn gravity_compensation_keeps_a_resting_stylus_at_rest() {
         assert_eq!(omni.theta(), th);
         assert_eq!(omni.theta_dot(), Vector3::zeros());
 
-        // Teeth: without the compensation the same stylus falls.
+        // Teeth: without the compensation the same stylus falls: its potential energy (written
+        // independently of g) goes down, and the HIP goes down with it.
         let mut falling = Omni::new(&p).unwrap();
         falling.set_state(th, Vector3::zeros()).unwrap();
         falling.set_gravity_compensation(false);
-        let start = falling.hip_position();
+        let (start, v0) = (falling.hip_position(), potential_energy(&p, &th));
         for _ in 0..100 {
             falling.step(1e-3, |_, _, _| Vector3::zeros()).unwrap();
         }
         let moved = (falling.hip_position() - start).norm();
         assert!(moved > 5e-3, "an uncompensated stylus should fall, moved {moved} m from {th}");
+        let dropped = v0 - potential_energy(&p, &falling.theta());
+        assert!(dropped > 0.0, "the arm's centre of mass should go down: V rose by {} J from {th}", -dropped);
+        // Joint friction dissipates, so the kinetic energy gained is at most the potential lost.
+        assert!(
+            falling.kinetic_energy() <= dropped * (1.0 + 1e-6),
+            "{} J gained for {dropped} J lost",
+            falling.kinetic_energy()
+        );
+        let down = start[1] - falling.hip_position()[1];
+        assert!(down > 0.0, "the HIP should go down (device y is up), went up {} m from {th}", -down);
+        smallest_drop = smallest_drop.min(dropped);
     }
+    println!("smallest potential-energy drop in 100 ms uncompensated: {smallest_drop:e} J");
 }
 
 #[test]

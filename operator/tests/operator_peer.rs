@@ -1,5 +1,7 @@
 //! The operator peer as the drivers see it: ticks in, commands out.
 
+mod common;
+
 use nalgebra::Vector3;
 use teleswarm_config::{Interpolation, Scenario, StylusScript, Waypoint, default_scenario};
 use teleswarm_operator::{OperatorError, OperatorPeer, TRACE_COLUMNS};
@@ -179,6 +181,24 @@ fn a_released_stylus_at_rest_stays_at_rest() {
         },
     );
     assert_eq!(peer.omni().theta(), home);
+
+    // Teeth: the device really holds the arm up at home. Its g(theta) is the gradient of the
+    // arm's potential energy (written from eq. 51's geometry, not from eq. 60) and not zero, and
+    // the same device without the compensation falls: potential energy down, stylus down.
+    let p = peer.omni().params().clone();
+    let g = teleswarm_operator::dynamics::gravity(&p, &home);
+    assert!((g - common::potential_gradient(&p, &home)).norm() < 1e-8, "g(home) = {g:?}");
+    assert!(g.norm() > 0.05, "at home gravity pulls the arm with {g:?} N m");
+    let mut falling = peer.omni().clone();
+    falling.set_gravity_compensation(false);
+    let z0 = peer.frame().q_m(&falling.hip_position())[2];
+    for _ in 0..100 {
+        falling.step(H_MS as f64 * 1e-3, |_, _, _| Vector3::zeros()).unwrap();
+    }
+    let drop_j = common::potential_energy(&p, &home) - common::potential_energy(&p, &falling.theta());
+    let down_m = z0 - peer.frame().q_m(&falling.hip_position())[2];
+    println!("uncompensated from home, 100 ms: potential energy -{drop_j:e} J, stylus {down_m:e} m down");
+    assert!(drop_j > 0.0 && down_m > 5e-3, "an uncompensated stylus falls: {drop_j} J, {down_m} m down");
 }
 
 #[test]
