@@ -196,9 +196,10 @@ fn gravity_is_the_gradient_of_the_arm_s_potential_energy() {
         worst = worst.max(err);
         assert!(
             err < 1e-8,
-            "g(theta) = {:?} vs dV/dtheta = {:?} at {th:?}",
-            gravity(&p, &th),
-            potential_gradient(&p, &th)
+            "g(theta) = {:?} vs dV/dtheta = {:?} at {:?}",
+            gravity(&p, &th).as_slice(),
+            potential_gradient(&p, &th).as_slice(),
+            th.as_slice()
         );
     }
     // Torques ~0.1 N m; central differences with e = 1e-6 err by ~1e-11.
@@ -232,7 +233,12 @@ fn gravity_compensation_keeps_a_resting_stylus_at_rest() {
         let moved = (falling.hip_position() - start).norm();
         assert!(moved > 5e-3, "an uncompensated stylus should fall, moved {moved} m from {th}");
         let dropped = v0 - potential_energy(&p, &falling.theta());
-        assert!(dropped > 0.0, "the arm's centre of mass should go down: V rose by {} J from {th}", -dropped);
+        assert!(
+            dropped > 0.0,
+            "the arm's centre of mass should go down: V rose by {} J from {:?}",
+            -dropped,
+            th.as_slice()
+        );
         // Joint friction dissipates, so the kinetic energy gained is at most the potential lost.
         assert!(
             falling.kinetic_energy() <= dropped * (1.0 + 1e-6),
@@ -240,7 +246,7 @@ fn gravity_compensation_keeps_a_resting_stylus_at_rest() {
             falling.kinetic_energy()
         );
         let down = start[1] - falling.hip_position()[1];
-        assert!(down > 0.0, "the HIP should go down (device y is up), went up {} m from {th}", -down);
+        assert!(down > 0.0, "the HIP should go down (device y is up), went up {} m from {:?}", -down, th.as_slice());
         smallest_drop = smallest_drop.min(dropped);
     }
     println!("smallest potential-energy drop in 100 ms uncompensated: {smallest_drop:e} J");

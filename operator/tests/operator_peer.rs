@@ -187,8 +187,8 @@ fn a_released_stylus_at_rest_stays_at_rest() {
     // the same device without the compensation falls: potential energy down, stylus down.
     let p = peer.omni().params().clone();
     let g = teleswarm_operator::dynamics::gravity(&p, &home);
-    assert!((g - common::potential_gradient(&p, &home)).norm() < 1e-8, "g(home) = {g:?}");
-    assert!(g.norm() > 0.05, "at home gravity pulls the arm with {g:?} N m");
+    assert!((g - common::potential_gradient(&p, &home)).norm() < 1e-8, "g(home) = {:?}", g.as_slice());
+    assert!(g.norm() > 0.05, "at home gravity pulls the arm with {:?} N m", g.as_slice());
     let mut falling = peer.omni().clone();
     falling.set_gravity_compensation(false);
     let z0 = peer.frame().q_m(&falling.hip_position())[2];
