@@ -25,6 +25,8 @@ pub struct MetricsRecorder {
     hover_start: SimTime,
     /// The run's end (`duration_s`).
     end: SimTime,
+    /// The end of the operator's script (its last waypoint), or of the run if that comes first.
+    script_end: SimTime,
     positions: Vec<Vector3<f64>>,
     sq_err_sum: f64,
     sq_err_n: u64,
@@ -45,12 +47,21 @@ pub struct MetricsRecorder {
     series: Vec<Sample>,
 }
 
+/// The formation from the end of gathering to the end of the operator's script.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FlightFormation {
+    pub rms_error_m: f64,
+    pub peak_error_m: f64,
+}
+
 /// One metrics sample of the swarm as a whole.
 #[derive(Clone, Copy, Debug)]
 pub struct Sample {
     pub t: SimTime,
-    /// RMS over the pairs alive of |q_i - q_j| - |d_ij|, m.
+    /// RMS over the pairs alive of |q_i - q_j| - |d_ij|, m (0 without any).
     pub formation_error_m: f64,
+    /// How many pairs of live UAVs that is.
+    pub pairs: u32,
     pub min_clearance_m: f64,
     pub energy_j: f64,
 }
@@ -78,6 +89,9 @@ impl MetricsRecorder {
             pass_axis,
             hover_start: SimTime::from_secs_f64(s.duration_s - s.metrics.final_hover_s),
             end: SimTime::from_secs_f64(s.duration_s),
+            script_end: SimTime::from_secs_f64(
+                s.operator.script.waypoints.last().map_or(0.0, |w| w.t_s).clamp(0.0, s.duration_s),
+            ),
             positions: vec![Vector3::zeros(); n],
             sq_err_sum: 0.0,
             sq_err_n: 0,
@@ -176,6 +190,7 @@ impl MetricsRecorder {
         self.series.push(Sample {
             t: now,
             formation_error_m: (sq / n.max(1) as f64).sqrt(),
+            pairs: n,
             min_clearance_m: clearance,
             energy_j: self.energy.values().map(|l| l.total_joules()).sum(),
         });
@@ -195,6 +210,38 @@ impl MetricsRecorder {
             ));
         }
         Ok((self.sq_err_sum / self.sq_err_n as f64).sqrt())
+    }
+
+    /// The end of gathering: the first sample whose formation error is under 0.1 m (the figure
+    /// faults recover to).
+    pub fn formation_gathered_at(&self) -> Figure<SimTime> {
+        self.series
+            .iter()
+            .find(|x| x.pairs > 0 && x.formation_error_m < crate::fault_report::RECOVERED_BELOW_M)
+            .map(|x| x.t)
+            .ok_or_else(|| "the formation never gathered (formation error under 0.1 m)".into())
+    }
+
+    /// The formation in flight, from the end of gathering to the end of the operator's script:
+    /// the RMS of |q_i - q_j| - |d_ij| over every pair of live UAVs and every sample of that
+    /// window (as `formation_rms_error_m` over the final hover), and the peak of the per-sample RMS.
+    pub fn flight_formation(&self) -> Figure<FlightFormation> {
+        let (gathered, end) = (self.formation_gathered_at()?, self.script_end);
+        let window = self.series.iter().filter(|x| x.pairs > 0 && x.t >= gathered && x.t <= end);
+        let (mut sq, mut n, mut peak) = (0.0, 0u64, 0.0f64);
+        for x in window {
+            sq += x.formation_error_m.powi(2) * x.pairs as f64;
+            n += x.pairs as u64;
+            peak = peak.max(x.formation_error_m);
+        }
+        if n == 0 {
+            return Err(format!(
+                "the formation gathered at {:.3} s, after the operator's script ended at {:.3} s",
+                gathered.as_secs_f64(),
+                end.as_secs_f64()
+            ));
+        }
+        Ok(FlightFormation { rms_error_m: (sq / n as f64).sqrt(), peak_error_m: peak })
     }
 
     pub fn min_inter_uav_distance_m(&self) -> Figure<f64> {

@@ -26,6 +26,13 @@ pub struct Summary {
     pub wall_time_s: f64,
     /// `null` (with the reason in `reasons`) when no pair of live UAVs was sampled in the final hover.
     pub formation_rms_error_m: Option<f64>,
+    /// The first metrics sample at which the formation error was under 0.1 m; `null` (with the
+    /// reason) if it never was.
+    pub formation_gathered_at_s: Option<f64>,
+    /// From `formation_gathered_at_s` to the end of the operator's script: RMS and peak formation
+    /// error; `null` (with the reason) when the formation never gathered before the script ended.
+    pub flight_formation_rms_error_m: Option<f64>,
+    pub flight_formation_peak_error_m: Option<f64>,
     /// `null` (with the reason) when no pair of live UAVs was ever sampled.
     pub min_inter_uav_distance_m: Option<f64>,
     /// `null` (with the reason) when the scenario has no obstacles.
@@ -193,6 +200,12 @@ impl Summary {
         let mut figure =
             |name: &str, f: crate::metrics::Figure<f64>| f.map_err(|why| reasons.insert(name.to_string(), why)).ok();
         let formation_rms_error_m = figure("formation_rms_error_m", m.formation_rms_error_m());
+        let flight = m.flight_formation();
+        let formation_gathered_at_s =
+            figure("formation_gathered_at_s", m.formation_gathered_at().map(|t| t.as_secs_f64()));
+        let flight_formation_rms_error_m =
+            figure("flight_formation_rms_error_m", flight.clone().map(|f| f.rms_error_m));
+        let flight_formation_peak_error_m = figure("flight_formation_peak_error_m", flight.map(|f| f.peak_error_m));
         let min_inter_uav_distance_m = figure("min_inter_uav_distance_m", m.min_inter_uav_distance_m());
         let min_obstacle_clearance_m = figure("min_obstacle_clearance_m", m.min_obstacle_clearance_m());
         let leader_velocity_tracking_corr = figure("leader_velocity_tracking_corr", m.leader_velocity_tracking_corr());
@@ -213,6 +226,9 @@ impl Summary {
             sim_time_s: r.sim_time.as_secs_f64(),
             wall_time_s,
             formation_rms_error_m,
+            formation_gathered_at_s,
+            flight_formation_rms_error_m,
+            flight_formation_peak_error_m,
             min_inter_uav_distance_m,
             min_obstacle_clearance_m,
             leader_velocity_tracking_corr,
@@ -270,6 +286,15 @@ impl Summary {
             (
                 "formation rms error (final hover)",
                 self.show("formation_rms_error_m", self.formation_rms_error_m, 4, " m"),
+            ),
+            ("formation gathered at", self.show("formation_gathered_at_s", self.formation_gathered_at_s, 2, " s")),
+            (
+                "formation rms error (flight)",
+                self.show("flight_formation_rms_error_m", self.flight_formation_rms_error_m, 4, " m"),
+            ),
+            (
+                "formation peak error (flight)",
+                self.show("flight_formation_peak_error_m", self.flight_formation_peak_error_m, 4, " m"),
             ),
             ("min inter-UAV distance", self.show("min_inter_uav_distance_m", self.min_inter_uav_distance_m, 3, " m")),
             ("min obstacle clearance", self.show("min_obstacle_clearance_m", self.min_obstacle_clearance_m, 3, " m")),

@@ -114,3 +114,63 @@ fn no_obstacles_means_no_pass_verdict() {
     let rows = summary.figure_rows();
     assert!(rows.iter().any(|(l, v)| *l == "min obstacle clearance" && v == "n/a (the scenario has no obstacles)"));
 }
+
+/// Every UAV at its template place shifted to `at`, uav2 `sag` m below its place.
+fn formation(s: &Scenario, at: [f64; 3], sag: f64) -> Vec<Observation> {
+    (1..=5)
+        .map(|id| {
+            let p = s.formation.template_m[(id - 1) as usize];
+            let down = if id == 2 { sag } else { 0.0 };
+            uav(id, [p[0] + at[0], p[1] + at[1], p[2] + at[2] - down])
+        })
+        .collect()
+}
+
+#[test]
+fn a_formation_that_sags_in_flight_and_reforms_in_the_hover_fails_the_flight_figure_only() {
+    let s = load_str(DEFAULT_SCENARIO_TOML, "paper.toml", Path::new(".")).unwrap();
+    // The script ends at 150 s, the final hover is the last 20 s of 170.
+    assert_eq!(s.operator.script.waypoints.last().unwrap().t_s, 150.0);
+    let mut m = MetricsRecorder::new(&s).unwrap();
+    let at = |t: f64| SimTime::from_secs_f64(t);
+    // Gathering: spread out at first, in formation from 30 s.
+    m.record(at(0.0), all_at(0.0).into_iter());
+    m.record(at(30.0), formation(&s, [10.0, -10.0, 1.0], 0.0).into_iter());
+    // In flight uav2 sags 1 m for two samples; at the end of the script (150 s) and in the hover
+    // it is back in place.
+    m.record(at(80.0), formation(&s, [30.0, -10.0, 1.0], 1.0).into_iter());
+    m.record(at(140.0), formation(&s, [55.0, -10.0, 1.0], 1.0).into_iter());
+    m.record(at(150.0), formation(&s, [60.0, -10.0, 1.0], 0.0).into_iter());
+    m.record(at(160.0), formation(&s, [60.0, -10.0, 1.0], 0.0).into_iter());
+    m.record(at(170.0), formation(&s, [60.0, -10.0, 1.0], 0.0).into_iter());
+    assert!(m.formation_rms_error_m().unwrap() < 1e-12, "the hover is perfect: {:?}", m.formation_rms_error_m());
+    assert_eq!(m.formation_gathered_at(), Ok(at(30.0)));
+    // uav2 1 m low: its four pairs are off by |q_2 - q_j| - |d_2j|, the other six by nothing.
+    let sagged = formation(&s, [0.0; 3], 1.0);
+    let p = |o: &Observation| match o {
+        Observation::Uav { position_m, .. } => nalgebra::Vector3::from(*position_m),
+        _ => unreachable!(),
+    };
+    let sq: f64 = (0..5)
+        .filter(|&j| j != 1)
+        .map(|j| {
+            let d = nalgebra::Vector3::from(s.desired_offset(2, j as u16 + 1)).norm();
+            ((p(&sagged[1]) - p(&sagged[j])).norm() - d).powi(2)
+        })
+        .sum();
+    let sag_error = (sq / 10.0).sqrt();
+    let flight = m.flight_formation().unwrap();
+    // Four samples from 30 s to 150 s, both ends included, two of them sagging.
+    assert!((flight.peak_error_m - sag_error).abs() < 1e-12, "{flight:?} vs {sag_error}");
+    assert!((flight.rms_error_m - sag_error * 0.5f64.sqrt()).abs() < 1e-12, "{flight:?}");
+
+    // A formation that never gathers has no flight figure, and says why.
+    let mut apart = MetricsRecorder::new(&s).unwrap();
+    apart.record(at(0.0), all_at(0.0).into_iter());
+    apart.record(at(100.0), all_at(30.0).into_iter());
+    assert!(apart.flight_formation().unwrap_err().contains("never gathered"));
+    // Nor one that gathers only after the script has ended.
+    apart.record(at(160.0), formation(&s, [60.0, -10.0, 1.0], 0.0).into_iter());
+    assert_eq!(apart.formation_gathered_at(), Ok(at(160.0)));
+    assert!(apart.flight_formation().unwrap_err().contains("after the operator's script ended"));
+}
