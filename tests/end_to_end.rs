@@ -150,10 +150,13 @@ fn default_scenario_meets_the_acceptance_figures_and_is_deterministic() {
 /// gathered by `gathered_s`, RMS and peak error under the bounds. The bounds are the measured
 /// figures with 25-30 % headroom (see the callers); the peak is the obstacles' doing.
 fn assert_flight_formation(a: &Summary, label: &str, gathered_s: f64, rms_m: f64, peak_m: f64) {
-    let gathered = a.formation_gathered_at_s.expect("the formation gathers");
-    let (rms, peak) = (a.flight_formation_rms_error_m.unwrap(), a.flight_formation_peak_error_m.unwrap());
+    let why = |key: &str| a.reasons.get(key).cloned().unwrap_or_default();
+    let gathered = a.formation_gathered_at_s.unwrap_or_else(|| panic!("{label}: {}", why("formation_gathered_at_s")));
+    assert!(gathered < gathered_s, "{label}: the formation gathered only at {gathered} s (bound {gathered_s} s)");
+    let rms =
+        a.flight_formation_rms_error_m.unwrap_or_else(|| panic!("{label}: {}", why("flight_formation_rms_error_m")));
+    let peak = a.flight_formation_peak_error_m.unwrap();
     println!("{label}: gathered at {gathered} s, in flight rms {rms} m, peak {peak} m");
-    assert!(gathered < gathered_s, "{label}: the formation gathered only at {gathered} s");
     assert!(rms < rms_m, "{label}: formation rms error in flight {rms} m (bound {rms_m} m)");
     assert!(peak < peak_m, "{label}: formation peak error in flight {peak} m (bound {peak_m} m)");
     assert!(peak >= rms, "{label}: an RMS over the window cannot exceed its peak");
