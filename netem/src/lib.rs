@@ -26,6 +26,7 @@ pub mod scheduler;
 pub mod shuttle;
 mod stream;
 pub mod wall;
+pub mod zenoh_proxy;
 
 pub use delay::{DelayModel, DrawCache};
 pub use error::NetemError;

@@ -12,7 +12,8 @@
 use crate::LinkStats;
 use crate::Relay;
 use crate::conductor::{Conductor, ConductorError, Grant, Kill, Next, Sent, Window, WindowStats};
-use crate::proxy::{self, Delivery, Forwarded, Route};
+use crate::proxy::{self, Delivery, Route};
+use crate::zenoh_proxy::{self, Forwarded, ZenohRoute};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::Duration;
@@ -20,7 +21,6 @@ use teleswarm_proto::keys::Keys;
 use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects};
 use teleswarm_proto::{Envelope, PeerId, SimTime};
 use teleswarm_runner::{DriverError, observer_publisher};
-use teleswarm_wire::accept_envelope;
 use teleswarm_wire::clock::{self, Grant as GrantMsg, Handed, decode_done, encode_grant};
 use teleswarm_wire::encode_envelope_zbytes;
 use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
@@ -73,7 +73,7 @@ enum Event {
         src: PeerId,
         dst: PeerId,
         env: Envelope,
-        route: Route,
+        route: ZenohRoute,
     },
     Done {
         src: PeerId,
@@ -120,22 +120,6 @@ struct Wiring {
     rejects: Arc<RejectCounter>,
 }
 
-/// An envelope on `tx/<src>/<dst>`, checked: it decodes, is of this run, comes from the key's
-/// `src` (a peer of the run) and goes to a peer named by the key. Whether `src -> dst` is a link is
-/// the relay's to say.
-pub(crate) fn accept_tx(
-    key: &str,
-    payload: &zenoh::bytes::ZBytes,
-    run_id: u64,
-    peers: &[PeerId],
-) -> Result<(PeerId, Envelope), Cause> {
-    let env = accept_envelope(payload, run_id)?;
-    match (Keys::second_last_peer(key), Keys::last_peer(key)) {
-        (Some(src), Some(dst)) if env.src == src && peers.contains(&src) => Ok((dst, env)),
-        _ => Err(Cause::WrongKey),
-    }
-}
-
 async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) -> Result<Wiring, DriverError> {
     let (send, events) = unbounded_channel();
     let rejects = Arc::new(RejectCounter::default());
@@ -150,7 +134,7 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
         session
             .declare_subscriber(keys.tx_all())
             .callback(move |sample| {
-                let cause = accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known)
+                let cause = zenoh_proxy::accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known)
                     .map_or_else(|cause| cause, |_| Cause::WrongKey);
                 r.count(KeyFamily::Tx, cause)
             })
@@ -158,7 +142,7 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
             .map_err(DriverError::zenoh)?,
     );
     let s = send.clone();
-    let proxy = proxy::declare_proxies(session, keys, run_id, peers, &rejects, move |dst, env, query| {
+    let proxy = zenoh_proxy::declare_proxies(session, keys, run_id, peers, &rejects, move |dst, env, query| {
         let _ = s.send(Event::Tx { src: env.src, dst, env, route: Route::Request(query) });
     })
     .await
@@ -339,7 +323,7 @@ async fn publish_grant(
             Delivery::Publish => Handed::Carried(d.env),
             Delivery::Forward => {
                 let s = w.send.clone();
-                proxy::forward(session, keys, p, &d.env, &w.rejects, move |f| {
+                zenoh_proxy::forward(session, keys, p, &d.env, &w.rejects, move |f| {
                     let _ = s.send(Event::forwarded(f));
                 })
                 .await

@@ -4,9 +4,10 @@
 //! requests and replies take the same path through [`crate::proxy`]: queued like envelopes, then
 //! forwarded or replied on the delivery thread.
 
-use crate::proxy::{self, Delivery, Forwarded, Proxies, Route};
+use crate::proxy::{self, Delivery, Proxies, Route};
 use crate::scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerStats, ShutdownMode};
 use crate::shuttle::{ConductorOptions, ConductorReport};
+use crate::zenoh_proxy::{self, Forwarded, ZenohRoute};
 use crate::{DelayError, Relay, Submitted};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::{Arc, Mutex};
@@ -24,7 +25,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 
 enum Event {
-    Tx(PeerId, Envelope, Route),
+    Tx(PeerId, Envelope, ZenohRoute),
     Alive(PeerId, bool),
     ForwardEnded(proxy::MessageKey, bool),
 }
@@ -78,7 +79,7 @@ pub async fn run_wall(
     let _tx = session
         .declare_subscriber(keys.tx_all())
         .callback(move |sample| {
-            match crate::shuttle::accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known) {
+            match zenoh_proxy::accept_tx(sample.key_expr().as_str(), sample.payload(), run_id, &known) {
                 Ok((dst, env)) => {
                     let _ = s.send(Event::Tx(dst, env, Route::Publish));
                 }
@@ -88,7 +89,7 @@ pub async fn run_wall(
         .await
         .map_err(DriverError::zenoh)?;
     let s = send.clone();
-    let _proxy = proxy::declare_proxies(session, keys, run_id, peers, &rejects, move |dst, env, query| {
+    let _proxy = zenoh_proxy::declare_proxies(session, keys, run_id, peers, &rejects, move |dst, env, query| {
         let _ = s.send(Event::Tx(dst, env, Route::Request(query)));
     })
     .await
@@ -144,7 +145,7 @@ pub async fn run_wall(
 
     let relay = Arc::new(Mutex::new(relay));
     let deliver_relay = Arc::clone(&relay);
-    let proxies: Arc<Mutex<Proxies>> = Arc::default();
+    let proxies: Arc<Mutex<Proxies<Box<zenoh::query::Query>>>> = Arc::default();
     let deliver_proxies = Arc::clone(&proxies);
     let (forward_session, forward_keys, forward_rejects) = (session.clone(), keys.clone(), Arc::clone(&rejects));
     // Per link, measured - modelled delay of each delivery, ns (crate::DelayError says how).
@@ -170,7 +171,7 @@ pub async fn run_wall(
                         }
                         Delivery::Forward => {
                             let s = send.clone();
-                            let _ = proxy::forward(
+                            let _ = zenoh_proxy::forward(
                                 &forward_session,
                                 &forward_keys,
                                 dst,
