@@ -2,8 +2,8 @@
 //! on a new topology, how far the formation was thrown and how long it took to close up again.
 //! Definitions are in docs/summary.md ("faults").
 
-use crate::driver::inproc::RunResult;
 use crate::metrics::Sample;
+use crate::run_result::RunResult;
 use serde::Serialize;
 use teleswarm_config::{Fault, Scenario};
 use teleswarm_netem::WindowMessages;

@@ -12,8 +12,10 @@ pub mod metrics;
 pub mod plan;
 pub mod run;
 pub mod run_dir;
+pub mod run_result;
 pub mod summary;
 pub mod sweep;
 pub mod topology_cmd;
 
-pub use driver::inproc::{InProcessDriver, RunResult};
+pub use driver::inproc::InProcessDriver;
+pub use run_result::RunResult;

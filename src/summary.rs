@@ -1,7 +1,8 @@
 //! summary.json: the run's figures. The schema is documented in docs/summary.md; a field is
 //! only ever added, never renamed, without bumping `schema_version`.
 
-use crate::RunResult;
+use crate::run_result::RunResult;
+pub use crate::run_result::{PeerClock, WallClock};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use teleswarm_config::Scenario;
@@ -68,23 +69,6 @@ pub struct Summary {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub windows: Option<teleswarm_netem::conductor::WindowStats>,
     pub trace_sha256: String,
-}
-
-/// Wall time only: how the run kept to the clock (`summary.json` `wall_clock`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
-pub struct WallClock {
-    /// From the command's start to simulated time 0 (netem's `clock/start` instant): starting
-    /// the processes, waiting for their liveliness, the 0.5 s lead.
-    pub start_after_s: f64,
-    /// Per peer that ran to the end: steps taken after the next one was already due, and the
-    /// largest lag of a step's start behind its due instant.
-    pub peers: BTreeMap<String, PeerClock>,
-}
-
-#[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
-pub struct PeerClock {
-    pub late_steps: u64,
-    pub max_step_lag_ms: f64,
 }
 
 /// The rejects of every receiver and their sum: `total`, each cause, `by_key`, then `peers`.

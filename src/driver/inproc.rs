@@ -5,42 +5,21 @@
 //! once every peer has passed the instant.
 
 use crate::metrics::MetricsRecorder;
+pub use crate::run_result::RunResult;
 use anyhow::{Context, Result};
 use std::collections::BTreeMap;
 use std::path::Path;
 use teleswarm_agents::AgentPeer;
 use teleswarm_config::Scenario;
-use teleswarm_netem::conductor::{Conductor, Grant, Kill, Next, Sent, Window, WindowStats};
-use teleswarm_netem::proxy::{Delivery, MessageKey, QueryCounts, Route};
-use teleswarm_netem::{LinkStats, Relay};
+use teleswarm_netem::Relay;
+use teleswarm_netem::conductor::{Conductor, Grant, Kill, Next, Sent, Window};
+use teleswarm_netem::proxy::{Delivery, MessageKey, Route};
 use teleswarm_operator::OperatorPeer;
 use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::trace::TraceWriter;
 use teleswarm_proto::{
     Body, Envelope, Observation, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId, RateSchedule, SimTime,
 };
-
-pub struct RunResult {
-    pub metrics: MetricsRecorder,
-    pub link_stats: Vec<(PeerId, PeerId, LinkStats)>,
-    /// Per fault, in scenario order: the messages sent in its window and their fates.
-    pub fault_messages: Vec<teleswarm_netem::WindowMessages>,
-    /// (source, event): a peer id, or `recorder` for the metrics' own events.
-    pub events: Vec<(String, PeerEvent)>,
-    pub sim_time: SimTime,
-    /// Peers killed by a fault, with when: their traces stop there and are not hashed.
-    pub killed: Vec<(PeerId, SimTime)>,
-    /// What each receiver dropped from the wire (`netem`, `operator`, `uav<N>`, `recorder`), by key
-    /// and cause. In process nothing crosses a wire, so every count is zero.
-    pub rejected: BTreeMap<String, Rejects>,
-    /// The negotiation's requests and replies as netem's proxies carried them (over Zenoh) or as
-    /// the same bookkeeping counts them here.
-    pub queries: QueryCounts,
-    /// Wall time only (so never in process): how the run kept to the clock.
-    pub wall_clock: Option<crate::summary::WallClock>,
-    /// Virtual time: the conductor's rounds, grants and steps (in process, or netem's over Zenoh).
-    pub windows: Option<WindowStats>,
-}
 
 /// Every receiver of a run with no rejects: what the in-process driver reports.
 pub fn no_rejects(s: &Scenario) -> BTreeMap<String, Rejects> {

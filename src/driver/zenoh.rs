@@ -26,8 +26,8 @@ mod recorder;
 mod spawn;
 mod supervise;
 
-use crate::driver::inproc::RunResult;
 use crate::metrics::MetricsRecorder;
+use crate::run_result::RunResult;
 use anyhow::{Context, Result, bail};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -7,8 +7,8 @@
 
 use super::faults::Kills;
 use super::{PeerFiles, ZenohRun};
-use crate::driver::inproc::RunResult;
 use crate::metrics::MetricsRecorder;
+use crate::run_result::RunResult;
 use anyhow::{Context, Result, bail};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -30,7 +30,7 @@ struct PeerProcessReport {
     rejected: Rejects,
     /// Wall time: how the peer kept to the clock.
     #[serde(flatten)]
-    clock: crate::summary::PeerClock,
+    clock: crate::run_result::PeerClock,
 }
 
 /// Records every peer's observation log into `recorder`, then removes the logs. Samples of one
@@ -111,7 +111,7 @@ pub(super) fn result(
     let wall_clock = netem_report.clock_start_unix_ns.map(|start| {
         let since_epoch = sup.command_start.duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
         let start_after_s = (start as f64 - since_epoch.as_nanos() as f64) / 1e9;
-        crate::summary::WallClock { start_after_s, peers: clocks }
+        crate::run_result::WallClock { start_after_s, peers: clocks }
     });
     events.extend(netem_report.events.into_iter().map(|e| ("netem".to_string(), e)));
     events.extend(sup.metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
