@@ -8,6 +8,10 @@
 //! The [`Relay`] holds one model per link and a single queue that releases envelopes by
 //! (due time, source, sequence, destination), never by arrival. It also applies the scenario's
 //! link faults ([`LinkFaults`]: outages, burst loss, delay spikes) by each message's send time.
+//! The [`conductor`] owns virtual time; [`proxy`] keeps the negotiation's query bookkeeping.
+//!
+//! Nothing here opens a socket, starts a thread or reads a clock: `teleswarm-netem-peer` carries
+//! these over Zenoh, and the in-process driver calls them directly.
 
 pub mod conductor;
 mod delay;
@@ -18,15 +22,9 @@ mod histogram;
 mod link;
 pub mod lookahead;
 mod loss;
-pub mod process;
 pub mod proxy;
-pub mod realtime;
 mod relay;
-pub mod scheduler;
-pub mod shuttle;
 mod stream;
-pub mod wall;
-pub mod zenoh_proxy;
 
 pub use delay::{DelayModel, DrawCache};
 pub use error::NetemError;
@@ -36,5 +34,4 @@ pub use histogram::{BIN_WIDTH, DelayHistogram, HistogramSummary};
 pub use link::{DelayError, Fate, LinkModel, LinkStats, delay_stream_label, loss_stream_label};
 pub use loss::{GeParams, GilbertElliott, LinkLoss, LossModel};
 pub use relay::{Relay, Submitted};
-pub use scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerHandle, SchedulerStats, ShutdownMode};
 pub use stream::CounterStreams;

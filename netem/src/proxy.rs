@@ -14,7 +14,7 @@
 //! and runs the same bookkeeping, so both report the same [`QueryCounts`].
 //!
 //! This file is sans-IO: the Zenoh side (declaring the proxies, checking a request, forwarding
-//! it) is `zenoh_proxy.rs`, which holds `Box<zenoh::query::Query>` as the handle.
+//! it) is teleswarm-netem-peer's `zenoh_proxy.rs`, which holds `Box<zenoh::query::Query>` as the handle.
 
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -37,7 +37,7 @@ pub enum Route<Q> {
 pub enum Delivery<Q> {
     /// Publish it on `rx/<dst>`.
     Publish,
-    /// Forward the request to `ctl/<dst>/topology` (zenoh_proxy.rs `forward`).
+    /// Forward the request to `ctl/<dst>/topology` (teleswarm-netem-peer's `zenoh_proxy::forward`).
     Forward,
     /// Reply it on the sender's query of the request it answers.
     Reply(Q),

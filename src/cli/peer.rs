@@ -30,7 +30,7 @@ pub fn operator(args: &PeerArgs) -> ExitCode {
 }
 
 pub fn netem(args: &PeerArgs) -> ExitCode {
-    exit(teleswarm_netem::process::run(&args.peer).map(|_| ()))
+    exit(teleswarm_netem_peer::process::run(&args.peer).map(|_| ()))
 }
 
 /// A peer process's exit: its one-line error on stderr (the supervisor shows its tail), and 1.

@@ -20,7 +20,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         launchers: launchers(&args.peer_exec)?,
         recorder_listen: args.recorder_listen.clone(),
         force: args.force,
-        window: args.window.into(),
+        window: teleswarm_netem_peer::process::window_of(args.window),
     };
     let (scenario, source) = super::load(&args.scenario, args.seed)?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));

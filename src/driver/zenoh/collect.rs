@@ -14,7 +14,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::SystemTime;
 use teleswarm_config::Scenario;
-use teleswarm_netem::process::NetemReport;
+use teleswarm_netem_peer::process::NetemReport;
 use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::{Observation, PeerEvent, PeerId, SimTime};
 use teleswarm_wire::clock::decode_obs_sample;

@@ -9,7 +9,7 @@ use std::sync::{Arc, Barrier};
 use std::thread;
 use std::time::{Duration, Instant};
 
-use teleswarm_netem::scheduler::{Closed, DeliveryScheduler, SchedulerConfig, ShutdownMode};
+use teleswarm_netem_peer::scheduler::{Closed, DeliveryScheduler, SchedulerConfig, ShutdownMode};
 
 /// Generous bound for "delivered at all": far above any plausible scheduling hiccup.
 const SANITY: Duration = Duration::from_secs(5);

@@ -1,17 +1,17 @@
 //! The netem peer in wall time: envelopes arrive on `tx/*/*` whenever peers send them; the relay
 //! decides their fate and queues them; a dedicated delivery thread ([`DeliveryScheduler`]) wakes at
 //! each due instant of the monotonic clock and publishes what is due on `rx/<dst>`. Negotiation
-//! requests and replies take the same path through [`crate::proxy`]: queued like envelopes, then
+//! requests and replies take the same path through [`teleswarm_netem::proxy`]: queued like envelopes, then
 //! forwarded or replied on the delivery thread.
 
-use crate::proxy::{self, Delivery, Proxies, Route};
 use crate::scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerStats, ShutdownMode};
 use crate::shuttle::{ConductorOptions, ConductorReport};
 use crate::zenoh_proxy::{self, Forwarded, ZenohRoute};
-use crate::{DelayError, Relay, Submitted};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use teleswarm_netem::proxy::{self, Delivery, Proxies, Route};
+use teleswarm_netem::{DelayError, Relay, Submitted};
 use teleswarm_proto::keys::Keys;
 use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter};
 use teleswarm_proto::{Envelope, PeerId, SimTime};
@@ -42,8 +42,10 @@ impl Event {
 /// Per directed link, measured - modelled delay of each delivery, ns.
 type LinkErrors = BTreeMap<(PeerId, PeerId), Vec<i64>>;
 
+/// What a wall-clock run of netem did.
 #[derive(Clone, Debug, Default)]
 pub struct WallReport {
+    /// The tallies both clocks report.
     pub conductor: ConductorReport,
     /// Lateness of deliveries against their due instants on the monotonic clock.
     pub lateness: SchedulerStats,
@@ -148,7 +150,7 @@ pub async fn run_wall(
     let proxies: Arc<Mutex<Proxies<Box<zenoh::query::Query>>>> = Arc::default();
     let deliver_proxies = Arc::clone(&proxies);
     let (forward_session, forward_keys, forward_rejects) = (session.clone(), keys.clone(), Arc::clone(&rejects));
-    // Per link, measured - modelled delay of each delivery, ns (crate::DelayError says how).
+    // Per link, measured - modelled delay of each delivery, ns (teleswarm_netem::DelayError says how).
     let errors: Arc<Mutex<LinkErrors>> = Arc::default();
     let record_errors = Arc::clone(&errors);
     let mut batch = Vec::new();

@@ -13,7 +13,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    match teleswarm_netem::process::run(&Args::parse().peer) {
+    match teleswarm_netem_peer::process::run(&Args::parse().peer) {
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");

@@ -5,9 +5,9 @@
 //! The handle the bookkeeping holds here is the sender's open query, boxed: a Zenoh query is a
 //! few hundred bytes, an event should not be.
 
-use crate::proxy::{MessageKey, Route};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use teleswarm_netem::proxy::{MessageKey, Route};
 use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter};
 use teleswarm_proto::{Envelope, Keys, PeerId};
 use teleswarm_runner::queries::QUERY_TIMEOUT;
@@ -24,8 +24,10 @@ pub type ZenohRoute = Route<Box<Query>>;
 /// What a forwarded query brings back.
 pub enum Forwarded {
     /// The receiver's reply: `env` from the receiver, to the request's sender `dst`.
+    #[allow(missing_docs)]
     Reply { dst: PeerId, env: Envelope, answers: MessageKey },
     /// The forwarded query of `request` is over; `replied` says whether a reply came.
+    #[allow(missing_docs)]
     Ended { request: MessageKey, replied: bool },
 }
 

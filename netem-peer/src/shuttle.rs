@@ -1,5 +1,5 @@
 //! The netem peer behind Zenoh in virtual time: a shuttle between the sans-IO conductor
-//! ([`crate::conductor`]) and the peers' sessions. Per round it carries out the conductor's
+//! ([`teleswarm_netem::conductor`]) and the peers' sessions. Per round it carries out the conductor's
 //! grants: one Grant per granted peer on `clock/tick/<dst>`, carrying the window's ordinary
 //! deliveries and naming those that travel as Zenoh queries (a request forwarded to
 //! `ctl/<dst>/topology`, or the reply to the peer's own query), with a copy on `view/grant/<dst>`
@@ -9,14 +9,13 @@
 //! liveliness token to go before the next round. What arrives on the wire is checked here and
 //! counted when refused (docs/wire.md, "Bad input").
 
-use crate::LinkStats;
-use crate::Relay;
-use crate::conductor::{Conductor, ConductorError, Grant, Kill, Next, Sent, Window, WindowStats};
-use crate::proxy::{self, Delivery, Route};
 use crate::zenoh_proxy::{self, Forwarded, ZenohRoute};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::Duration;
+use teleswarm_netem::conductor::{Conductor, ConductorError, Grant, Kill, Next, Sent, Window, WindowStats};
+use teleswarm_netem::proxy::{self, Delivery, Route};
+use teleswarm_netem::{LinkStats, Relay};
 use teleswarm_proto::keys::Keys;
 use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects};
 use teleswarm_proto::{Envelope, PeerId, SimTime};
@@ -30,9 +29,12 @@ use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Query;
 use zenoh::sample::SampleKind;
 
+/// What the netem peer's clock is told by the scenario and the flags.
 #[derive(Clone, Debug)]
 pub struct ConductorOptions {
+    /// The physics step.
     pub step: SimTime,
+    /// The end of the run.
     pub end: SimTime,
     /// How long to wait for every peer to appear, and for any answer during the run.
     pub peer_timeout: Duration,
@@ -47,21 +49,24 @@ pub struct ConductorOptions {
     pub window: Window,
 }
 
+/// What netem's clock did over a run (either clock).
 #[derive(Clone, Debug, Default)]
 pub struct ConductorReport {
     /// Rounds of grants (virtual time).
     pub ticks: u64,
+    /// Envelopes the relay delivered.
     pub relayed: u64,
     /// Messages dropped from the wire (malformed, foreign, on a wrong key, stamped with another
     /// time than their tick): `rejects.total`.
     pub rejected: u64,
     /// The same by key family and cause (docs/wire.md, "Bad input").
     pub rejects: Rejects,
+    /// Per directed link (source, destination): its tallies.
     pub links: Vec<(PeerId, PeerId, LinkStats)>,
     /// The link faults' start and end events up to the end of the run (events.csv, source `netem`).
     pub events: Vec<teleswarm_proto::PeerEvent>,
     /// Per fault, in scenario order: the messages sent in its window and their fates.
-    pub fault_messages: Vec<crate::WindowMessages>,
+    pub fault_messages: Vec<teleswarm_netem::WindowMessages>,
     /// What the negotiation's queries did on netem's proxies.
     pub queries: proxy::QueryCounts,
     /// Virtual time: the conductor's rounds, grants, steps, deliveries.

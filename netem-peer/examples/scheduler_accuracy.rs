@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use teleswarm_netem::scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerStats, ShutdownMode};
+use teleswarm_netem_peer::scheduler::{DeliveryScheduler, SchedulerConfig, SchedulerStats, ShutdownMode};
 
 const THREAD_NAME: &str = "netem-delivery";
 /// Clock ticks per second of /proc/<pid>/stat's utime and stime (USER_HZ, 100 on Linux).

@@ -104,11 +104,17 @@ impl<T: fmt::Debug> std::error::Error for Closed<T> {}
 /// a rank in the overflow bin (at or above [`COARSE_RANGE`]) reports `max`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SchedulerStats {
+    /// Items delivered.
     pub delivered: u64,
+    /// Mean lateness.
     pub mean: Duration,
+    /// Median lateness.
     pub p50: Duration,
+    /// 99th percentile of lateness.
     pub p99: Duration,
+    /// 99.9th percentile of lateness.
     pub p999: Duration,
+    /// Largest lateness.
     pub max: Duration,
     /// Deliveries at least [`LATENESS_RANGE`] late (binned coarsely, or not at all from
     /// [`COARSE_RANGE`] on).

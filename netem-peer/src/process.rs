@@ -1,21 +1,21 @@
 //! `teleswarm-netem` / `teleswarm netem`: the network emulator (and, in virtual time, the
 //! conductor of the clock) as its own Zenoh peer process.
 
-use crate::conductor::{Kill, Window, WindowStats};
 use crate::shuttle::{self, ConductorOptions};
-use crate::{LinkStats, Relay, wall};
+use crate::wall;
 use serde::Serialize;
 use std::collections::BTreeMap;
+use teleswarm_netem::conductor::{Kill, Window, WindowStats};
+use teleswarm_netem::{LinkStats, Relay};
 use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::{Keys, PeerId};
 use teleswarm_runner::{ClockMode, PeerProcessArgs, open_session, runtime};
 
-impl From<teleswarm_runner::WindowArg> for Window {
-    fn from(w: teleswarm_runner::WindowArg) -> Self {
-        match w {
-            teleswarm_runner::WindowArg::Lookahead => Window::Lookahead,
-            teleswarm_runner::WindowArg::Step => Window::Step,
-        }
+/// The conductor's window mode for the `--window` flag.
+pub fn window_of(w: teleswarm_runner::WindowArg) -> Window {
+    match w {
+        teleswarm_runner::WindowArg::Lookahead => Window::Lookahead,
+        teleswarm_runner::WindowArg::Step => Window::Step,
     }
 }
 
@@ -24,6 +24,7 @@ impl From<teleswarm_runner::WindowArg> for Window {
 pub struct NetemReport {
     /// Rounds of grants (virtual time).
     pub ticks: u64,
+    /// Envelopes the relay delivered.
     pub relayed: u64,
     /// Virtual time: the conductor's rounds, grants, physics steps granted and deliveries.
     #[serde(default)]
@@ -33,21 +34,24 @@ pub struct NetemReport {
     /// What netem dropped from the wire, by key family and cause (docs/wire.md, "Bad input").
     #[serde(default)]
     pub rejects: Rejects,
+    /// Per directed link (`src->dst`): what was sent, lost and delivered, and the delays.
     pub links: BTreeMap<String, LinkStats>,
     /// The link faults' `fault_start` / `fault_end` events (the supervisor adds them to events.csv).
     #[serde(default)]
     pub events: Vec<teleswarm_proto::PeerEvent>,
     /// Per fault, in scenario order: the messages sent in its window and their fates.
     #[serde(default)]
-    pub fault_messages: Vec<crate::WindowMessages>,
+    pub fault_messages: Vec<teleswarm_netem::WindowMessages>,
     /// What the negotiation's queries did on netem's proxies.
     #[serde(default)]
-    pub queries: crate::proxy::QueryCounts,
+    pub queries: teleswarm_netem::proxy::QueryCounts,
     /// Wall time only: lateness of deliveries against their due instants, in seconds.
     pub delivery_lateness_p50_s: Option<f64>,
+    /// Wall time only: the 99th percentile of the same.
     pub delivery_lateness_p99_s: Option<f64>,
+    /// Wall time only: the largest of the same.
     pub delivery_lateness_max_s: Option<f64>,
-    /// Wall time only: whether the delivery thread ran under SCHED_FIFO (netem/src/realtime.rs).
+    /// Wall time only: whether the delivery thread ran under SCHED_FIFO (netem-peer/src/realtime.rs).
     #[serde(default)]
     pub delivery_realtime: Option<bool>,
     /// Wall time only: the instant of simulated time 0, ns since the UNIX epoch.
@@ -55,6 +59,8 @@ pub struct NetemReport {
     pub clock_start_unix_ns: Option<u64>,
 }
 
+/// Runs netem as a Zenoh peer until the end of the run (or an error, named), in the clock
+/// `args` gives, and writes its report to `--report` when asked.
 pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
     // Agents and the operator arm theirs in run_peer_process; netem's runner is its own.
     teleswarm_runner::watchdog::arm(args, "netem")?;
@@ -69,7 +75,7 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
         peer_timeout: args.timeout(),
         await_recorder: args.await_recorder,
         kills: Kill::of_scenario(&scenario),
-        window: args.window.into(),
+        window: window_of(args.window),
     };
     if ClockMode::from(args.clock) == ClockMode::Wall
         && let Err(e) = crate::realtime::renice_current_thread(wall::NETEM_NICE)
