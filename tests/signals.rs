@@ -310,10 +310,14 @@ fn peers_behind_a_forking_launcher_exit_when_the_supervisor_is_sigkilled() {
     assert!(shells_ended.iter().all(|(_, s)| s.signal() == Some(libc::SIGKILL)), "the shells: {shells_ended:?}");
     // Out of reach of the death signal, each peer ends by its watchdog: status 1, and says why.
     assert!(ended.iter().all(|(_, s)| s.code() == Some(1)), "the peers: {ended:?}");
+    // netem watches the supervisor only; every other peer watches both, and whichever token it sees
+    // go first (the supervisor's, or netem's as netem ends on the supervisor's loss) is its reason.
     for (peer, log) in &mut held {
         let mut said = String::new();
         std::io::Read::read_to_string(log, &mut said).unwrap();
-        assert!(said.contains(&format!("{peer}: the supervisor is gone")), "{peer}: {said}");
+        let supervisor = said.contains(&format!("{peer}: the supervisor is gone"));
+        let netem = *peer != "netem" && said.contains(&format!("netem is gone: {peer} lost netem"));
+        assert!(supervisor || netem, "{peer}: {said}");
     }
     assert!(reap(janitor).success(), "the janitor");
     assert!(staging(tmp.path()).is_empty() && !tmp.path().join("run").exists());
