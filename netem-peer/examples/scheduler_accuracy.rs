@@ -8,7 +8,7 @@
 //! /proc (Linux; USER_HZ = 100 assumed).
 //!
 //! ```text
-//! cargo run --release -p teleswarm-netem --example scheduler_accuracy [-- --spin-us 300] [--realtime 10]
+//! cargo run --release -p teleswarm-netem-peer --example scheduler_accuracy [-- --spin-us 300] [--realtime 10]
 //! ```
 
 use std::hint::black_box;
