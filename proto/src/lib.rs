@@ -33,5 +33,5 @@ pub use message::{
 };
 pub use peer::{Outgoing, Peer, PeerEvent};
 pub use schedule::RateSchedule;
-pub use seed::stream_seed;
+pub use seed::{run_id, stream_seed};
 pub use time::SimTime;

@@ -20,6 +20,13 @@ pub fn stream_seed(seed: u64, label: &str) -> u64 {
     splitmix64(splitmix64(seed) ^ h)
 }
 
+/// The `run_id` every envelope of the Zenoh run named `run` carries (the `<run>` of its keys,
+/// docs/wire.md): the stream seed of the name under seed 0, so that two runs with different names
+/// drop each other's envelopes. It depends on the name alone, not on the scenario or its seed.
+pub fn run_id(run: &str) -> u64 {
+    stream_seed(0, run)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -29,5 +36,7 @@ mod tests {
         assert_ne!(stream_seed(1, "uav1->uav2"), stream_seed(1, "uav2->uav1"));
         assert_ne!(stream_seed(1, "uav1->uav2"), stream_seed(2, "uav1->uav2"));
         assert_eq!(stream_seed(7, "operator->uav1"), stream_seed(7, "operator->uav1"));
+        // docs/wire.md gives this value, and docs/examples/decode.py computes it the same way.
+        assert_eq!(run_id("teleswarm"), 0x5bcd_adc1_df2e_518e);
     }
 }

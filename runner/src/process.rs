@@ -105,9 +105,9 @@ impl PeerProcessArgs {
         Duration::from_secs_f64(self.timeout_s.clamp(0.1, 86_400.0))
     }
 
-    /// The envelope run id: a hash of the run name, so that strangers' runs are told apart.
+    /// The envelope run id: a hash of the run name alone, so that strangers' runs are told apart.
     pub fn run_id(&self) -> u64 {
-        teleswarm_proto::stream_seed(0, &self.run)
+        teleswarm_proto::run_id(&self.run)
     }
 }
 
