@@ -34,6 +34,9 @@ pub struct RunMode {
     /// Replace an existing, non-empty `out` once the run has succeeded (`--force`); without it
     /// such an `out` is refused before anything runs (see [`crate::run_dir::Existing`]).
     pub force: bool,
+    /// Zenoh only: print the run's name, run id and endpoints on stderr before the peers start
+    /// (`teleswarm run`); `out/endpoints.json` has them either way.
+    pub announce: bool,
 }
 
 impl RunMode {
@@ -46,6 +49,7 @@ impl RunMode {
         recorder_listen: None,
         window: Window::Lookahead,
         force: false,
+        announce: false,
     };
 
     pub fn zenoh(clock: ClockMode) -> Self {
@@ -84,6 +88,8 @@ pub fn run_scenario(
                 launchers: mode.launchers.clone(),
                 recorder_listen: mode.recorder_listen.clone(),
                 window: mode.window,
+                endpoints_file: staged.path().join("endpoints.json"),
+                announce: mode.announce,
             };
             crate::driver::zenoh::run(scenario, &z, progress)?
         }

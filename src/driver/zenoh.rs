@@ -56,6 +56,11 @@ pub struct ZenohRun {
     pub recorder_listen: Option<String>,
     /// Virtual time: netem's grants, up to the lookahead or one step each.
     pub window: teleswarm_netem::conductor::Window,
+    /// Where the run's name, run id and endpoints are written as soon as they are chosen
+    /// (`endpoints.json` of the run directory, docs/summary.md), for observers to find the run.
+    pub endpoints_file: PathBuf,
+    /// Also print them on stderr, one line, before any peer starts (`teleswarm run` does).
+    pub announce: bool,
 }
 
 /// The files through which a peer reports to the supervisor, in the run's log directory.
@@ -97,6 +102,7 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     }
     let ep = endpoints::Endpoints::resolve(s, z.recorder_listen.as_deref())?;
     let run_name = ep.run_name();
+    endpoints::announce(&ep, &run_name, &z.observers, &z.endpoints_file, z.announce)?;
     let children = spawn::spawn_peers(s, z, &exe, &ep, &run_name)?;
     let keys = Keys::new(&run_name).map_err(anyhow::Error::msg)?;
     let mut faults = faults::FaultSchedule::new(s);

@@ -4,6 +4,7 @@
 //! to broker between peers.
 
 use anyhow::{Context, Result};
+use std::path::Path;
 use teleswarm_config::Scenario;
 use teleswarm_proto::PeerId;
 use teleswarm_runner::parse_endpoint;
@@ -67,6 +68,31 @@ impl Endpoints {
         a.extend(flags("--connect", &connect));
         a
     }
+}
+
+/// Writes the run's name, its key prefix, its envelopes' run id and the endpoints (netem's, the
+/// recorder's, the observers') to `file` as JSON and, when `print`, says them on stderr: netem's
+/// ports are picked at random, and an observer needs them to connect (docs/wire.md).
+pub(super) fn announce(ep: &Endpoints, run: &str, observers: &[String], file: &Path, print: bool) -> Result<()> {
+    let run_id = teleswarm_proto::run_id(run);
+    let json = serde_json::json!({
+        "run": run,
+        "key_prefix": format!("teleswarm/{run}"),
+        "run_id": run_id,
+        "netem": ep.netem_at,
+        "recorder": ep.recorder,
+        "observers": observers,
+    });
+    std::fs::write(file, format!("{json:#}\n")).with_context(|| format!("cannot write {}", file.display()))?;
+    if print {
+        eprintln!(
+            "zenoh: run `{run}` (keys teleswarm/{run}/..., run_id {run_id}): netem listens on {}, the recorder on {} \
+             (both in endpoints.json of the run directory)",
+            ep.netem_at.join(", "),
+            ep.recorder
+        );
+    }
+    Ok(())
 }
 
 fn flags(flag: &str, values: &[String]) -> Vec<String> {
