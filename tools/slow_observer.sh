@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The default run over Zenoh twice, side by side: without an observer, then with the project's
-# Python reader (tests/python/decode_live.py) listening for `--observer` and sleeping STALL_MS in
+# Python reader (docs/examples/decode.py, the example of docs/wire.md) listening for `--observer` and sleeping STALL_MS in
 # every sample's callback (0: it decodes everything as fast as it can). Prints both wall times,
 # both trace hashes and what the observer heard (docs/performance.md, "A slow observer").
 #
@@ -13,7 +13,7 @@ port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0));
 t0=$(date +%s.%N)
 ./target/release/teleswarm run --out "$out/none" > "$out/none.log" 2>&1 || { cat "$out/none.log"; exit 1; }
 t1=$(date +%s.%N)
-python3 tests/python/decode_live.py --listen "tcp/127.0.0.1:$port" --seconds 900 --idle 60 \
+python3 docs/examples/decode.py --listen "tcp/127.0.0.1:$port" --seconds 900 --idle 60 \
     --stall-ms "$stall" > "$out/observer.out" 2> "$out/observer.err" &
 observer=$!
 until grep -q ready "$out/observer.out" 2>/dev/null; do sleep 0.1; done
