@@ -289,6 +289,15 @@ fn the_example_decodes_every_message_of_a_live_default_run() {
     }
     assert_eq!(link_sent, sent, "the links' sent add up to every envelope sent");
 
+    // docs/summary.md's formula of leader_velocity_tracking_corr, applied by decode.py to the
+    // leader's samples on the wire, gives summary.json's figure.
+    assert!(count(&report, "leader_samples") > 1, "the leader's samples with a commanded velocity");
+    let (py, rs) = (&report["leader_velocity_tracking_corr"], &summary["leader_velocity_tracking_corr"]);
+    assert!(
+        (py.as_f64().unwrap() - rs.as_f64().unwrap()).abs() <= 1e-12,
+        "tracking corr: decode.py {py}, summary {rs}"
+    );
+
     // Ground truth on the wire = the trace on disk, at the instants both have.
     for uav in &peers[1..] {
         let trace = trace_rows(&out.join("trace").join(format!("{uav}.csv")), ["x", "y", "z"]);

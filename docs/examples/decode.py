@@ -320,6 +320,32 @@ def z_deserialize_envelope(payload):
     return z_deserialize(tuple[head + bodies[tag]], payload)
 
 
+# --- a summary.json figure from the wire (docs/summary.md) ------------------------------------------
+
+
+def tracking_corr(v, c):
+    """leader_velocity_tracking_corr: the leader's velocities v_k against its commanded velocities c_k."""
+    n = len(v)
+    v_mean = [sum(x[a] for x in v) / n for a in range(3)]
+    c_mean = [sum(x[a] for x in c) / n for a in range(3)]
+    num = sv = sc = 0.0
+    for vk, ck in zip(v, c):  # each axis's own mean removed, then the three axes pooled
+        dv = [vk[a] - v_mean[a] for a in range(3)]
+        dc = [ck[a] - c_mean[a] for a in range(3)]
+        num += dv[0] * dc[0] + dv[1] * dc[1] + dv[2] * dc[2]
+        sv += dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]
+        sc += dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2]
+    return num / math.sqrt(sv * sc) if sv > 0 and sc > 0 else None  # null: a velocity never varied
+
+
+def plain_pearson(x, y):
+    """A plain Pearson correlation of two sequences of numbers, one mean each."""
+    mx, my = sum(x) / len(x), sum(y) / len(y)
+    num = sum((a - mx) * (b - my) for a, b in zip(x, y))
+    den = sum((a - mx) ** 2 for a in x) * sum((b - my) ** 2 for b in y)
+    return num / math.sqrt(den) if den > 0 else None
+
+
 # --- listening ---------------------------------------------------------------------------------------
 
 
@@ -343,6 +369,7 @@ class Tally:
         self.first_named = {}  # peer -> its first few queried deliveries: [from_ns, to_ns, at_ns, src, seq]
         self.first_dones = {}  # peer -> its first few Dones: [t_ns, count, queried]
         self.z_checked = 0
+        self.leader = []  # (t_ns, velocity, commanded velocity) of every sample that carries one
 
     def error(self, key, e, payload):
         if len(self.errors) >= 20:
@@ -364,6 +391,8 @@ class Tally:
         if o["peer"] != peer:
             raise DecodeError(f"the observation of {o['peer']} on the key of {peer}")
         self.obs_per_peer[peer] = self.obs_per_peer.get(peer, 0) + 1
+        if "commanded_velocity_m_s" in o:
+            self.leader.append((o["t_ns"], o["velocity_m_s"], o["commanded_velocity_m_s"]))
         shown = {"t_ns": o["t_ns"], "position_m": o.get("position_m", o.get("stylus_position_m")), "energy": o["energy"]}
         if peer not in self.last_obs or o["t_ns"] >= self.last_obs[peer]["t_ns"]:
             self.last_obs[peer] = shown
@@ -426,6 +455,10 @@ class Tally:
         self.z_checked += 1
 
     def report(self, why):
+        leader = sorted(self.leader, key=lambda x: x[0])
+        v, c = [x[1] for x in leader], [x[2] for x in leader]
+        corr = tracking_corr(v, c) if len(leader) >= 2 else None
+        plain = plain_pearson([a for x in v for a in x], [a for x in c for a in x]) if len(leader) >= 2 else None
         return {
             "ended_by": why,
             "runs": sorted(self.runs),
@@ -448,6 +481,9 @@ class Tally:
             "named": dict(sorted(self.first_named.items())),
             "first_dones": dict(sorted(self.first_dones.items())),
             "z_deserialize_checked": self.z_checked,
+            "leader_samples": len(leader),
+            "leader_velocity_tracking_corr": corr,
+            "plain_pearson_of_the_concatenated_axes": plain,
             "errors": self.errors,
         }
 
