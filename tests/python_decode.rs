@@ -136,7 +136,7 @@ impl Listener {
         let stderr = dir.join("decode.stderr");
         let mut child = Reaped(
             Command::new("python3")
-                .args([EXAMPLE, "--listen", endpoint, "--seconds", "1200", "--idle", "120"])
+                .args([EXAMPLE, "--listen", endpoint, "--seconds", "1200", "--idle", "120", "--fuzz", "50000"])
                 .stdin(Stdio::null())
                 .stdout(Stdio::piped())
                 .stderr(std::fs::File::create(&stderr).unwrap())
@@ -179,6 +179,8 @@ impl Listener {
         let report: Value = serde_json::from_str(&line)
             .unwrap_or_else(|e| panic!("not JSON ({e}): {line}\nstderr:\n{}", self.stderr()));
         assert_eq!(report["errors"], serde_json::json!([]), "decode.py could not decode everything it heard");
+        // Mutated messages are rejected as the page says, with `DecodeError` or `struct.error` only.
+        assert_eq!(report["fuzz"]["other"], serde_json::json!([]), "decode.py failed otherwise on bad input");
         assert!(status.success(), "decode.py exited with {status}; stderr:\n{}", self.stderr());
         report
     }
@@ -206,7 +208,10 @@ fn the_example_decodes_every_message_of_a_live_default_run() {
     let run_stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "teleswarm run failed ({}):\n{run_stderr}", run.status);
     let report = listener.report();
-    println!("decode.py: {}", &report["counts"]);
+    println!("decode.py: {} {}", &report["counts"], &report["fuzz"]);
+    let fuzz = &report["fuzz"];
+    assert_eq!(count(fuzz, "accepted") + count(fuzz, "rejected"), 50_000, "{fuzz}");
+    assert!(count(fuzz, "rejected") > 10_000, "{fuzz}");
 
     // The run as `teleswarm run` announced it and wrote it down (issue 14, item 8).
     let endpoints = json(&out.join("endpoints.json"));

@@ -16,7 +16,9 @@ only queues the bytes; the main thread decodes each one as it comes and rejects 
 says a reader rejects. It stops on `clock/end` (plus --grace for samples still on their way), after
 --idle seconds without a sample once one came, or after --seconds in all, and prints one JSON line:
 the counts per key family and body, what each peer sent and was handed, each peer's last
-observation, and the decode errors (at most 20). Exit status: 0 when every message decoded, 1 on
+observation, summary.json's `leader_velocity_tracking_corr` recomputed from the leader's samples,
+and the decode errors (at most 20); with `--fuzz N`, how N mutations of what it heard were
+rejected (never with another exception than `DecodeError` or `struct.error`). `--example` decodes the page's example envelope instead. Exit status: 0 when every message decoded, 1 on
 any decode error, 2 when nothing was heard. --stall-ms sleeps that long inside every sample's
 callback, to play an observer too slow for the run (the run must not wait for it).
 """
@@ -174,7 +176,7 @@ def decode_obs_sample(b):
         (uav_id,) = struct.unpack_from("<H", obs, 2)
         out.update(peer=peer_name(1, uav_id), position_m=vec3(obs, 4, "position_m"),
                    velocity_m_s=vec3(obs, 28, "velocity_m_s"))
-        has_commanded = obs[52]
+        (has_commanded,) = struct.unpack_from("<B", obs, 52)  # struct.error if short, like the rest
         if has_commanded == 1:
             out["commanded_velocity_m_s"] = vec3(obs, 53, "commanded_velocity_m_s")
         elif has_commanded != 0:
@@ -290,9 +292,9 @@ def decode_sample(key, payload):
         return run, "obs", rest[1:], decode_obs_sample(payload)
     if (rest[0], len(rest)) in (("tx", 3), ("rx", 2)):  # tx/<src>/<dst>, rx/<dst>
         return run, rest[0], rest[1:], decode_envelope(payload)
-    if rest[0] in ("view", "clock") and len(rest) == 3 and rest[1] in ("grant", "tick"):
+    if len(rest) == 3 and rest[:2] in (["view", "grant"], ["clock", "tick"]):  # .../<peer>
         return run, "grant", rest[2:], decode_grant(payload)
-    if rest[0] in ("view", "clock") and len(rest) == 3 and rest[1] == "done":
+    if len(rest) == 3 and rest[:2] in (["view", "done"], ["clock", "done"]):
         return run, "done", rest[2:], decode_done(payload)
     if rest == ["clock", "start"]:
         return run, "start", [], decode_start(payload)
@@ -314,10 +316,10 @@ def z_deserialize_envelope(payload):
     head = (UInt8, UInt64, UInt8, UInt16, UInt64, UInt64, UInt8)
     bodies = {0: (UInt16, v3, v3, v3), 1: (v3,), 2: (v3,)}  # UavState; MasterCommand; LeaderFeedback
     sizes = {0: 103, 1: 53, 2: 53}  # z_deserialize ignores bytes left over: check the length yourself
-    tag = payload.to_bytes()[28]
-    if tag not in bodies or len(payload) != sizes[tag]:
-        raise DecodeError(f"body tag {tag}, {len(payload)} bytes: not a fixed-size envelope")
-    return z_deserialize(tuple[head + bodies[tag]], payload)
+    b = payload.to_bytes()
+    if len(b) < 29 or b[0] != VERSION or b[28] not in bodies or len(b) != sizes[b[28]]:
+        raise DecodeError(f"{len(b)} bytes, not a version-{VERSION} envelope of body tag 0, 1 or 2")
+    return z_deserialize(tuple[head + bodies[b[28]]], payload)
 
 
 # --- a summary.json figure from the wire (docs/summary.md) ------------------------------------------
@@ -370,6 +372,7 @@ class Tally:
         self.first_dones = {}  # peer -> its first few Dones: [t_ns, count, queried]
         self.z_checked = 0
         self.leader = []  # (t_ns, velocity, commanded velocity) of every sample that carries one
+        self.kept = {}  # family -> its first 200 (key, payload), for --fuzz
 
     def error(self, key, e, payload):
         if len(self.errors) >= 20:
@@ -401,6 +404,9 @@ class Tally:
 
     def take(self, key, payload, z_check):
         run, family, peers, msg = decode_sample(key, payload)
+        kept = self.kept.setdefault(family, [])
+        if len(kept) < 200:
+            kept.append((key, payload))
         self.messages += 1
         self.runs.add(run)
         self.counts[family] += 1
@@ -497,6 +503,34 @@ def done_envelope_bytes(done):
         off += 7 + n
 
 
+def fuzz(samples, n, seed=1):
+    """Mutates `n` of the (key, payload) samples heard (a byte overwritten, inserted, or the payload
+    cut short) and decodes them: the page says what to reject, and a rejection must be a
+    `DecodeError` or a `struct.error`, never another exception. Returns the counts."""
+    import random
+
+    rnd = random.Random(seed)
+    out = dict(accepted=0, rejected=0, other=[])
+    for _ in range(n if samples else 0):
+        key, payload = rnd.choice(samples)
+        b, op = bytearray(payload), rnd.randrange(3)
+        if op == 0 and b:
+            b[rnd.randrange(len(b))] = rnd.randrange(256)
+        elif op == 1:
+            b.insert(rnd.randrange(len(b) + 1), rnd.randrange(256))
+        else:
+            b = b[: rnd.randrange(len(b))] if b else b
+        try:
+            decode_sample(key, bytes(b))
+            out["accepted"] += 1
+        except (DecodeError, struct.error):
+            out["rejected"] += 1
+        except Exception as e:  # a decoder defect: the page's rules do not cover this input
+            if len(out["other"]) < 10:
+                out["other"].append(f"{key}: {type(e).__name__}: {e} ({bytes(b)[:32].hex()})")
+    return out
+
+
 def open_session(listen, connect):
     """A Zenoh session that listens on `listen` and connects to `connect` (lists of endpoints)."""
     import zenoh
@@ -531,6 +565,7 @@ def main():
     ap.add_argument("--align-ns", type=int, default=20_000_000, help="also report the last obs at a multiple of this")
     ap.add_argument("--z-check", type=int, default=100, help="cross-check this many envelopes with z_deserialize")
     ap.add_argument("--stall-ms", type=float, default=0.0, help="sleep this long in every sample's callback")
+    ap.add_argument("--fuzz", type=int, default=0, help="after the run, decode this many mutations of what it heard")
     ap.add_argument("--example", action="store_true", help="decode docs/wire.md's example envelope, and exit")
     args = ap.parse_args()
     if args.example:
@@ -583,8 +618,10 @@ def main():
             s.undeclare()
     while not inbox.empty():  # what was queued when we stopped listening
         take(*inbox.get())
-    print(json.dumps(tally.report(why)), flush=True)
-    if tally.errors:
+    report = tally.report(why)
+    report["fuzz"] = fuzz([kp for kept in tally.kept.values() for kp in kept], args.fuzz)
+    print(json.dumps(report), flush=True)
+    if tally.errors or report["fuzz"]["other"]:
         return 1
     return 0 if tally.messages else 2
 
