@@ -193,7 +193,7 @@ fn step_rate(
     let _ = std::fs::remove_dir_all(&tmp);
     let mode =
         RunMode { peer_exe: Some(peer_exe.to_path_buf()), transport, window, ..RunMode::zenoh(ClockMode::Virtual) };
-    let (mut t20, mut t80) = (None, None);
+    let (mut first, mut t20, mut t80) = (None, None, None);
     let started = Instant::now();
     let windows = match transport {
         // The driver itself, without a run directory: the run alone is timed.
@@ -205,6 +205,9 @@ fn step_rate(
         }
         Transport::Zenoh => {
             let result = run_scenario(&s, &tmp, mode, |f| {
+                if first.is_none() {
+                    first = Some((Instant::now(), f));
+                }
                 if f >= 0.2 && t20.is_none() {
                     t20 = Some((Instant::now(), f));
                 }
@@ -218,14 +221,22 @@ fn step_rate(
             windows
         }
     };
-    let total_wall_s = started.elapsed().as_secs_f64();
+    let ended = Instant::now();
+    let total_wall_s = ended.duration_since(started).as_secs_f64();
     let w = windows.context("the run reported no window counts")?;
     let step_s = s.physics_step().as_secs_f64();
     let (sim, timed) = match transport {
-        Transport::Zenoh => {
-            let ((a, fa), (b, fb)) = (t20.context("no progress seen")?, t80.context("no progress seen")?);
-            ((fb - fa) * s.duration_s, b.duration_since(a).as_secs_f64().max(1e-9))
-        }
+        // From 20 % to 80 % of the run, away from start-up and collection; a run so quick that
+        // one progress report crossed both marks is timed from its first report to its end.
+        Transport::Zenoh => match (t20, t80) {
+            (Some((a, fa)), Some((b, fb))) if fb - fa >= 0.3 => {
+                ((fb - fa) * s.duration_s, b.duration_since(a).as_secs_f64().max(1e-9))
+            }
+            _ => {
+                let (a, fa) = first.context("no progress seen")?;
+                ((1.0 - fa) * s.duration_s, ended.duration_since(a).as_secs_f64().max(1e-9))
+            }
+        },
         Transport::Inproc => (s.duration_s, total_wall_s),
     };
     let steps = (sim / step_s).round() as u64;

@@ -127,19 +127,20 @@ pub fn check(s: &Scenario, source: &str) -> CheckOutcome {
 }
 
 /// Above this many envelopes over a run, `check` warns: about 28 times the default scenario's
-/// 0.72 million, which takes about 95 s over Zenoh and 3.3 s in process on a 2-core machine, so
-/// a run past it takes most of an hour over Zenoh (docs/scenario.md, "Limits").
+/// 0.72 million (docs/scenario.md, "Limits"; its wall time is in README.md).
 pub const COST_WARN_ENVELOPES: f64 = 2e7;
 
-/// What a run costs, from the number of UAVs and links alone: an upper bound, since the
-/// negotiated topologies fly fewer links after their first switch.
+/// What a run costs, from the number of UAVs and links alone: an upper bound, taking the most
+/// links the run can fly at once for its whole duration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Cost {
     pub uavs: usize,
-    /// Directed UAV -> UAV links of the bootstrap full graph, N (N - 1).
+    /// The most directed UAV -> UAV links flown at once: N (N - 1) with topology `full`; else the
+    /// larger of the bootstrap graph's arcs (config's bootstrap.rs) and a minimally rigid graph's
+    /// (3N - 6 edges, both ways for `min-weighted`, one way for `persistent`).
     pub links: usize,
-    /// Envelopes per simulated second at t = 0: N (N - 1) x control rate, plus the operator's
-    /// commands and the leader's feedback.
+    /// Envelopes per simulated second with that many links: links x control rate, plus the
+    /// operator's commands and the leader's feedback.
     pub envelopes_per_s: f64,
     /// Physics steps of the run (every peer takes each).
     pub steps: f64,
@@ -151,7 +152,13 @@ impl Cost {
     pub fn of(s: &Scenario) -> Cost {
         let n = s.uavs.len();
         let t = &s.time;
-        let links = n * n.saturating_sub(1);
+        let rigid_edges = if n <= 3 { n * n.saturating_sub(1) / 2 } else { 3 * n - 6 };
+        let bootstrap = || teleswarm_config::bootstrap_arcs(s).len();
+        let links = match s.formation.topology {
+            TopologyMode::Full => n * n.saturating_sub(1),
+            TopologyMode::MinWeighted => bootstrap().max(2 * rigid_edges),
+            TopologyMode::Persistent => bootstrap().max(rigid_edges),
+        };
         let envelopes_per_s =
             (links as f64) * t.control_rate_hz as f64 + (t.command_rate_hz + t.feedback_rate_hz) as f64;
         Cost {
@@ -166,7 +173,7 @@ impl Cost {
     /// The one-line estimate `check` prints.
     pub fn line(&self) -> String {
         format!(
-            "cost: {} UAVs; with the bootstrap full graph ({} directed UAV links) {:.0} envelopes per simulated second; {:.0} physics steps x {} peers; {:.3e} envelopes in all (at most)",
+            "cost: {} UAVs; with at most {} directed UAV links at once, {:.0} envelopes per simulated second; {:.0} physics steps x {} peers; {:.3e} envelopes in all (at most)",
             self.uavs,
             self.links,
             self.envelopes_per_s,
@@ -180,7 +187,7 @@ impl Cost {
     pub fn warning(&self) -> Option<String> {
         (self.envelopes > COST_WARN_ENVELOPES).then(|| {
             format!(
-                "warning: a large run: {:.3e} envelopes, over {COST_WARN_ENVELOPES:.0e} (the default scenario sends 7.2e5 and takes about 95 s over Zenoh); expect about {:.0}x its wall time",
+                "warning: a large run: {:.3e} envelopes, over {COST_WARN_ENVELOPES:.0e} (the default scenario sends 7.2e5); expect about {:.0}x its wall time",
                 self.envelopes,
                 self.envelopes / 7.2e5
             )
@@ -318,4 +325,33 @@ fn link_key(s: &Scenario, e: &NetemError) -> (String, String) {
         },
     };
     (key, format!("link {from} -> {to}: {source}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use teleswarm_config::Bootstrap;
+
+    #[test]
+    fn the_cost_counts_the_most_links_the_run_can_fly_at_once() {
+        let mut s = crate::bench::grid_scenario(50, 1.0);
+        assert_eq!(s.formation.topology, TopologyMode::Persistent);
+        let nearest = teleswarm_config::bootstrap_arcs(&s).len();
+        // Each UAV hears at least its 6 nearest; the symmetric closure at most doubles that.
+        assert!((6 * 50..=2 * 6 * 50).contains(&nearest), "{nearest}");
+        let cost = Cost::of(&s);
+        assert_eq!(cost.links, nearest);
+        assert_eq!(cost.envelopes_per_s, (nearest * 200 + 30 + 200) as f64);
+        s.negotiation.bootstrap = Bootstrap::Full;
+        assert_eq!(Cost::of(&s).links, 50 * 49);
+        // A sparser bootstrap than the rigid graph: the rigid graph bounds it.
+        s.negotiation.bootstrap = Bootstrap::Nearest;
+        s.negotiation.bootstrap_neighbours = 1;
+        assert!(teleswarm_config::bootstrap_arcs(&s).len() < 3 * 50 - 6);
+        assert_eq!(Cost::of(&s).links, 3 * 50 - 6);
+        s.formation.topology = TopologyMode::MinWeighted;
+        assert_eq!(Cost::of(&s).links, 2 * (3 * 50 - 6));
+        s.formation.topology = TopologyMode::Full;
+        assert_eq!(Cost::of(&s).links, 50 * 49);
+    }
 }

@@ -128,8 +128,9 @@ fn check_estimates_the_cost_and_warns_when_large() {
     let out = teleswarm(&["check"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{text}");
-    // 5 x 4 links x 200 Hz + 30 Hz commands + 200 Hz feedback; 170 s at 1 ms.
-    assert!(text.contains("cost: 5 UAVs; with the bootstrap full graph (20 directed UAV links)"), "{text}");
+    // The bootstrap of 5 UAVs is complete: 5 x 4 links x 200 Hz + 30 Hz commands + 200 Hz
+    // feedback; 170 s at 1 ms.
+    assert!(text.contains("cost: 5 UAVs; with at most 20 directed UAV links at once"), "{text}");
     assert!(text.contains("4230 envelopes per simulated second") && text.contains("170000 physics steps"), "{text}");
     assert!(!text.contains("warning"), "{text}");
     let out = teleswarm(&["check", "--set", "duration_s=10000", "--set", "metrics.final_hover_s=20"]);

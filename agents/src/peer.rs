@@ -96,16 +96,20 @@ impl AgentPeer {
             AvoidanceField::from_config(&scenario.obstacles).map_err(|e| AgentError::Obstacles(e.to_string()))?;
         let h = teleswarm_proto::SimTime::from_millis(scenario.time.physics_step_ms as u64);
         let ids = scenario.uav_ids();
-        let others: Vec<u16> = ids.iter().copied().filter(|&j| j != id).collect();
-        let mut listeners: Vec<PeerId> = others.iter().map(|&j| PeerId::Uav(j)).collect();
-        listeners.sort();
         let leader = scenario.formation.leader;
         let negotiated = scenario.formation.topology != TopologyMode::Full;
-        // Epoch 0, flown until the first commit: every UAV hears every other.
-        let bootstrap: BTreeSet<Arc> = ids
-            .iter()
-            .flat_map(|&l| ids.iter().filter(move |&&s| s != l).map(move |&s| Arc { listener: l, source: s }))
-            .collect();
+        // Epoch 0, flown until the first commit (config's bootstrap.rs); with topology `full`,
+        // every UAV hears every other for the whole run.
+        let bootstrap: BTreeSet<Arc> = if negotiated {
+            teleswarm_config::bootstrap_arcs(scenario)
+        } else {
+            ids.iter()
+                .flat_map(|&l| ids.iter().filter(move |&&s| s != l).map(move |&s| Arc { listener: l, source: s }))
+                .collect()
+        };
+        let hears: Vec<u16> = bootstrap.iter().filter(|a| a.listener == id).map(|a| a.source).collect();
+        let listeners: Vec<PeerId> =
+            bootstrap.iter().filter(|a| a.source == id).map(|a| PeerId::Uav(a.listener)).collect();
         let n = &scenario.negotiation;
         let member = negotiated.then(|| Member::new(id, bootstrap, SimTime::from_secs_f64(n.silent_link_timeout_s)));
         let coordinator = if negotiated && id == leader {
@@ -125,7 +129,7 @@ impl AgentPeer {
             h_s: h.as_secs_f64(),
             k_n: scenario.gains.k_n,
             listeners,
-            hears: others,
+            hears,
             member,
             coordinator,
             leader,

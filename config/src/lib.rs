@@ -10,6 +10,7 @@
 //! teleswarm-proto and serde/toml only, never on zenoh, tokio, clap or the runner.
 
 mod airframe;
+mod bootstrap;
 mod delay_trace;
 mod endpoints;
 mod error;
@@ -29,6 +30,7 @@ mod timing;
 mod validate;
 
 pub use airframe::{Airframe, AttitudeLoop};
+pub use bootstrap::{Bootstrap, bootstrap_arcs};
 pub use delay_trace::{DelayTrace, load_delay_trace};
 pub use endpoints::{PeerEndpoints, ZenohEndpoints, parse_endpoint};
 pub use error::ConfigError;

@@ -1,5 +1,6 @@
 //! Timing of the topology negotiation (DESIGN.md "Topology"): reports, votes, switch times.
 
+use crate::Bootstrap;
 use serde::{Deserialize, Serialize};
 
 /// How the coordinator (the leader) keeps the graph current. Used by the `min-weighted` and
@@ -38,6 +39,13 @@ pub struct Negotiation {
     /// s. Must exceed the delay bound of that link (a delay jump looks like silence otherwise).
     #[serde(default = "default_silent_link_timeout")]
     pub silent_link_timeout_s: f64,
+    /// The graph flown before the first commit (bootstrap.rs): `"nearest"` (each UAV hears its
+    /// `bootstrap_neighbours` nearest and is heard by them) or `"full"` (every UAV hears every other).
+    #[serde(default)]
+    pub bootstrap: Bootstrap,
+    /// k of the `"nearest"` bootstrap graph, 1..=1024; with k >= N - 1 it is the complete graph.
+    #[serde(default = "default_bootstrap_neighbours")]
+    pub bootstrap_neighbours: u32,
 }
 
 impl Default for Negotiation {
@@ -50,6 +58,8 @@ impl Default for Negotiation {
             switch_delay_s: default_switch_delay(),
             hysteresis: default_hysteresis(),
             silent_link_timeout_s: default_silent_link_timeout(),
+            bootstrap: Bootstrap::default(),
+            bootstrap_neighbours: default_bootstrap_neighbours(),
         }
     }
 }
@@ -74,4 +84,8 @@ fn default_hysteresis() -> f64 {
 }
 fn default_silent_link_timeout() -> f64 {
     1.5
+}
+/// Six: up to seven UAVs (the paper flies five) the bootstrap is the complete graph.
+fn default_bootstrap_neighbours() -> u32 {
+    6
 }

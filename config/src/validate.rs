@@ -480,6 +480,12 @@ fn negotiation(s: &Scenario) -> Check {
     if n.vote_retries > 10 {
         return fail("negotiation.vote_retries", format!("must be in 0..=10 (got {})", n.vote_retries));
     }
+    if !(1..=1024).contains(&n.bootstrap_neighbours) {
+        return fail(
+            "negotiation.bootstrap_neighbours",
+            format!("must be in 1..=1024 (got {})", n.bootstrap_neighbours),
+        );
+    }
     if !(0.0..1.0).contains(&n.hysteresis) {
         return fail("negotiation.hysteresis", format!("must be in [0, 1) (got {})", n.hysteresis));
     }
