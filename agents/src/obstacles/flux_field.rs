@@ -159,14 +159,24 @@ impl FluxField {
     }
 
     fn force_of(&self, charges: &[[f64; 4]], q: &Vector3<f64>) -> Vector3<f64> {
+        // Each block's terms are independent, so the compiler may compute them several at a time
+        // (the square roots and divisions dominate); they are then added one by one in charge
+        // order, so the sum is bit for bit the plain loop's.
+        const BLOCK: usize = 32;
         let (mut fx, mut fy, mut fz) = (0.0, 0.0, 0.0);
-        for c in charges {
-            let (dx, dy, dz) = (q.x - c[0], q.y - c[1], q.z - c[2]);
-            let r2 = dx * dx + dy * dy + dz * dz + self.softening_sq;
-            let a = c[3] / (r2 * r2.sqrt());
-            fx += a * dx;
-            fy += a * dy;
-            fz += a * dz;
+        let (mut tx, mut ty, mut tz) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
+        for block in charges.chunks(BLOCK) {
+            for (k, c) in block.iter().enumerate() {
+                let (dx, dy, dz) = (q.x - c[0], q.y - c[1], q.z - c[2]);
+                let r2 = dx * dx + dy * dy + dz * dz + self.softening_sq;
+                let a = c[3] / (r2 * r2.sqrt());
+                (tx[k], ty[k], tz[k]) = (a * dx, a * dy, a * dz);
+            }
+            for k in 0..block.len() {
+                fx += tx[k];
+                fy += ty[k];
+                fz += tz[k];
+            }
         }
         Vector3::new(fx, fy, fz) * self.scale
     }
