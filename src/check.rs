@@ -1,22 +1,62 @@
-//! `teleswarm check`: the scenario is valid, and Theorem 1 holds (or fails) with these margins.
+//! `teleswarm check`: the scenario is valid; Theorem 1's conditions with their margins on every
+//! graph the run flies at t = 0; and whether the theorem covers the run at all.
 
 use std::collections::BTreeSet;
 use std::fmt::Write;
 use teleswarm_agents::AgentPeer;
 use teleswarm_agents::obstacles::{AvoidanceField, FluxField, ObstacleError, ObstacleWorld};
 use teleswarm_agents::topology::{Screen, Topology};
-use teleswarm_config::stability::{StabilityReport, full_graph, theorem1};
+use teleswarm_config::stability::{StabilityReport, full_graph, master_feasibility, theorem1};
 use teleswarm_config::{ConfigError, Scenario, TopologyMode};
 use teleswarm_netem::{NetemError, Relay};
 use teleswarm_operator::{OperatorError, OperatorPeer};
 use teleswarm_proto::PeerId;
 
+/// What `check` found: the conditions of Theorem 1 on every graph the run can fly at t = 0, and
+/// whether the proof covers the run at all.
 pub struct CheckOutcome {
-    pub report: StabilityReport,
+    /// One per graph, in the order flown (the bootstrap graph first).
+    pub graphs: Vec<GraphCheck>,
+    pub verdict: Verdict,
     pub text: String,
-    /// The process exit status: non-zero when a condition fails, unless the scenario says it is
-    /// meant to be unstable.
+    /// The process exit status: non-zero when a condition of a covered run fails, unless the
+    /// scenario says it is meant to be unstable.
     pub exit_code: i32,
+}
+
+/// Theorem 1's conditions on one graph.
+pub struct GraphCheck {
+    pub label: String,
+    pub hears: Vec<(u16, Vec<u16>)>,
+    pub report: StabilityReport,
+}
+
+/// The certificate `check` gives, and only ever for what is flown.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Verdict {
+    /// The proof covers the run and every condition holds on every graph flown from t = 0.
+    Holds,
+    /// The proof covers the run and some condition fails.
+    Fails,
+    /// The proof does not apply, for these reasons (config/src/coverage.rs): the conditions are
+    /// evaluated all the same, and certify nothing.
+    NotCovered(Vec<String>),
+}
+
+/// Every graph the run can fly at t = 0, labelled: `full`, the complete graph; the negotiated
+/// modes, the bootstrap complete graph (flown until the first switch) and the coordinator's first
+/// graph ([`initial_graph`]), when that differs from it.
+pub fn flown_graphs(s: &Scenario) -> Result<Vec<(String, Vec<(u16, Vec<u16>)>)>, String> {
+    let full = full_graph(s);
+    if s.formation.topology == TopologyMode::Full {
+        return Ok(vec![("full".into(), full)]);
+    }
+    let first = initial_graph(s)?;
+    let mut graphs = vec![("bootstrap (complete, until the first switch)".to_string(), full.clone())];
+    if first != full {
+        graphs.push((format!("initial {} (from the first switch)", s.formation.topology.name()), first));
+    }
+    Ok(graphs)
 }
 
 /// The graph the formation starts with: for each UAV, the UAVs it hears. `full`: everyone; the
@@ -52,48 +92,98 @@ pub fn initial_graph(s: &Scenario) -> Result<Vec<(u16, Vec<u16>)>, String> {
 
 pub fn check(s: &Scenario, source: &str) -> CheckOutcome {
     let mut t = String::new();
-    let graph = match initial_graph(s) {
+    let flown = match flown_graphs(s) {
         Ok(g) => g,
         Err(e) => {
             let _ = writeln!(t, "{source}: {e}");
-            return CheckOutcome { report: theorem1(s, &full_graph(s)), text: t, exit_code: 1 };
+            let why = vec![format!("no initial graph: {e}")];
+            return CheckOutcome { graphs: Vec::new(), verdict: Verdict::NotCovered(why), text: t, exit_code: 1 };
         }
     };
-    let report = theorem1(s, &graph);
+    let graphs: Vec<GraphCheck> = flown
+        .iter()
+        .map(|(label, g)| GraphCheck { label: label.clone(), hears: g.clone(), report: theorem1(s, g) })
+        .collect();
     let cost = Cost::of(s);
+    let links = |g: &GraphCheck| g.hears.iter().map(|(_, h)| h.len()).sum::<usize>();
     let _ = writeln!(
         t,
         "{source}: valid scenario `{}` ({} UAVs, topology {}, {} directed links at t = 0)",
         s.name,
         s.uavs.len(),
         s.formation.topology.name(),
-        graph.iter().map(|(_, h)| h.len()).sum::<usize>()
+        graphs.iter().map(links).map(|n| n.to_string()).collect::<Vec<_>>().join(" then ")
     );
     let _ = writeln!(t, "{}", cost.line());
     if let Some(w) = cost.warning() {
         let _ = writeln!(t, "{w}");
     }
+    write_master(&mut t, s, &graphs[0].report);
+    for g in &graphs {
+        write_vertices(&mut t, g);
+    }
+    // The master conditions are the same on every graph: count them once.
+    let failing = graphs[0].report.master.iter().filter(|c| !c.holds()).count()
+        + graphs.iter().map(|g| vertex_failures(&g.report)).sum::<usize>();
+    let why = teleswarm_config::coverage::not_covered(s, &flown);
+    let verdict = if !why.is_empty() {
+        Verdict::NotCovered(why)
+    } else if failing == 0 {
+        Verdict::Holds
+    } else {
+        Verdict::Fails
+    };
+    let exit_code = write_verdict(&mut t, s, &verdict, failing);
+    CheckOutcome { graphs, verdict, text: t, exit_code }
+}
+
+/// How many vertex conditions of a report fail (each vertex has two: paper (45), conservative).
+fn vertex_failures(r: &StabilityReport) -> usize {
+    r.vertices.iter().map(|v| usize::from(v.paper_margin() <= 0.0) + usize::from(v.conservative_margin() <= 0.0)).sum()
+}
+
+/// The master/leader conditions (22.1) and (22.2), which do not depend on the graph, and whether
+/// any P = p I, Q = q I would satisfy both.
+fn write_master(t: &mut String, s: &Scenario, r: &StabilityReport) {
     let _ = writeln!(
         t,
-        "Theorem 1 with P = {} I, Q = {} I, delta = {}, epsilon = {}:",
-        s.stability.p, s.stability.q, s.stability.delta, s.stability.epsilon
+        "Theorem 1 with P = {} I, Q = {} I, delta = {}, epsilon = {}, for the law as flown (variant {}):",
+        s.stability.p,
+        s.stability.q,
+        s.stability.delta,
+        s.stability.epsilon,
+        crate::summary::label(&s.formation.variant)
     );
-    for c in &report.master {
+    let _ = writeln!(t, "  leader tracking gain in (22.2): k_s = {:.4} = {}", r.tracking_gain, r.tracking_gain_note);
+    for c in &r.master {
         let _ = writeln!(t, "  {:<4} {}  value {:+.4}, margin {:+.4}", verdict(c.holds()), c.label, c.value, -c.value);
     }
+    let f = master_feasibility(s);
     let _ = writeln!(
         t,
-        "  position gain in the vertex conditions: {:.4} = {}",
-        report.position_gain, report.position_gain_note
+        "  some P = p I, Q = q I meets both iff alpha_m (m + alpha_s) > k_n k_s (Tbar_m1 + Tbar_1m)^2 k_m^2 / 4: {:.4} {} {:.4}{}",
+        f.have,
+        if f.feasible() { ">" } else { "<=" },
+        f.need,
+        if f.feasible() {
+            format!(" (e.g. p = {:.4})", f.best_p)
+        } else {
+            " (none does: the gains must change)".to_string()
+        }
     );
-    let _ = writeln!(t, "  per vertex: beta_i > required (margin = beta_i - required)");
+    let _ = writeln!(t, "  position gain in the vertex conditions: {:.4} = {}", r.position_gain, r.position_gain_note);
+}
+
+/// One graph's vertex conditions (45), both forms.
+fn write_vertices(t: &mut String, g: &GraphCheck) {
+    let _ = writeln!(t, "  graph {}: per vertex beta_i > required (margin = beta_i - required)", g.label);
     let _ = writeln!(t, "    {:<22} {:<26} {:<26}", "", "paper (45)", "conservative");
     let _ = writeln!(
         t,
         "    {:<6} {:>6} {:>8} {:>12} {:>8} {:<4} {:>12} {:>8} {:<4}",
         "vertex", "degree", "beta", "required", "margin", "", "required", "margin", ""
     );
-    for v in &report.vertices {
+    for v in &g.report.vertices {
         let _ = writeln!(
             t,
             "    {:<6} {:>6} {:>8.3} {:>12.3} {:>+8.3} {:<4} {:>12.3} {:>+8.3} {:<4}",
@@ -108,22 +198,35 @@ pub fn check(s: &Scenario, source: &str) -> CheckOutcome {
             verdict(v.conservative_margin() > 0.0),
         );
     }
-    let holds = report.all_hold();
-    let exit_code = match (holds, s.stability.expect_unstable) {
-        (true, _) => {
-            let _ = writeln!(t, "all conditions hold");
+}
+
+/// The last lines: the certificate, or why there is none. Returns the exit status.
+fn write_verdict(t: &mut String, s: &Scenario, v: &Verdict, failing: usize) -> i32 {
+    match (v, s.stability.expect_unstable) {
+        (Verdict::Holds, _) => {
+            let _ = writeln!(t, "all conditions hold, on every graph flown from t = 0, and Theorem 1 covers this run");
             0
         }
-        (false, true) => {
+        (Verdict::NotCovered(why), _) => {
+            let _ = writeln!(t, "not covered by Theorem 1:");
+            for w in why {
+                let _ = writeln!(t, "  - {w}");
+            }
+            let _ = writeln!(
+                t,
+                "the conditions above ({failing} failing) are evaluated for the law as flown and certify nothing here"
+            );
+            0
+        }
+        (Verdict::Fails, true) => {
             let _ = writeln!(t, "some conditions fail, as the scenario expects (stability.expect_unstable = true)");
             0
         }
-        (false, false) => {
+        (Verdict::Fails, false) => {
             let _ = writeln!(t, "some conditions FAIL (set stability.expect_unstable = true if this is intended)");
             1
         }
-    };
-    CheckOutcome { report, text: t, exit_code }
+    }
 }
 
 /// Above this many envelopes over a run, `check` warns: about 28 times the default scenario's

@@ -3,13 +3,16 @@
 mod common;
 use common::teleswarm;
 
+/// The default scenario is valid; Theorem 1 does not cover it (tests/check_verdicts.rs says why),
+/// so `check` prints the conditions and no certificate, and exits 0.
 #[test]
 fn check_passes_on_the_default_scenario() {
     let out = teleswarm().arg("check").output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{text}");
     assert!(text.contains("(22.1)") && text.contains("(22.2)") && text.contains("paper (45)"));
-    assert!(text.contains("conservative") && text.contains("uav5") && text.contains("all conditions hold"));
+    assert!(text.contains("conservative") && text.contains("uav5") && text.contains("not covered by Theorem 1"));
+    assert!(!text.contains("all conditions hold"), "{text}");
 }
 
 /// The graph `check` computes for the default scenario is the one the run flies first, which
@@ -24,11 +27,15 @@ fn check_uses_the_persistent_graph_the_default_scenario_flies_first() {
 
 #[test]
 fn check_fails_when_a_condition_fails_unless_expected() {
-    let out = teleswarm().args(["check", "--set", "gains.beta=0.5"]).output().unwrap();
+    // A run the theorem covers: the paper's law on the complete graph.
+    let covered = ["--set", "formation.variant=\"paper\"", "--set", "formation.topology=\"full\""];
+    let out = teleswarm().arg("check").args(covered).args(["--set", "gains.beta=0.5"]).output().unwrap();
     assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stdout));
     assert!(String::from_utf8_lossy(&out.stdout).contains("FAIL"));
     let out = teleswarm()
-        .args(["check", "--set", "gains.beta=0.5", "--set", "stability.expect_unstable=true"])
+        .arg("check")
+        .args(covered)
+        .args(["--set", "gains.beta=0.5", "--set", "stability.expect_unstable=true"])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(0));

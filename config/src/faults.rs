@@ -58,7 +58,7 @@ pub enum Fault {
     },
     /// `extra_s` added to the delay of every message sent on the selected links in the window.
     /// It may exceed the link's `delay_bound_s`: that is the experiment (Theorem 1 no longer
-    /// covers the run, and `check` does not account for it).
+    /// covers the run; `check` says so for any scenario with faults).
     DelaySpike {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         from: Option<String>,

@@ -10,6 +10,7 @@
 //! teleswarm-proto and serde/toml only, never on zenoh, tokio, clap or the runner.
 
 mod airframe;
+pub mod coverage;
 mod delay_trace;
 mod endpoints;
 mod error;

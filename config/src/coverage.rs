@@ -1,0 +1,86 @@
+//! Where the proof of Theorem 1 (eqs 25-45) applies to a scenario, and why not where it does not.
+//!
+//! The proof assumes: the leader's law -k_s (v_1 - r_s) - alpha_s dv_1/dt (eq. 25) and, for every
+//! UAV, eq. (24) with absolute damping -beta_i v_i; the displacement law q_i - q_j - d_ij; one
+//! fixed undirected graph (H* of eq. 39 is built on its Laplacian L, and the cross terms of eq. 40
+//! cancel only when L is symmetric); and delays bounded by Tbar (Assumption 2). A run that breaks
+//! one of these is not covered, whatever the conditions of (22) evaluate to.
+
+use crate::{ControllerVariant, FormationLaw, LossModel, Scenario, TopologyMode};
+use teleswarm_proto::PeerId;
+
+/// For each UAV id, the ids it hears.
+pub type Graph = [(u16, Vec<u16>)];
+
+/// Why the proof does not cover the scenario flown on `graphs` (every graph it can fly at t = 0,
+/// each with a label); empty when it does.
+pub fn not_covered(s: &Scenario, graphs: &[(String, Vec<(u16, Vec<u16>)>)]) -> Vec<String> {
+    let mut why = Vec::new();
+    if s.formation.variant == ControllerVariant::Default {
+        why.push(
+            "formation.variant = \"default\": every UAV damps v_i - r_hat_i, relative to a reference relayed \
+             down the graph; the proof (eqs 37-45) has absolute damping -beta_i v_i only"
+                .to_string(),
+        );
+    }
+    if s.formation.law == FormationLaw::Distance {
+        why.push(
+            "formation.law = \"distance\": the proof (eqs 39-45) is for the displacement law; the vertex \
+             conditions use the law linearised at the desired shape, a local figure"
+                .to_string(),
+        );
+    }
+    for (label, g) in graphs {
+        if let Some((i, j)) = one_way_arc(g) {
+            why.push(format!(
+                "the {label} graph is directed (uav{i} hears uav{j}, uav{j} does not hear uav{i}): \
+                 eq. (39) needs the symmetric Laplacian of an undirected graph"
+            ));
+        }
+    }
+    if s.formation.topology != TopologyMode::Full {
+        why.push(format!(
+            "formation.topology = \"{}\": the graph switches in flight (from the bootstrap graph to the \
+             negotiated one at the first switch, and at every re-negotiation); the proof holds one graph \
+             fixed (H* of eq. 39 is built on its Laplacian)",
+            s.formation.topology.name()
+        ));
+    }
+    if let Some(key) = lossy_link(s) {
+        why.push(format!(
+            "{key} loses messages: the age of the newest sample a controller holds is then not bounded by \
+             delay_bound_s (Assumption 2)"
+        ));
+    }
+    if !s.faults.is_empty() {
+        why.push(format!(
+            "the scenario has {} [[faults]]: link faults and kills change the graph and the delays the proof bounds",
+            s.faults.len()
+        ));
+    }
+    why
+}
+
+/// An arc i <- j (i hears j) whose reverse is missing, if any.
+pub fn one_way_arc(g: &Graph) -> Option<(u16, u16)> {
+    let hears = |i: u16, j: u16| g.iter().any(|(k, ns)| *k == i && ns.contains(&j));
+    g.iter().flat_map(|(i, ns)| ns.iter().map(move |&j| (*i, j))).find(|&(i, j)| !hears(j, i))
+}
+
+/// The dotted key of the first link of the scenario that can lose a message.
+fn lossy_link(s: &Scenario) -> Option<String> {
+    let lossy = |l: &LossModel| *l != LossModel::None;
+    let n = &s.network;
+    if let Some(i) = n.links.iter().position(|l| lossy(&l.loss)) {
+        return Some(format!("network.links[{i}]"));
+    }
+    let ids = s.uav_ids();
+    let used = |class: &str| match class {
+        "master_to_leader" => ids.iter().any(|&i| lossy(&s.link_spec(PeerId::Operator, PeerId::Uav(i)).loss)),
+        "leader_to_master" => ids.iter().any(|&i| lossy(&s.link_spec(PeerId::Uav(i), PeerId::Operator).loss)),
+        _ => {
+            ids.iter().any(|&i| ids.iter().any(|&j| i != j && lossy(&s.link_spec(PeerId::Uav(i), PeerId::Uav(j)).loss)))
+        }
+    };
+    ["master_to_leader", "leader_to_master", "uav_to_uav"].into_iter().find(|c| used(c)).map(|c| format!("network.{c}"))
+}
