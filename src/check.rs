@@ -6,6 +6,7 @@ use std::fmt::Write;
 use teleswarm_agents::AgentPeer;
 use teleswarm_agents::obstacles::{AvoidanceField, FluxField, ObstacleError, ObstacleWorld};
 use teleswarm_agents::topology::{Screen, Topology};
+use teleswarm_config::coverage::Graph;
 use teleswarm_config::stability::{StabilityReport, full_graph, master_feasibility, theorem1};
 use teleswarm_config::{ConfigError, Scenario, TopologyMode};
 use teleswarm_netem::{NetemError, Relay};
@@ -46,7 +47,7 @@ pub enum Verdict {
 /// Every graph the run can fly at t = 0, labelled: `full`, the complete graph; the negotiated
 /// modes, the bootstrap complete graph (flown until the first switch) and the coordinator's first
 /// graph ([`initial_graph`]), when that differs from it.
-pub fn flown_graphs(s: &Scenario) -> Result<Vec<(String, Vec<(u16, Vec<u16>)>)>, String> {
+pub fn flown_graphs(s: &Scenario) -> Result<Vec<(String, Graph)>, String> {
     let full = full_graph(s);
     if s.formation.topology == TopologyMode::Full {
         return Ok(vec![("full".into(), full)]);

@@ -39,7 +39,8 @@ pub fn compare(
     Ok(runs)
 }
 
-/// The comparison as Markdown: the figures per topology, then the radio energy per peer (J, tx + rx).
+/// The comparison as Markdown: the figures per topology, the tracking figures (Fig. 19), the
+/// passage of each obstacle (Fig. 25), then the radio energy per peer (J, tx + rx).
 pub fn table(runs: &[ModeRun]) -> String {
     let mut t = String::new();
     let _ = writeln!(
@@ -63,6 +64,8 @@ pub fn table(runs: &[ModeRun]) -> String {
             s.leader_velocity_tracking_corr.map_or("n/a".into(), |v| format!("{v:.4}")),
         );
     }
+    tracking_table(&mut t, runs);
+    passage_table(&mut t, runs);
     let peers: Vec<&String> = runs.first().map(|r| r.summary.energy.peers.keys().collect()).unwrap_or_default();
     let _ = writeln!(t);
     let _ = write!(t, "| radio energy per peer (J, tx + rx) |");
@@ -80,4 +83,57 @@ pub fn table(runs: &[ModeRun]) -> String {
         let _ = writeln!(t);
     }
     t
+}
+
+/// Fig. 19's figures per topology: velocity tracking (cross-correlation peak and lag, rms error)
+/// and force tracking (rms error, mean JND and the share of noticeable samples).
+fn tracking_table(t: &mut String, runs: &[ModeRun]) {
+    let _ = writeln!(t);
+    let _ = writeln!(
+        t,
+        "| topology | velocity xcorr peak | its lag (s) | velocity rms error (m/s) | force rms error (N) | force error (mean JND) | force error noticeable (share) |"
+    );
+    let _ = writeln!(t, "| --- | ---: | ---: | ---: | ---: | ---: | ---: |");
+    for r in runs {
+        let s = &r.summary;
+        let v = s.velocity_tracking.as_ref();
+        let f = s.force_tracking.as_ref();
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            r.mode.name(),
+            v.map_or("n/a".into(), |v| format!("{:.4}", v.xcorr_peak)),
+            v.map_or("n/a".into(), |v| format!("{:.2}", v.xcorr_lag_s)),
+            v.map_or("n/a".into(), |v| format!("{:.4}", v.rms_error_m_s)),
+            f.map_or("n/a".into(), |f| format!("{:.4}", f.rms_error_n)),
+            f.map_or("n/a".into(), |f| format!("{:.2}", f.jnd_mean)),
+            f.map_or("n/a".into(), |f| format!("{:.3}", f.jnd_noticeable_fraction)),
+        );
+    }
+}
+
+/// Fig. 25's figures per topology and obstacle: the runtime RT and the smoothness SN of the
+/// passage of its neighbourhood.
+fn passage_table(t: &mut String, runs: &[ModeRun]) {
+    let names: Vec<&String> = runs.first().map(|r| r.summary.obstacle_passages.keys().collect()).unwrap_or_default();
+    if names.is_empty() {
+        return;
+    }
+    let _ = writeln!(t);
+    let _ = write!(t, "| topology |");
+    for n in &names {
+        let _ = write!(t, " {n} RT (s) | {n} SN (m^2/s^5) |");
+    }
+    let _ = writeln!(t);
+    let _ = writeln!(t, "| --- |{}", " ---: | ---: |".repeat(names.len()));
+    for r in runs {
+        let _ = write!(t, "| {} |", r.mode.name());
+        for n in &names {
+            let p = r.summary.obstacle_passages.get(*n).and_then(Option::as_ref);
+            let rt = p.and_then(|p| p.runtime_s).map_or("n/a".into(), |x| format!("{x:.2}"));
+            let sn = p.map_or("n/a".into(), |p| format!("{:.4}", p.smoothness_m2_s5));
+            let _ = write!(t, " {rt} | {sn} |");
+        }
+        let _ = writeln!(t);
+    }
 }

@@ -101,8 +101,8 @@ pub fn run_scenario(
     }
     let hash = crate::run_dir::trace_sha256_except(&staged.trace_dir(), &killed)?;
 
-    let usage = crate::link_usage::link_usage(&staged.trace_dir(), &scenario.uav_ids())?;
-    let summary = Summary::new(scenario, &result, transport, clock, wall, hash, usage);
+    let evaluation = crate::evaluation::evaluate(scenario, &staged.trace_dir())?;
+    let summary = Summary::new(scenario, &result, transport, clock, wall, hash, evaluation);
 
     // The run's events, and the instant each fault's formation error got back under 0.1 m
     // (source `recorder`, after everything else at that instant).

@@ -47,6 +47,15 @@ pub struct Summary {
     /// When the last surviving UAV got beyond the last obstacle; `null` if some survivor never
     /// did, without obstacles, or without survivors.
     pub all_passed_at_s: Option<f64>,
+    /// Fig. 19, velocity: k_n q_m (operator's trace) against v_1 (leader's trace), src/tracking.rs;
+    /// `null` (with the reason) when either never varied.
+    pub velocity_tracking: Option<crate::tracking::VelocityTracking>,
+    /// Fig. 19, force: f_m against the environment's force on the swarm, src/tracking.rs; `null`
+    /// (with the reason) when the environment never pushed.
+    pub force_tracking: Option<crate::tracking::ForceTracking>,
+    /// Fig. 25, per obstacle name: RT and SN of the passage of its neighbourhood, src/passage.rs;
+    /// `null` (with the reason under `obstacle_passages.<name>`) when no UAV came within it.
+    pub obstacle_passages: BTreeMap<String, Option<crate::passage::Passage>>,
     /// Per figure that is `null`, why it could not be computed; for `passed_obstacles` also why it
     /// is `false` when the reason is not a UAV short of the obstacles. Left out when empty.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
@@ -177,10 +186,21 @@ impl Summary {
         clock: &'static str,
         wall_time_s: f64,
         trace_sha256: String,
-        uav_links_in_use: crate::link_usage::LinkUsage,
+        evaluation: crate::evaluation::Evaluation,
     ) -> Self {
         let m = &r.metrics;
         let mut reasons = BTreeMap::new();
+        let velocity_tracking =
+            evaluation.velocity_tracking.map_err(|why| reasons.insert("velocity_tracking".into(), why)).ok();
+        let force_tracking = evaluation.force_tracking.map_err(|why| reasons.insert("force_tracking".into(), why)).ok();
+        let obstacle_passages = evaluation
+            .passages
+            .into_iter()
+            .map(|(name, p)| {
+                let p = p.map_err(|why| reasons.insert(format!("obstacle_passages.{name}"), why)).ok();
+                (name, p)
+            })
+            .collect();
         let mut figure =
             |name: &str, f: crate::metrics::Figure<f64>| f.map_err(|why| reasons.insert(name.to_string(), why)).ok();
         let formation_rms_error_m = figure("formation_rms_error_m", m.formation_rms_error_m());
@@ -219,9 +239,12 @@ impl Summary {
             max_feedback_force_n: m.max_feedback_force_n(),
             passed_obstacles,
             all_passed_at_s: m.time_all_passed().map(|t| t.as_secs_f64()),
+            velocity_tracking,
+            force_tracking,
+            obstacle_passages,
             reasons,
             final_positions_m: m.final_positions().map(|(id, p)| (format!("uav{id}"), [p.x, p.y, p.z])).collect(),
-            uav_links_in_use,
+            uav_links_in_use: evaluation.uav_links_in_use,
             // The operator has a link to every UAV (for a hand-over); unused ones are left out.
             links: r
                 .link_stats

@@ -210,6 +210,9 @@ fn the_run_directory_holds_everything_the_docs_promise() {
         "leader_velocity_tracking_corr",
         "max_feedback_force_n",
         "passed_obstacles",
+        "velocity_tracking",
+        "force_tracking",
+        "obstacle_passages",
         "trace_sha256",
         "links",
     ] {

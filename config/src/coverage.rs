@@ -10,11 +10,11 @@ use crate::{ControllerVariant, FormationLaw, LossModel, Scenario, TopologyMode};
 use teleswarm_proto::PeerId;
 
 /// For each UAV id, the ids it hears.
-pub type Graph = [(u16, Vec<u16>)];
+pub type Graph = Vec<(u16, Vec<u16>)>;
 
 /// Why the proof does not cover the scenario flown on `graphs` (every graph it can fly at t = 0,
 /// each with a label); empty when it does.
-pub fn not_covered(s: &Scenario, graphs: &[(String, Vec<(u16, Vec<u16>)>)]) -> Vec<String> {
+pub fn not_covered(s: &Scenario, graphs: &[(String, Graph)]) -> Vec<String> {
     let mut why = Vec::new();
     if s.formation.variant == ControllerVariant::Default {
         why.push(
@@ -62,7 +62,7 @@ pub fn not_covered(s: &Scenario, graphs: &[(String, Vec<(u16, Vec<u16>)>)]) -> V
 }
 
 /// An arc i <- j (i hears j) whose reverse is missing, if any.
-pub fn one_way_arc(g: &Graph) -> Option<(u16, u16)> {
+pub fn one_way_arc(g: &[(u16, Vec<u16>)]) -> Option<(u16, u16)> {
     let hears = |i: u16, j: u16| g.iter().any(|(k, ns)| *k == i && ns.contains(&j));
     g.iter().flat_map(|(i, ns)| ns.iter().map(move |&j| (*i, j))).find(|&(i, j)| !hears(j, i))
 }

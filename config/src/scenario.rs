@@ -97,11 +97,16 @@ pub struct MetricsConfig {
     pub pass_axis: [f64; 3],
     /// The final hover over which `formation_rms_error_m` is measured.
     pub final_hover_s: f64,
+    /// An obstacle's neighbourhood for the passage figures (`obstacle_passages` in summary.json):
+    /// the points whose clearance to it is at most this, m. The default, 3 m, is about the
+    /// formation's width (a square of side 2 m, diagonal 2.8 m): an obstacle the formation swerves
+    /// around, such as the default corner (closest approach 2.64 m), counts as passed around.
+    pub neighbourhood_m: f64,
 }
 
 impl Default for MetricsConfig {
     fn default() -> Self {
-        MetricsConfig { pass_axis: [1.0, 0.0, 0.0], final_hover_s: 20.0 }
+        MetricsConfig { pass_axis: [1.0, 0.0, 0.0], final_hover_s: 20.0, neighbourhood_m: 3.0 }
     }
 }
 

@@ -59,6 +59,10 @@ pub fn validate(s: &Scenario) -> Check {
     if !(m.final_hover_s > 0.0 && m.final_hover_s <= s.duration_s) {
         return fail("metrics.final_hover_s", format!("must be in (0, duration_s = {}]", s.duration_s));
     }
+    // Non-finite numbers are refused at load: this is every value that is not > 0.
+    if m.neighbourhood_m <= 0.0 {
+        return fail("metrics.neighbourhood_m", format!("must be > 0 m (got {})", m.neighbourhood_m));
+    }
     Ok(())
 }
 
