@@ -91,6 +91,8 @@ pub fn initial_graph(s: &Scenario) -> Result<Vec<(u16, Vec<u16>)>, String> {
     Ok(s.uav_ids().into_iter().map(|i| (i, hears(i))).collect())
 }
 
+/// Theorem 1 for `s` (named `source` in the text): the master conditions, every graph's vertex
+/// conditions, the verdict and the exit status.
 pub fn check(s: &Scenario, source: &str) -> CheckOutcome {
     let mut t = String::new();
     let flown = match flown_graphs(s) {

@@ -76,6 +76,8 @@ pub fn full_graph(s: &Scenario) -> Vec<(u16, Vec<u16>)> {
     ids.iter().map(|&i| (i, ids.iter().copied().filter(|&j| j != i).collect())).collect()
 }
 
+/// The conditions of Theorem 1 for `s` on `graph` (for each UAV, the UAVs it hears), for the law
+/// as flown ([`leader_as_flown`]).
 pub fn theorem1(s: &Scenario, graph: &[(u16, Vec<u16>)]) -> StabilityReport {
     let g = &s.gains;
     let st = &s.stability;
@@ -161,11 +163,13 @@ pub struct MasterFeasibility {
 }
 
 impl MasterFeasibility {
+    /// Some P = p I, Q = q I meets both (22.1) and (22.2).
     pub fn feasible(&self) -> bool {
         self.have > self.need
     }
 }
 
+/// [`MasterFeasibility`] of the scenario's gains and delay bounds, for the law as flown.
 pub fn master_feasibility(s: &Scenario) -> MasterFeasibility {
     let g = &s.gains;
     let leader = PeerId::Uav(s.formation.leader);
