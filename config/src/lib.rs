@@ -11,6 +11,7 @@
 
 mod airframe;
 mod bootstrap;
+pub mod coverage;
 mod delay_trace;
 mod endpoints;
 mod error;
