@@ -191,8 +191,14 @@ fn step_rate(
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let tmp = std::env::temp_dir().join(format!("teleswarm-bench-{}-{}", std::process::id(), s.name));
     let _ = std::fs::remove_dir_all(&tmp);
-    let mode =
-        RunMode { peer_exe: Some(peer_exe.to_path_buf()), transport, window, ..RunMode::zenoh(ClockMode::Virtual) };
+    let mode = RunMode {
+        peer_exe: Some(peer_exe.to_path_buf()),
+        transport,
+        window,
+        // Timed and deleted: nobody looks at it.
+        views: false,
+        ..RunMode::zenoh(ClockMode::Virtual)
+    };
     let (mut t20, mut t80) = (None, None);
     let started = Instant::now();
     let windows = match transport {

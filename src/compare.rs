@@ -16,7 +16,8 @@ pub struct ModeRun {
     pub summary: Summary,
 }
 
-/// Runs every mode in-process into `out/<mode>/`, one after the other. Each mode's scenario is the
+/// Runs every mode in-process into `out/<mode>/`, one after the other, then writes their overlaid
+/// report to `out/report.html`. Each mode's scenario is the
 /// resolved scenario reloaded with `formation.topology` overridden, so it is validated as any
 /// `--set` is (the negotiation timeouts are checked only for the negotiated modes). `base_dir`
 /// resolves relative paths (delay traces) as for the original file.
@@ -36,6 +37,9 @@ pub fn compare(
         let (summary, _) = run_scenario(&sc, &out.join(mode.name()), RunMode::INPROC, |f| progress(mode, f))?;
         runs.push(ModeRun { mode, summary });
     }
+    // The three overlaid, one plot per quantity (each run also has its own report.html).
+    let dirs: Vec<_> = MODES.iter().map(|m| out.join(m.name())).collect();
+    teleswarm_report::write_report(&dirs, &out.join(teleswarm_report::REPORT_HTML))?;
     Ok(runs)
 }
 

@@ -34,6 +34,9 @@ pub struct RunMode {
     /// Replace an existing, non-empty `out` once the run has succeeded (`--force`); without it
     /// such an `out` is refused before anything runs (see [`crate::run_dir::Existing`]).
     pub force: bool,
+    /// Write `report.html` and `run.mcap` (teleswarm-report) into the run directory before it is
+    /// moved into place; a sweep that deletes its runs' directories skips them.
+    pub views: bool,
 }
 
 impl RunMode {
@@ -46,6 +49,7 @@ impl RunMode {
         recorder_listen: None,
         window: Window::Lookahead,
         force: false,
+        views: true,
     };
 
     pub fn zenoh(clock: ClockMode) -> Self {
@@ -137,8 +141,27 @@ pub fn run_scenario(
     events.flush()?;
 
     std::fs::write(staged.path().join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")?;
+    write_energy(&staged.path().join("energy.csv"), &result, scenario)?;
+    if mode.views {
+        teleswarm_report::write_run_outputs(staged.path(), out)
+            .context("cannot write the run's report.html and run.mcap")?;
+    }
     let dir = staged.commit()?;
     Ok((summary, dir))
+}
+
+/// `energy.csv`: `t_s,radio_energy_j`, the radio energy every peer had spent so far (the metrics'
+/// samples, at the trace instants), for the report's cumulative energy. Not a trace: not hashed.
+fn write_energy(path: &Path, result: &crate::RunResult, scenario: &Scenario) -> Result<()> {
+    let period = SimTime::NANOS_PER_SEC / u64::from(scenario.time.trace_rate_hz.max(1));
+    let mut w = std::io::BufWriter::new(
+        std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?,
+    );
+    writeln!(w, "t_s,radio_energy_j")?;
+    for s in result.metrics.series().iter().filter(|s| s.t.as_nanos() % period == 0) {
+        writeln!(w, "{},{}", s.t, s.energy_j)?;
+    }
+    w.flush().with_context(|| format!("cannot write {}", path.display()))
 }
 
 impl RunMode {

@@ -261,7 +261,9 @@ pub fn sweep(
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(point) = plan.points.get(i) else { break };
                     let dir = run_dir(i);
-                    let result = run_scenario(&point.scenario, &dir, RunMode::INPROC, |f| {
+                    // A kept run gets its report and recording; a scratch one is deleted unseen.
+                    let mode = RunMode { views: opts.keep_runs, ..RunMode::INPROC };
+                    let result = run_scenario(&point.scenario, &dir, mode, |f| {
                         in_flight[w].store(f.clamp(0.0, 1.0).to_bits(), Ordering::Relaxed);
                         report();
                     })

@@ -24,13 +24,17 @@ pub enum Command {
     /// Run the network emulator and virtual-time conductor as a Zenoh peer (what `teleswarm-netem` runs).
     Netem(PeerArgs),
     /// Run the scenario under each topology (full, min-weighted, persistent) with the same seed, in
-    /// process, and write the comparison table (DIR/compare.md) and each run (DIR/<topology>/).
+    /// process, and write the comparison table (DIR/compare.md), their overlaid report (DIR/report.html)
+    /// and each run (DIR/<topology>/).
     Compare(CompareArgs),
     /// Run a grid of in-process runs: every combination of the `--set` lists, times N seeds, on all
     /// cores, into DIR/sweep.csv, one row per run (docs/experiments.md).
     Sweep(SweepArgs),
     /// Print the commands that start SCENARIO across several hosts, host by host, to copy and paste.
     Plan(PlanArgs),
+    /// Write the report (report.html: the summary's figures, then the paper's plots, one
+    /// self-contained file) of a run directory, or of several overlaid in one plot per quantity.
+    Report(ReportArgs),
     /// Benchmarks.
     Bench(BenchArgs),
     /// Validate a scenario and check the conditions of Theorem 1 for its gains and delay bounds.
@@ -90,6 +94,9 @@ pub struct RunArgs {
     /// `network.endpoints` a free port on netem's address].
     #[arg(long, value_name = "ENDPOINT")]
     pub recorder_listen: Option<String>,
+    /// Do not write report.html and run.mcap (`teleswarm report DIR` writes the report later).
+    #[arg(long)]
+    pub no_views: bool,
 }
 
 #[derive(clap::Args)]
@@ -142,6 +149,17 @@ pub struct SweepArgs {
     /// Worker threads [default: the available parallelism].
     #[arg(long)]
     pub jobs: Option<usize>,
+}
+
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    /// Run directories (what `teleswarm run` wrote); two or more are overlaid.
+    #[arg(required = true, value_name = "RUN_DIR")]
+    pub dirs: Vec<PathBuf>,
+    /// Where to write the report [default: RUN_DIR/report.html for one run; for several,
+    /// report.html in the directory that holds them all].
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]

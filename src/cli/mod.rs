@@ -9,6 +9,7 @@ pub mod flags;
 pub mod peer;
 pub mod plan;
 pub mod progress;
+pub mod report;
 pub mod run;
 pub mod sweep;
 pub mod topology;

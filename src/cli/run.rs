@@ -21,6 +21,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         recorder_listen: args.recorder_listen.clone(),
         force: args.force,
         window: args.window.into(),
+        views: !args.no_views,
     };
     let (scenario, source) = super::load(&args.scenario, args.seed)?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
