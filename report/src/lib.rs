@@ -41,7 +41,7 @@ pub fn report_html(runs: &[RunData]) -> Result<String> {
 }
 
 /// Writes `text` to `out` through a temporary file beside it, so that `out` is never half written.
-fn write_whole(out: &Path, text: &str) -> Result<()> {
+pub fn write_whole(out: &Path, text: &str) -> Result<()> {
     let tmp = out.with_extension("html.partial");
     std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
     std::fs::rename(&tmp, out).with_context(|| format!("cannot write {}", out.display()))

@@ -1,11 +1,12 @@
 //! `run.mcap`: the run as an MCAP recording, simulated time as log time, in Foxglove's schemas.
+//! Uncompressed chunks: zstd cost more than the views' budget (docs/performance.md).
 //!
 //! | topic | schema | one message per |
 //! | --- | --- | --- |
 //! | `/obstacles` | foxglove.SceneUpdate | run (at t = 0): boxes, vertical cylinders, balls |
 //! | `/scene` | foxglove.SceneUpdate | row of the longest UAV trace: a sphere (the leader orange) and the formation controller's force as an arrow (20 m/N, at most 2 m) per live UAV, the UAV -> UAV links in force as lines |
 //! | `/uav<N>/tf` | foxglove.FrameTransform | row of `trace/uav<N>.csv`: `world` -> `uav<N>` (position, attitude) |
-//! | `/uav<N>/state` | teleswarm.UavState | row of `trace/uav<N>.csv`: every column, for the Plot panel |
+//! | `/uav<N>/state` | teleswarm.UavState | row of `trace/uav<N>.csv`: every column but the pose (in `tf`), for the Plot panel |
 //! | `/operator/state` | teleswarm.OperatorState | row of `trace/operator.csv`: stylus, forces, joints |
 //! | `/energy` | teleswarm.RadioEnergy | row of `energy.csv` |
 //! | `/events` | foxglove.Log | row of `events.csv` |
@@ -32,7 +33,7 @@ enum Source<'a> {
     /// Row, trace, UAV id, channel.
     Tf(usize, &'a Trace, u16, u16),
     /// Row, trace, its keys, channel.
-    State(usize, &'a Trace, &'a [String], u16),
+    State(usize, &'a Trace, &'a [Option<String>], u16),
     Event(usize),
 }
 
@@ -40,11 +41,7 @@ enum Source<'a> {
 pub fn write_mcap(run: &RunData, out: &Path) -> Result<()> {
     let tmp = out.with_extension("mcap.partial");
     let file = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-    let opts = mcap::WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .compression_level(1)
-        .compression_threads(1)
-        .library("teleswarm");
+    let opts = mcap::WriteOptions::new().compression(None).library("teleswarm");
     let mut w = opts.create(std::io::BufWriter::new(file)).context("cannot start the MCAP file")?;
     let result = write_all(run, &mut w).and_then(|()| w.finish().map(|_| ()).context("cannot finish the MCAP file"));
     drop(w);
@@ -81,7 +78,10 @@ fn channels<W: std::io::Write + std::io::Seek>(run: &RunData, w: &mut mcap::Writ
             "energy" => ("teleswarm.RadioEnergy", "/energy".to_string()),
             uav => ("teleswarm.UavState", format!("/{uav}/state")),
         };
-        let schema = w.add_schema(title, "jsonschema", flat_schema(title, &trace.columns).as_bytes())?;
+        let uav = name.starts_with("uav");
+        let columns: Vec<String> =
+            trace.columns.iter().filter(|c| !(uav && POSE.contains(&c.as_str()))).cloned().collect();
+        let schema = w.add_schema(title, "jsonschema", flat_schema(title, &columns).as_bytes())?;
         let state = w.add_channel(schema, &topic, "json", &none)?;
         let tf_channel = match name.strip_prefix("uav") {
             Some(_) => Some(w.add_channel(tf, &format!("/{name}/tf"), "json", &none)?),
@@ -102,7 +102,8 @@ fn write_all<W: std::io::Write + std::io::Seek>(run: &RunData, w: &mut mcap::Wri
     plan.extend(pos.t.iter().enumerate().map(|(k, &t)| (ns(t), Source::Scene(k))));
     let traces: Vec<(&str, &Trace)> =
         run.traces.iter().map(|(n, t)| (n.as_str(), t)).chain(run.energy.iter().map(|e| ("energy", e))).collect();
-    let keys: Vec<Vec<String>> = traces.iter().map(|(_, t)| state_keys(t)).collect();
+    let keys: Vec<Vec<Option<String>>> =
+        traces.iter().map(|(name, t)| state_keys(t, name.starts_with("uav"))).collect();
     for ((name, trace), keys) in traces.iter().copied().zip(&keys) {
         let id = name.strip_prefix("uav").and_then(|n| n.parse::<u16>().ok());
         let (tf, state) = c.traces[name];
@@ -168,8 +169,10 @@ fn transform(trace: &Trace, k: usize, id: u16, out: &mut String) -> Result<()> {
 
 /// A trace row as a flat JSON object. The cells are copied as the trace wrote them: Rust's
 /// shortest round-trip decimals, which are JSON numbers (a non-finite one becomes `null`).
-fn state(trace: &Trace, keys: &[String], k: usize, out: &mut String) {
+/// `keys[c]` is `None` for a column left out (a UAV's pose, which its `tf` carries).
+fn state(trace: &Trace, keys: &[Option<String>], k: usize, out: &mut String) {
     for (key, cell) in keys.iter().zip(trace.raw_cells(k)) {
+        let Some(key) = key else { continue };
         out.push_str(key);
         match cell.as_bytes().first() {
             Some(b'0'..=b'9' | b'-') if !cell.ends_with("inf") => out.push_str(cell),
@@ -179,14 +182,22 @@ fn state(trace: &Trace, keys: &[String], k: usize, out: &mut String) {
     out.push('}');
 }
 
-/// `{"t_s":`, `,"x":`, ...: the keys of a trace's state messages, written once.
-fn state_keys(trace: &Trace) -> Vec<String> {
-    let mut keys = vec!["{\"t_s\":".to_string()];
+/// The pose columns of a UAV trace, in `/uav<N>/tf` rather than in its state.
+const POSE: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+
+/// `{"t_s":`, `,"vx":`, ...: the keys of a trace's state messages, written once; `None` for
+/// the columns left out (`uav`: the pose).
+fn state_keys(trace: &Trace, uav: bool) -> Vec<Option<String>> {
+    let mut keys = vec![Some("{\"t_s\":".to_string())];
     for c in &trace.columns {
+        if uav && POSE.contains(&c.as_str()) {
+            keys.push(None);
+            continue;
+        }
         let mut k = String::from(",");
         push_str(&mut k, c);
         k.push(':');
-        keys.push(k);
+        keys.push(Some(k));
     }
     keys
 }

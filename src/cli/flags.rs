@@ -160,6 +160,10 @@ pub struct ReportArgs {
     /// report.html in the directory that holds them all].
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Also write RUN_DIR/run.mcap again (one run directory only), e.g. for a run made with
+    /// --no-views.
+    #[arg(long)]
+    pub mcap: bool,
 }
 
 #[derive(clap::Args)]

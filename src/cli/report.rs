@@ -2,7 +2,7 @@
 //! (teleswarm-report, report/).
 
 use super::flags::ReportArgs;
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 
 pub fn run(args: &ReportArgs) -> Result<()> {
@@ -11,6 +11,16 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         (None, [one]) => one.join(teleswarm_report::REPORT_HTML),
         (None, dirs) => common_parent(dirs)?.join(teleswarm_report::REPORT_HTML),
     };
+    if args.mcap {
+        let [dir] = args.dirs.as_slice() else {
+            bail!("--mcap writes one run directory's run.mcap: give one RUN_DIR, not {}", args.dirs.len());
+        };
+        let run = teleswarm_report::RunData::load(dir)?;
+        teleswarm_report::write_mcap(&run, &dir.join(teleswarm_report::RUN_MCAP))?;
+        teleswarm_report::write_whole(&out, &teleswarm_report::report_html(std::slice::from_ref(&run))?)?;
+        println!("report in {}, recording in {}", out.display(), dir.join(teleswarm_report::RUN_MCAP).display());
+        return Ok(());
+    }
     teleswarm_report::write_report(&args.dirs, &out)?;
     println!("report of {} run(s) in {}", args.dirs.len(), out.display());
     Ok(())
