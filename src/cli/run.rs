@@ -22,6 +22,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         force: args.force,
         window: teleswarm_netem_peer::process::window_of(args.window),
         announce: true,
+        views: !args.no_views,
     };
     let (scenario, source) = super::load(&args.scenario, args.seed)?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
