@@ -4,6 +4,7 @@
 //! assertions are correctness properties (never delivered before the due instant) and generous
 //! sanity bounds (an item is delivered at all within seconds).
 
+use std::sync::atomic::{AtomicUsize, Ordering as AtomicOrdering};
 use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Barrier};
 use std::thread;
@@ -237,15 +238,18 @@ fn shutdown_joins_the_thread_and_closes_the_scheduler() {
 fn drop_joins_the_thread() {
     let token = Arc::new(());
     let in_callback = Arc::clone(&token);
+    let delivered = Arc::new(AtomicUsize::new(0));
+    let counted = Arc::clone(&delivered);
     let scheduler = DeliveryScheduler::<u8>::new(config("sched-drop"), move |_, _| {
         let _ = &in_callback;
+        counted.fetch_add(1, AtomicOrdering::SeqCst);
     })
     .expect("spawn");
     let handle = scheduler.handle();
-    handle.schedule(Instant::now() + Duration::from_secs(60), 1).expect("open");
-    let started = Instant::now();
+    // Due soon: a drop that waited for its pending items would deliver it before returning.
+    handle.schedule(Instant::now() + Duration::from_secs(2), 1).expect("open");
     drop(scheduler);
-    assert!(started.elapsed() < SANITY, "drop does not wait for pending items");
+    assert_eq!(delivered.load(AtomicOrdering::SeqCst), 0, "drop does not wait for pending items");
     assert_eq!(Arc::strong_count(&token), 1);
     assert!(eventually(|| !has_thread("sched-drop")), "no thread left behind");
     assert_eq!(handle.pending(), 1, "a discarded item is dropped with the last handle, not delivered");

@@ -289,9 +289,14 @@ fn docs_wire_md_shows_the_tested_bytes() {
         .map(|h| u8::from_str_radix(h, 16).unwrap_or_else(|_| panic!("`{h}` is not a hex byte")))
         .collect();
     assert_eq!(parsed, DOCUMENTED_BYTES, "the annotated example in docs/wire.md");
-    // The one-line form the Python snippet decodes.
+    // The hex the Python snippet decodes (string literals split over lines, joined).
     let hex: String = DOCUMENTED_BYTES.iter().map(|b| format!("{b:02x}")).collect();
-    assert!(doc.contains(&format!("bytes.fromhex(\"{hex}\")")), "docs/wire.md's Python snippet uses {hex}");
+    let call = &doc[doc.find("bytes.fromhex(").expect("docs/wire.md's Python snippet calls bytes.fromhex") + 14..];
+    let literal: String = call[..call.find(')').expect("the call is closed")]
+        .chars()
+        .filter(|c| !c.is_whitespace() && *c != '"')
+        .collect();
+    assert_eq!(literal, hex, "docs/wire.md's Python snippet decodes the documented envelope");
 }
 
 #[test]
