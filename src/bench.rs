@@ -199,7 +199,7 @@ fn step_rate(
         views: false,
         ..RunMode::zenoh(ClockMode::Virtual)
     };
-    let (mut first, mut t20, mut t80) = (None, None, None);
+    let (mut first, mut last, mut t20, mut t80) = (None, None, None, None);
     let started = Instant::now();
     let windows = match transport {
         // The driver itself, without a run directory: the run alone is timed.
@@ -214,6 +214,7 @@ fn step_rate(
                 if first.is_none() {
                     first = Some((Instant::now(), f));
                 }
+                last = Some((Instant::now(), f));
                 if f >= 0.2 && t20.is_none() {
                     t20 = Some((Instant::now(), f));
                 }
@@ -233,16 +234,18 @@ fn step_rate(
     let step_s = s.physics_step().as_secs_f64();
     let (sim, timed) = match transport {
         // From 20 % to 80 % of the run, away from start-up and collection; a run so quick that
-        // one progress report crossed both marks is timed from its first report to its end.
-        Transport::Zenoh => match (t20, t80) {
-            (Some((a, fa)), Some((b, fb))) if fb - fa >= 0.3 => {
-                ((fb - fa) * s.duration_s, b.duration_since(a).as_secs_f64().max(1e-9))
-            }
-            _ => {
-                let (a, fa) = first.context("no progress seen")?;
-                ((1.0 - fa) * s.duration_s, ended.duration_since(a).as_secs_f64().max(1e-9))
-            }
-        },
+        // its progress reports are coarser than that is timed from its first report to its last,
+        // or, with a single report, to its end (collection included: a lower bound).
+        Transport::Zenoh => {
+            let span = |(a, fa): (Instant, f64), (b, fb): (Instant, f64)| {
+                (fb - fa >= 0.3).then(|| ((fb - fa) * s.duration_s, b.duration_since(a).as_secs_f64().max(1e-9)))
+            };
+            let (a, fa) = first.context("no progress seen")?;
+            t20.zip(t80)
+                .and_then(|(x, y)| span(x, y))
+                .or_else(|| span((a, fa), last?))
+                .unwrap_or(((1.0 - fa) * s.duration_s, ended.duration_since(a).as_secs_f64().max(1e-9)))
+        }
         Transport::Inproc => (s.duration_s, total_wall_s),
     };
     let steps = (sim / step_s).round() as u64;
