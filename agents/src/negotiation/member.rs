@@ -7,7 +7,7 @@ use teleswarm_proto::{Arc, SimTime, TopologyCommit, TopologyPrepare, TopologyRep
 /// The graph a UAV flies in: who it hears and who hears it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Epoch {
-    /// 0 is the bootstrap graph (every UAV hears every other) flown until the first commit.
+    /// 0 is the bootstrap graph (config's `bootstrap_arcs`: the nearest UAVs, or everyone) flown until the first commit.
     pub number: u64,
     pub arcs: BTreeSet<Arc>,
     /// When this UAV switched to it.
