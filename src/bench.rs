@@ -26,7 +26,7 @@ use zenoh::qos::{CongestionControl, Priority};
 pub struct LockstepOptions {
     pub round_trips: usize,
     pub agents: Vec<usize>,
-    /// Simulated seconds per agent count [default: 50 / N, clamped to 1..=10].
+    /// Simulated seconds per agent count [default: 200 / N, clamped to 2..=10].
     pub sim_s: Option<f64>,
     /// Simulated seconds of the default scenario's run.
     pub default_sim_s: f64,
@@ -163,6 +163,13 @@ pub fn round_trip(n: usize) -> Result<RoundTrip> {
     Ok(RoundTrip { count: us.len(), median_us: percentile(&us, 0.5), p99_us: percentile(&us, 0.99), min_us: us[0] })
 }
 
+/// How long a grid run of `n` agents simulates by default: long enough that its timed 20-80 %
+/// spans seconds of wall time even at the lockstep's pace (a 2.5 s run timed about 0.3 s, and
+/// its factor moved 2.5-fold between runs), short enough that the whole bench stays near 3 min.
+pub fn default_grid_sim_s(n: usize) -> f64 {
+    (200.0 / n as f64).clamp(2.0, 10.0)
+}
+
 /// The default scenario with `n` UAVs on a grid 2 m apart (rows of up to 8, from the origin, away
 /// from the obstacles), the formation template the same grid, `sim_s` simulated seconds.
 pub fn grid_scenario(n: usize, sim_s: f64) -> Scenario {
@@ -235,16 +242,21 @@ fn step_rate(
     let (sim, timed) = match transport {
         // From 20 % to 80 % of the run, away from start-up and collection; a run so quick that
         // its progress reports are coarser than that is timed from its first report to its last,
-        // or, with a single report, to its end (collection included: a lower bound).
+        // or, with a single report, to its end (collection included: a lower bound), or with none
+        // the whole run.
         Transport::Zenoh => {
             let span = |(a, fa): (Instant, f64), (b, fb): (Instant, f64)| {
                 (fb - fa >= 0.3).then(|| ((fb - fa) * s.duration_s, b.duration_since(a).as_secs_f64().max(1e-9)))
             };
-            let (a, fa) = first.context("no progress seen")?;
-            t20.zip(t80)
-                .and_then(|(x, y)| span(x, y))
-                .or_else(|| span((a, fa), last?))
-                .unwrap_or(((1.0 - fa) * s.duration_s, ended.duration_since(a).as_secs_f64().max(1e-9)))
+            match first {
+                Some((a, fa)) => t20
+                    .zip(t80)
+                    .and_then(|(x, y)| span(x, y))
+                    .or_else(|| span((a, fa), last?))
+                    .unwrap_or(((1.0 - fa) * s.duration_s, ended.duration_since(a).as_secs_f64().max(1e-9))),
+                // Over before its first progress report: the whole run, start-up included.
+                None => (s.duration_s, total_wall_s),
+            }
         }
         Transport::Inproc => (s.duration_s, total_wall_s),
     };
@@ -286,7 +298,7 @@ pub fn lockstep(o: &LockstepOptions, mut progress: impl FnMut(&str)) -> Result<L
     paper.metrics.final_hover_s = paper.metrics.final_hover_s.min(o.default_sim_s);
     for window in [Window::Lookahead, Window::Step] {
         for &n in &o.agents {
-            let sim_s = o.sim_s.unwrap_or((50.0 / n as f64).clamp(1.0, 10.0));
+            let sim_s = o.sim_s.unwrap_or(default_grid_sim_s(n));
             progress(&format!("{n} agents, {sim_s} s simulated, window {window:?}"));
             runs.push(step_rate(&grid_scenario(n, sim_s), Transport::Zenoh, window, &o.peer_exe, rtt)?);
         }

@@ -216,7 +216,7 @@ pub struct BenchVirtualArgs {
     /// Agent counts (a generated grid formation each).
     #[arg(long, value_delimiter = ',', default_value = "5,20,50")]
     pub agents: Vec<usize>,
-    /// Simulated seconds of each grid run [default: 50 / N, in 1..=10].
+    /// Simulated seconds of each grid run [default: 200 / N, in 2..=10].
     #[arg(long)]
     pub sim_s: Option<f64>,
     /// Simulated seconds of the default scenario's run (its real-time factor).
