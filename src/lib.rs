@@ -7,6 +7,7 @@ pub mod compare;
 pub mod driver;
 pub mod evaluation;
 pub mod fault_report;
+pub mod information_age;
 pub mod interrupt;
 pub mod link_usage;
 pub mod metrics;

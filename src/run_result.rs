@@ -10,7 +10,7 @@ use teleswarm_netem::LinkStats;
 use teleswarm_netem::conductor::WindowStats;
 use teleswarm_netem::proxy::QueryCounts;
 use teleswarm_proto::reject::Rejects;
-use teleswarm_proto::{PeerEvent, PeerId, SimTime};
+use teleswarm_proto::{InformationAge, PeerEvent, PeerId, SimTime};
 
 pub struct RunResult {
     pub metrics: MetricsRecorder,
@@ -32,6 +32,8 @@ pub struct RunResult {
     pub wall_clock: Option<WallClock>,
     /// Virtual time: the conductor's rounds, grants and steps (in process, or netem's over Zenoh).
     pub windows: Option<WindowStats>,
+    /// Per peer that ran to the end, the age of the samples its controller used, per source.
+    pub information_age: BTreeMap<PeerId, InformationAge>,
 }
 
 /// Wall time only: how the run kept to the clock (`summary.json` `wall_clock`).

@@ -65,6 +65,9 @@ pub struct Summary {
     pub uav_links_in_use: crate::link_usage::LinkUsage,
     /// Per directed link `src->dst`.
     pub links: BTreeMap<String, LinkStats>,
+    /// Per directed link `src->dst` whose samples a controller used: their age at its instants,
+    /// beside the link's delays (src/information_age.rs).
+    pub information_age: BTreeMap<String, crate::information_age::LinkAge>,
     /// The radio energy ledgers (first-order radio model, ERRATA eqs 48-49).
     pub energy: EnergySummary,
     /// One entry per `[[faults]]` of the scenario (src/fault_report.rs); empty without faults.
@@ -252,6 +255,7 @@ impl Summary {
                 .filter(|(a, b, st)| st.sent > 0 || (matches!(a, PeerId::Uav(_)) && matches!(b, PeerId::Uav(_))))
                 .map(|(a, b, st)| (format!("{a}->{b}"), st.clone()))
                 .collect(),
+            information_age: crate::information_age::link_ages(&r.information_age, &r.link_stats),
             energy: EnergySummary::new(s, m.energy()),
             faults: crate::fault_report::fault_reports(s, r),
             killed: r.killed.iter().map(|(p, _)| p.to_string()).collect(),

@@ -36,6 +36,9 @@ fn zenoh_virtual_time_gives_the_in_process_traces_bit_for_bit() {
     assert_eq!(inproc.leader_velocity_tracking_corr, zenoh.leader_velocity_tracking_corr);
     assert_eq!(inproc.links, zenoh.links, "netem's counters equal the in-process relay's");
     assert_eq!(inproc.energy, zenoh.energy, "the radio ledgers on the obs stream equal the in-memory ones");
+    assert_eq!(inproc.information_age, zenoh.information_age, "the peers' reports carry the same ages");
+    // The command, the feedback, and every UAV link of the complete bootstrap graph steered someone.
+    assert_eq!(zenoh.information_age.len(), 2 + 5 * 4, "{:?}", zenoh.information_age.keys());
     assert!(zenoh.energy.total_j > 0.0 && zenoh.energy.peers.len() == 6);
     // Nothing on the wire of a clean run is dropped; every receiver is listed, as in process.
     assert_eq!(zenoh.rejected.all.total, 0, "a clean run rejected: {:?}", zenoh.rejected);

@@ -16,8 +16,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use teleswarm_config::{Scenario, TopologyMode};
 use teleswarm_proto::energy::EnergyMeter;
 use teleswarm_proto::{
-    Arc, Body, Envelope, LeaderFeedback, Observation, Outgoing, Peer, PeerEvent, PeerId, RateSchedule, SimTime,
-    UavState,
+    Arc, Body, Envelope, InformationAge, LeaderFeedback, Observation, Outgoing, Peer, PeerEvent, PeerId, RateSchedule,
+    SimTime, UavState,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -50,6 +50,8 @@ pub struct AgentPeer {
     next_report: SimTime,
     events: Vec<PeerEvent>,
     neighbours: BTreeMap<u16, NeighbourSample>,
+    /// The age of the samples the controller used, per source.
+    ages: InformationAge,
     /// Leader only: the newest stylus position (by send time) and its send time.
     command: Option<(SimTime, Vector3<f64>)>,
     control: RateSchedule,
@@ -137,6 +139,7 @@ impl AgentPeer {
             next_report: SimTime::ZERO,
             events: Vec::new(),
             neighbours: BTreeMap::new(),
+            ages: InformationAge::default(),
             command: None,
             control: RateSchedule::new(scenario.time.control_rate_hz, h),
             feedback: RateSchedule::new(scenario.time.feedback_rate_hz, h),
@@ -242,6 +245,17 @@ impl AgentPeer {
 
     fn is_leader(&self) -> bool {
         self.controller.is_leader()
+    }
+
+    /// The age of every sample the controller uses at this control instant: each heard
+    /// neighbour's, and the leader's command (the same timeout filter as `commanded_velocity`).
+    fn record_ages(&mut self, now: SimTime, heard: &BTreeMap<u16, NeighbourSample>) {
+        for (&j, s) in heard {
+            self.ages.record(PeerId::Uav(j), now, s.sent_at);
+        }
+        if let Some((sent_at, _)) = self.command.filter(|(t, _)| now.saturating_sub(*t) <= self.command_timeout) {
+            self.ages.record(PeerId::Operator, now, sent_at);
+        }
     }
 
     fn commanded_velocity(&self) -> Option<Vector3<f64>> {
@@ -406,6 +420,7 @@ impl Peer for AgentPeer {
                 .filter(|(j, s)| self.hears.contains(j) && self.fresh(now, s))
                 .map(|(&j, s)| (j, s.clone()))
                 .collect();
+            self.record_ages(now, &heard);
             let output = self.controller.control(&ControlInput {
                 position,
                 velocity: self.quad.velocity(),
@@ -465,6 +480,10 @@ impl Peer for AgentPeer {
 
     fn drain_events(&mut self, events: &mut Vec<PeerEvent>) {
         events.append(&mut self.events);
+    }
+
+    fn information_age(&self) -> InformationAge {
+        self.ages.clone()
     }
 
     fn trace_columns(&self) -> Vec<String> {

@@ -185,3 +185,74 @@ fn a_neighbour_steers_only_while_fresh_and_only_by_its_newest_sample() {
     with_stale.step(ms(0), &[stale], &mut out);
     assert!((trace(&with_stale, ["fx", "fy", "fz"]) - before).norm() > 1e-3);
 }
+
+/// A small deterministic generator for the delays below (a 64-bit LCG's high bits).
+fn delays_ms(seed: u64, n: usize, max_ms: u64) -> Vec<u64> {
+    let mut x = seed;
+    (0..n)
+        .map(|_| {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (x >> 33) % (max_ms + 1)
+        })
+        .collect()
+}
+
+#[test]
+fn information_age_is_the_age_of_the_newest_sample_at_each_control_instant() {
+    let s = scenario();
+    let timeout_ms = (s.failsafe.neighbour_timeout_s * 1000.0).round() as u64;
+    // uav1 sends every 5 ms, each state with its own delay in [0, 300] ms, so arrivals overtake
+    // each other; uav3 sends every 10 ms with a constant 20 ms. uav2 listens for 2 s.
+    let (end_ms, max_delay) = (2000u64, 300u64);
+    assert!(max_delay < timeout_ms, "every sample stays fresh, so every newest one steers");
+    let d1 = delays_ms(11, (end_ms / 5) as usize, max_delay);
+    let mut sends: Vec<(u16, u64, u64)> = (0..end_ms / 5).map(|k| (1, 5 * k, 5 * k + d1[k as usize])).collect();
+    sends.extend((0..end_ms / 10).map(|k| (3, 10 * k, 10 * k + 20)));
+    let mut peer = AgentPeer::new(&s, 2).unwrap();
+    let mut out = Vec::new();
+    // Brute force: at each control instant, the newest send time among what has arrived.
+    let mut expected: Vec<(u16, u64)> = Vec::new();
+    for t in 0..=end_ms {
+        let inbox: Vec<Envelope> = sends
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, _, at))| *at == t)
+            .map(|(seq, &(id, sent, _))| state(id, seq as u64, ms(sent), s.uavs[id as usize - 1].initial_position_m))
+            .collect();
+        out.clear();
+        peer.step(ms(t), &inbox, &mut out);
+        // A control instant is one at which uav2 broadcasts its state.
+        if out.iter().any(|o| matches!(o.body, Body::UavState(_))) {
+            for id in [1u16, 3] {
+                let newest = sends.iter().filter(|&&(j, _, at)| j == id && at <= t).map(|&(_, sent, _)| sent).max();
+                if let Some(sent) = newest {
+                    expected.push((id, t - sent));
+                }
+            }
+        }
+    }
+    let ages = peer.information_age();
+    let by_source = ages.by_source();
+    assert_eq!(by_source.len(), 2, "{ages:?}");
+    for id in [1u16, 3] {
+        let mine: Vec<u64> = expected.iter().filter(|(j, _)| *j == id).map(|&(_, a)| a).collect();
+        let h = by_source[&PeerId::Uav(id)];
+        assert_eq!(h.total(), mine.len() as u64, "uav{id}: one age per control instant");
+        let sum: u64 = mine.iter().sum();
+        assert_eq!(h.mean(), Some(SimTime::from_nanos(sum * 1_000_000 / mine.len() as u64)), "uav{id}");
+        assert_eq!(h.max(), mine.iter().max().map(|&a| ms(a)), "uav{id}");
+        let mut sorted = mine.clone();
+        sorted.sort();
+        let rank = (0.95 * sorted.len() as f64).ceil() as usize;
+        // Whole milliseconds: the p95 is the upper edge of its 1 ms bin, clamped to the max.
+        assert_eq!(h.percentile(0.95), Some(ms(sorted[rank - 1] + 1).min(h.max().unwrap())), "uav{id}");
+    }
+    // The constant link (20 ms, a sample every 10 ms, read every 5 ms): 20 ms, then 25 ms.
+    let uav3 = by_source[&PeerId::Uav(3)];
+    assert_eq!((uav3.min(), uav3.max()), (Some(ms(20)), Some(ms(25))));
+    // The random link's mean age is well under its mean delay: the newest sample wins.
+    let mean_delay = d1.iter().sum::<u64>() as f64 / d1.len() as f64;
+    let mean_age = by_source[&PeerId::Uav(1)].mean().unwrap().as_secs_f64() * 1e3;
+    println!("uav1->uav2: mean delay {mean_delay:.1} ms, mean information age {mean_age:.1} ms");
+    assert!(mean_age < mean_delay, "{mean_age} vs {mean_delay}");
+}

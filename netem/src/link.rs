@@ -2,10 +2,10 @@
 
 use crate::delay::TraceCache;
 use crate::faults::FaultEffect;
-use crate::histogram::{DelayHistogram, HistogramSummary};
 use crate::{DelayModel, LinkLoss, LossModel, NetemError};
 use serde::{Deserialize, Serialize};
 use teleswarm_config::LinkSpec;
+use teleswarm_proto::histogram::{DelayHistogram, HistogramSummary};
 use teleswarm_proto::{PeerId, SimTime, stream_seed};
 
 /// What a link does to one message.

@@ -12,8 +12,8 @@ use nalgebra::Vector3;
 use teleswarm_config::Scenario;
 use teleswarm_proto::energy::{EnergyMeter, distance_m};
 use teleswarm_proto::{
-    Body, Envelope, Handover, MasterCommand, Observation, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent, PeerId,
-    RateSchedule, SimTime,
+    Body, Envelope, Handover, InformationAge, MasterCommand, Observation, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent,
+    PeerId, RateSchedule, SimTime,
 };
 
 /// Points per axis of the workspace survey done at construction.
@@ -58,6 +58,10 @@ pub struct OperatorPeer {
     lost: std::collections::BTreeSet<u16>,
     /// Each UAV's initial distance to the ground station (for the energy of a new leader's link).
     uav_distance_m: Vec<(u16, f64)>,
+    /// Whose feedback the controller's v_1 is (None before the first, and once its leader is lost).
+    feedback_from: Option<PeerId>,
+    /// The age of the feedback in use at each haptic instant, per source.
+    ages: InformationAge,
 }
 
 impl OperatorPeer {
@@ -113,6 +117,8 @@ impl OperatorPeer {
                 d.sort_by_key(|&(id, _)| id);
                 d
             },
+            feedback_from: None,
+            ages: InformationAge::default(),
         })
     }
 
@@ -221,12 +227,15 @@ impl OperatorPeer {
                     });
                     if self.leader == l.peer {
                         self.controller.forget_leader();
+                        self.feedback_from = None;
                     }
                 }
             }
             Body::HandoverOffer(o) => self.on_offer(env, o.leader, out),
             Body::LeaderFeedback(fb) if env.src == self.leader => {
-                if !self.controller.offer_feedback(env.sent_at, env.seq, fb.velocity_m_s) {
+                if self.controller.offer_feedback(env.sent_at, env.seq, fb.velocity_m_s) {
+                    self.feedback_from = Some(env.src);
+                } else {
                     self.stale += 1;
                 }
             }
@@ -256,6 +265,9 @@ impl Peer for OperatorPeer {
             self.take_in(env, out);
         }
         if self.haptic.fire(now) {
+            if let (Some(src), Some(sent_at)) = (self.feedback_from, self.controller.feedback_sent_at()) {
+                self.ages.record(src, now, sent_at);
+            }
             self.controller.update(&q, &qd);
         }
         if self.command.fire(now) && !self.leader_lost() {
@@ -290,5 +302,9 @@ impl Peer for OperatorPeer {
 
     fn drain_events(&mut self, events: &mut Vec<PeerEvent>) {
         events.append(&mut self.events);
+    }
+
+    fn information_age(&self) -> InformationAge {
+        self.ages.clone()
     }
 }

@@ -331,3 +331,56 @@ fn bad_scenarios_are_refused_with_an_error() {
     invalid(refuse(&|s| s.operator.script.waypoints.clear()), "operator.script.waypoints", "at least one waypoint");
     assert!(refuse(&|_| {}).is_none());
 }
+
+#[test]
+fn information_age_is_the_age_of_the_feedback_in_use_at_each_haptic_instant() {
+    let s = default_scenario();
+    assert_eq!(s.time.haptic_rate_hz as u64 * H_MS, 1000, "every tick is a haptic instant");
+    // The leader's feedback every 5 ms, each with its own delay in [0, 400] ms (a 64-bit LCG), so
+    // arrivals overtake each other; after 1.5 s netem reports the leader lost.
+    let (end_ms, lost_at) = (2000u64, 1500u64);
+    let mut x = 5u64;
+    let sends: Vec<(u64, u64)> = (0..lost_at / 5)
+        .map(|k| {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (5 * k, 5 * k + (x >> 33) % 401)
+        })
+        .collect();
+    let mut peer = OperatorPeer::new(&s).unwrap();
+    let mut out = Vec::new();
+    let mut expected = Vec::new();
+    for t in 0..=end_ms {
+        let mut inbox: Vec<Envelope> = sends
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, at))| *at == t && t < lost_at)
+            .map(|(seq, &(sent, _))| feedback(PeerId::Uav(1), seq as u64, SimTime::from_millis(sent), [0.1, 0.0, 0.0]))
+            .collect();
+        if t == lost_at {
+            let body = Body::PeerLost(teleswarm_proto::PeerLost { peer: PeerId::Uav(1) });
+            inbox.push(Envelope {
+                version: PROTOCOL_VERSION,
+                run_id: 7,
+                src: PeerId::Netem,
+                seq: 0,
+                sent_at: SimTime::from_millis(t),
+                body,
+            });
+        }
+        out.clear();
+        peer.step(SimTime::from_millis(t), &inbox, &mut out);
+        // Brute force: the newest feedback delivered so far, while the leader is not lost.
+        let newest = sends.iter().filter(|&&(_, at)| at <= t && at < lost_at).map(|&(sent, _)| sent).max();
+        if let (Some(sent), true) = (newest, t < lost_at) {
+            expected.push(t - sent);
+        }
+    }
+    let ages = peer.information_age();
+    let by_source = ages.by_source();
+    assert_eq!(by_source.keys().copied().collect::<Vec<_>>(), vec![PeerId::Uav(1)], "{ages:?}");
+    let h = by_source[&PeerId::Uav(1)];
+    assert_eq!(h.total(), expected.len() as u64, "one age per haptic instant with feedback in use, none once lost");
+    let sum: u64 = expected.iter().sum();
+    assert_eq!(h.mean(), Some(SimTime::from_nanos(sum * 1_000_000 / expected.len() as u64)));
+    assert_eq!(h.max(), expected.iter().max().map(|&a| SimTime::from_millis(a)));
+}

@@ -4,7 +4,7 @@
 //! ([`Envelope`], [`Body`]), the ground-truth observations they expose ([`Observation`]),
 //! and the [`Peer`] trait: a deterministic state machine that is handed time and messages
 //! and returns the messages it sends. The peers themselves have no sockets, threads, clocks or
-//! global randomness. Also here: the radio [`energy`] ledger, the peers' [`schedule`]s, the
+//! global randomness. Also here: the radio [`energy`] ledger, the [`information_age`] of what controllers used, the peers' [`schedule`]s, the
 //! counter-based [`seed`]s, the Zenoh key names ([`keys`], plain strings), the trace writer, the
 //! reject counters ([`reject`]) and the wire [`layout`]'s tags and lengths.
 //!
@@ -12,7 +12,9 @@
 //! teleswarm-wire's, the Zenoh runner of a peer process teleswarm-runner's.
 
 pub mod energy;
+pub mod histogram;
 pub mod ids;
+pub mod information_age;
 pub mod keys;
 pub mod layout;
 pub mod message;
@@ -25,6 +27,7 @@ pub mod trace;
 
 pub use energy::{EnergyLedger, EnergyMeter, Radio, RadioMode, RadioModel};
 pub use ids::PeerId;
+pub use information_age::InformationAge;
 pub use keys::Keys;
 pub use layout::WireError;
 pub use message::{

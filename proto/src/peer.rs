@@ -1,6 +1,6 @@
 //! The one behaviour that every driver runs.
 
-use crate::{Body, Envelope, Observation, PeerId, SimTime};
+use crate::{Body, Envelope, InformationAge, Observation, PeerId, SimTime};
 
 /// A message a peer sends at the current tick; the driver stamps it into an [`Envelope`].
 #[derive(Clone, Debug, PartialEq)]
@@ -41,5 +41,10 @@ pub trait Peer {
     /// The default, `SimTime::ZERO`, means "at any step": always correct, never the longest window.
     fn next_send(&self) -> SimTime {
         SimTime::ZERO
+    }
+    /// How old the samples this peer's controller used were, per source, over the run so far
+    /// (`summary.json` `links.*.information_age`). The default: the peer uses none.
+    fn information_age(&self) -> InformationAge {
+        InformationAge::default()
     }
 }

@@ -84,6 +84,8 @@ pub struct PeerReport {
     /// due instant.
     pub late_steps: u64,
     pub max_step_lag: Duration,
+    /// The age of the samples the peer's controller used, per source (`Peer::information_age`).
+    pub information_age: teleswarm_proto::InformationAge,
 }
 
 struct Wiring {
@@ -271,7 +273,8 @@ pub async fn run_peer(
     };
     trace.flush()?;
     let rejected = w.rejects.snapshot();
-    result.map(|report| PeerReport { rejected, ..report })
+    let information_age = peer.information_age();
+    result.map(|report| PeerReport { rejected, information_age, ..report })
 }
 
 struct Stamper {

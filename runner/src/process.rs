@@ -160,6 +160,7 @@ pub fn run_peer_process(
             "max_step_lag_ms": report.max_step_lag.as_secs_f64() * 1e3,
             "rejected": report.rejected,
             "events": report.events,
+            "information_age": report.information_age,
         })
         .to_string();
         std::fs::write(path, json).map_err(|e| format!("{}: {e}", path.display()))?;

@@ -167,6 +167,13 @@ impl InProcessDriver {
         events.extend(finished.events.into_iter().map(|e| ("netem".to_string(), e)));
         events.extend(metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
         events.sort_by_key(|(_, e)| e.time);
+        // A killed peer's report is lost over Zenoh: here too.
+        let information_age = running
+            .iter()
+            .map(|r| r.peer.id())
+            .zip(running.iter().map(|r| r.peer.information_age()))
+            .filter(|(p, _)| !killed.iter().any(|(k, _)| k == p))
+            .collect();
         Ok(RunResult {
             metrics,
             link_stats: finished.links,
@@ -178,6 +185,7 @@ impl InProcessDriver {
             queries: finished.queries,
             wall_clock: None,
             windows: Some(finished.stats),
+            information_age,
         })
     }
 }

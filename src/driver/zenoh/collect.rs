@@ -28,6 +28,8 @@ struct PeerProcessReport {
     observed: u64,
     #[serde(default)]
     rejected: Rejects,
+    #[serde(default)]
+    information_age: teleswarm_proto::InformationAge,
     /// Wall time: how the peer kept to the clock.
     #[serde(flatten)]
     clock: crate::run_result::PeerClock,
@@ -96,6 +98,7 @@ pub(super) fn result(
     // As the in-process driver orders them: by time, and within one instant by peer, then netem's link-fault events, then the recorder.
     let mut events: Vec<(String, PeerEvent)> = sup.events.into_iter().map(|e| ("driver".to_string(), e)).collect();
     let mut clocks = BTreeMap::new();
+    let mut information_age = BTreeMap::new();
     let mut rejected =
         BTreeMap::from([("netem".to_string(), netem_report.rejects.clone()), ("recorder".to_string(), sup.rejected)]);
     for &p in peers {
@@ -107,6 +110,7 @@ pub(super) fn result(
         events.extend(report.events.into_iter().map(|e| (p.to_string(), e)));
         rejected.insert(p.to_string(), report.rejected);
         clocks.insert(p.to_string(), report.clock);
+        information_age.insert(p, report.information_age);
     }
     let wall_clock = netem_report.clock_start_unix_ns.map(|start| {
         let since_epoch = sup.command_start.duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
@@ -134,6 +138,7 @@ pub(super) fn result(
         queries: netem_report.queries,
         wall_clock,
         windows: netem_report.windows,
+        information_age,
     })
 }
 

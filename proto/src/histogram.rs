@@ -1,14 +1,15 @@
-//! A fixed-bin histogram of delivered delays, with exact count, mean, min and max.
+//! A fixed-bin histogram of durations (a link's delivered delays, the age of the samples a
+//! controller used), with exact count, mean, min and max.
 
+use crate::SimTime;
 use serde::{Deserialize, Serialize};
-use teleswarm_proto::SimTime;
 
 /// Width of one histogram bin.
 pub const BIN_WIDTH: SimTime = SimTime::from_millis(1);
 
 /// Bin `i` counts delays in [i, i + 1) x [`BIN_WIDTH`]; bins are added as needed, so a link that
 /// never carries traffic costs nothing and the last bin holds the largest delay seen.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DelayHistogram {
     counts: Vec<u64>,
     total: u64,
@@ -18,6 +19,7 @@ pub struct DelayHistogram {
 }
 
 impl DelayHistogram {
+    /// Counts one duration.
     pub fn record(&mut self, delay: SimTime) {
         let bin = (delay.as_nanos() / BIN_WIDTH.as_nanos()) as usize;
         if self.counts.len() <= bin {
@@ -30,18 +32,22 @@ impl DelayHistogram {
         self.max = Some(self.max.map_or(delay, |m| m.max(delay)));
     }
 
+    /// How many durations were counted.
     pub fn total(&self) -> u64 {
         self.total
     }
 
+    /// The count of each bin.
     pub fn counts(&self) -> &[u64] {
         &self.counts
     }
 
+    /// The shortest duration counted.
     pub fn min(&self) -> Option<SimTime> {
         self.min
     }
 
+    /// The longest duration counted.
     pub fn max(&self) -> Option<SimTime> {
         self.max
     }
@@ -74,8 +80,10 @@ impl DelayHistogram {
     }
 }
 
+/// A histogram as `summary.json` gives it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct HistogramSummary {
+    /// The width of every bin, s.
     pub bin_width_s: f64,
     /// `counts[i]`: delays in [i, i + 1) x bin_width_s; ends at the bin of the largest delay.
     pub counts: Vec<u64>,
