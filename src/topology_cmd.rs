@@ -33,13 +33,15 @@ pub struct Outcome {
 pub fn read_positions(path: &Path) -> Result<Vec<(u16, Vector3<f64>)>> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).with_context(|| format!("{file}: cannot read the positions"))?;
+    // Spreadsheets write a UTF-8 byte-order mark; it is not part of the header.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     let json = match ext.as_deref() {
         Some("json") => true,
         Some("csv") => false,
         _ => text.trim_start().starts_with('['),
     };
-    let (positions, lines) = if json { parse_json(&text, &file)? } else { parse_csv(&text, &file)? };
+    let (positions, lines) = if json { parse_json(text, &file)? } else { parse_csv(text, &file)? };
     let mut seen: BTreeMap<u16, &str> = BTreeMap::new();
     for ((id, _), place) in positions.iter().zip(&lines) {
         if let Some(first) = seen.insert(*id, place) {

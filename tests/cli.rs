@@ -124,6 +124,14 @@ fn topology_of_the_papers_positions_is_k5_minus_uav2_uav3() {
 }
 
 #[test]
+fn a_byte_order_mark_before_the_header_is_accepted() {
+    let (code, text, err) = topology_of("paper.csv", PAPER_CSV, &[]);
+    let (bom_code, bom_text, bom_err) = topology_of("bom.csv", &format!("\u{feff}{PAPER_CSV}"), &[]);
+    assert_eq!((code, bom_code), (Some(0), Some(0)), "{err}\n{bom_err}");
+    assert_eq!(bom_text, text);
+}
+
+#[test]
 fn topology_of_a_coplanar_swarm_is_an_error_naming_the_cause() {
     let flat = "id,x,y,z\n1,0,0,1\n2,4,0,1\n3,0,4,1\n4,4,4,1\n5,2,7,1\n";
     let (code, text, err) = topology_of("flat.csv", flat, &[]);

@@ -1079,3 +1079,24 @@ proptest! {
         check_orientation(&g, &p, leader);
     }
 }
+
+#[test]
+fn the_graph_is_the_same_at_every_scale_within_the_limits_and_refused_beyond_them() {
+    let base = random_uavs(12, 3, 10.0);
+    let reference = pairs(&min_weight_rigid_graph(&base, all_usable).unwrap());
+    let scaled = |k: i32| -> Vec<(u16, V)> { base.iter().map(|&(id, q)| (id, q * 2f64.powi(k))).collect() };
+    // Powers of two scale exactly: a scale-free algorithm must choose the same edges. 2^160 puts
+    // the coordinates near 1.5e49 m (squares near 2e98), 2^-160 near 7e-48 m (squares near 5e-95).
+    for k in [-160, -100, -40, 40, 100, 160] {
+        let g = min_weight_rigid_graph(&scaled(k), all_usable).unwrap_or_else(|e| panic!("scale 2^{k}: {e}"));
+        assert_eq!(pairs(&g), reference, "scale 2^{k}");
+    }
+    // Beyond the limits the error says what is wrong, not "coincident".
+    for k in [180, -180, 600, -600] {
+        let err = min_weight_rigid_graph(&scaled(k), all_usable).unwrap_err();
+        assert!(matches!(err, TopologyError::OutOfScale { .. }), "scale 2^{k}: {err}");
+        let text = err.to_string();
+        assert!(text.contains("too large or too small to compare"), "{text}");
+        assert!(!text.contains("coincident"), "{text}");
+    }
+}

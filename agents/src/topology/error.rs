@@ -42,6 +42,12 @@ pub enum TopologyError {
     DuplicateId(u16),
     #[error("uav{0} has a non-finite position")]
     NonFinitePosition(u16),
+    /// Coordinates beyond [`super::MAX_COORDINATE_M`], or a spread under [`super::MIN_SPREAD_M`].
+    #[error(
+        "positions too large or too small to compare: {what}; coordinates must be at most 1e50 m in magnitude \
+         and the UAVs must span at least 1e-50 m (or coincide exactly)"
+    )]
+    OutOfScale { what: String },
     /// The configuration itself admits no rigid graph: even the complete graph is flexible.
     #[error("degenerate configuration, the complete graph is not rigid: {0}")]
     Degenerate(Degeneracy),

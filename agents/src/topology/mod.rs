@@ -21,7 +21,9 @@ pub mod screening;
 
 pub use error::{Degeneracy, TopologyError};
 pub use persistence::{PersistentGraph, hakimi_orientation, orient};
-pub use rigid_graph::{GEOMETRY_TOLERANCE, RigidGraph, degeneracy, min_weight_rigid_graph};
+pub use rigid_graph::{
+    GEOMETRY_TOLERANCE, MAX_COORDINATE_M, MIN_SPREAD_M, RigidGraph, degeneracy, min_weight_rigid_graph,
+};
 pub use rigidity::{
     IncrementalRank, NOISE_FACTOR, RANK_TOLERANCE, RigidityRow, RowTest, required_rank, rigidity_matrix,
 };

@@ -27,6 +27,15 @@ use std::cmp::Ordering;
 /// like [`super::rigidity::RANK_TOLERANCE`], which has the same value.
 pub const GEOMETRY_TOLERANCE: f64 = 1e-9;
 
+/// The largest coordinate magnitude the topology accepts, m. Squared lengths and the products of
+/// the rank elimination then stay far inside f64's normal range (1e-308..1e308), so every test
+/// above compares what it means to; past it a square could overflow and two UAVs look coincident.
+pub const MAX_COORDINATE_M: f64 = 1e50;
+
+/// The smallest non-zero spread it accepts, m (the largest coordinate difference of a UAV from the
+/// centroid): the mirror of [`MAX_COORDINATE_M`] against underflow.
+pub const MIN_SPREAD_M: f64 = 1e-50;
+
 /// A minimum-weight minimally rigid graph on the callers' UAV ids.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RigidGraph {
@@ -64,6 +73,17 @@ pub(crate) fn sorted_vertices(positions: &[(u16, Vector3<f64>)]) -> Result<Vec<(
     }
     if let Some(&(id, _)) = v.iter().find(|(_, q)| !q.iter().all(|x| x.is_finite())) {
         return Err(TopologyError::NonFinitePosition(id));
+    }
+    if let Some(&(id, q)) = v.iter().find(|(_, q)| q.amax() > MAX_COORDINATE_M) {
+        return Err(TopologyError::OutOfScale { what: format!("uav{id} has a coordinate of {:e} m", q.amax()) });
+    }
+    if !v.is_empty() {
+        let centroid = v.iter().map(|(_, q)| q).sum::<Vector3<f64>>() / v.len() as f64;
+        // The largest coordinate difference, not the norm: a norm's squares underflow first.
+        let spread = v.iter().map(|(_, q)| (q - centroid).amax()).fold(0.0, f64::max);
+        if spread > 0.0 && spread < MIN_SPREAD_M {
+            return Err(TopologyError::OutOfScale { what: format!("the UAVs span only {spread:e} m") });
+        }
     }
     Ok(v)
 }
