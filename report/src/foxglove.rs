@@ -114,6 +114,20 @@ pub fn flat_schema(title: &str, columns: &[String]) -> String {
     object(title, Value::Object(props)).to_string()
 }
 
+/// A flat message (see [`flat_schema`]): `{"t_s":<t_s>,"<name>":<value>,...}`, `t_s` as the
+/// traces write it.
+pub fn push_flat(out: &mut String, t_s: &str, cells: &[(&str, f64)]) {
+    out.push_str("{\"t_s\":");
+    out.push_str(t_s);
+    for (name, v) in cells {
+        out.push(',');
+        push_str(out, name);
+        out.push(':');
+        push_num(out, *v);
+    }
+    out.push('}');
+}
+
 /// Appends a number as JSON: its shortest round-trip form (`null` if not finite, which JSON lacks).
 pub fn push_num(out: &mut String, v: f64) {
     if v.is_finite() {
@@ -191,6 +205,19 @@ pub fn push_color(out: &mut String, c: [f64; 4]) {
     push_num(out, c[2]);
     out.push_str(",\"a\":");
     push_num(out, c[3]);
+    out.push('}');
+}
+
+/// A foxglove.FrameTransform `world` -> `uav<id>` at `ns`: translation `p`, rotation `q` [x, y, z, w].
+pub fn push_frame_transform(out: &mut String, ns: u64, id: u16, p: [f64; 3], q: [f64; 4]) {
+    out.push_str("{\"timestamp\":");
+    push_time(out, ns);
+    out.push_str(",\"parent_frame_id\":\"world\",\"child_frame_id\":\"uav");
+    out.push_str(itoa::Buffer::new().format(id));
+    out.push_str("\",\"translation\":");
+    push_vec3(out, p);
+    out.push_str(",\"rotation\":");
+    push_quat(out, q);
     out.push('}');
 }
 

@@ -17,6 +17,7 @@ pub mod recording;
 pub mod run_data;
 pub mod scene;
 pub mod time_figures;
+pub mod topics;
 
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};

@@ -15,6 +15,7 @@ use crate::derived::{LinkTimeline, Positions};
 use crate::foxglove::*;
 use crate::run_data::{RunData, Trace};
 use crate::scene::SceneWriter;
+use crate::topics;
 use anyhow::{Context, Result};
 use mcap::records::MessageHeader;
 use std::collections::BTreeMap;
@@ -62,29 +63,31 @@ struct Channels {
 
 fn channels<W: std::io::Write + std::io::Seek>(run: &RunData, w: &mut mcap::Writer<W>) -> Result<Channels> {
     let none = BTreeMap::new();
-    let scene = w.add_schema("foxglove.SceneUpdate", "jsonschema", scene_update_schema().as_bytes())?;
-    let tf = w.add_schema("foxglove.FrameTransform", "jsonschema", frame_transform_schema().as_bytes())?;
-    let log = w.add_schema("foxglove.Log", "jsonschema", log_schema().as_bytes())?;
+    let scene = w.add_schema(topics::SCENE_UPDATE, "jsonschema", scene_update_schema().as_bytes())?;
+    let tf = w.add_schema(topics::FRAME_TRANSFORM, "jsonschema", frame_transform_schema().as_bytes())?;
+    let log = w.add_schema(topics::LOG, "jsonschema", log_schema().as_bytes())?;
     let mut c = Channels {
-        obstacles: w.add_channel(scene, "/obstacles", "json", &none)?,
-        scene: w.add_channel(scene, "/scene", "json", &none)?,
-        events: w.add_channel(log, "/events", "json", &none)?,
+        obstacles: w.add_channel(scene, topics::OBSTACLES, "json", &none)?,
+        scene: w.add_channel(scene, topics::SCENE, "json", &none)?,
+        events: w.add_channel(log, topics::EVENTS, "json", &none)?,
         traces: BTreeMap::new(),
     };
     for (name, trace) in run.traces.iter().map(|(n, t)| (n.as_str(), t)).chain(run.energy.iter().map(|e| ("energy", e)))
     {
-        let (title, topic) = match name {
-            "operator" => ("teleswarm.OperatorState", "/operator/state".to_string()),
-            "energy" => ("teleswarm.RadioEnergy", "/energy".to_string()),
-            uav => ("teleswarm.UavState", format!("/{uav}/state")),
+        let id = name.strip_prefix("uav").and_then(|n| n.parse::<u16>().ok());
+        let (title, topic) = match (name, id) {
+            ("operator", _) => (topics::OPERATOR_STATE_SCHEMA, topics::OPERATOR_STATE.to_string()),
+            ("energy", _) => (topics::RADIO_ENERGY, topics::ENERGY.to_string()),
+            (_, Some(id)) => (topics::UAV_STATE, topics::uav_state(id)),
+            (other, None) => anyhow::bail!("trace/{other}.csv: not a peer's trace (operator, uav<N>)"),
         };
         let uav = name.starts_with("uav");
         let columns: Vec<String> =
             trace.columns.iter().filter(|c| !(uav && POSE.contains(&c.as_str()))).cloned().collect();
         let schema = w.add_schema(title, "jsonschema", flat_schema(title, &columns).as_bytes())?;
         let state = w.add_channel(schema, &topic, "json", &none)?;
-        let tf_channel = match name.strip_prefix("uav") {
-            Some(_) => Some(w.add_channel(tf, &format!("/{name}/tf"), "json", &none)?),
+        let tf_channel = match id {
+            Some(id) => Some(w.add_channel(tf, &topics::uav_tf(id), "json", &none)?),
             None => None,
         };
         c.traces.insert(name.to_string(), (tf_channel, state));
@@ -155,15 +158,7 @@ fn write_all<W: std::io::Write + std::io::Seek>(run: &RunData, w: &mut mcap::Wri
 fn transform(trace: &Trace, k: usize, id: u16, out: &mut String) -> Result<()> {
     let col = |n: &str| trace.col(n).map(|c| c[k]);
     let q = quat_from_euler(col("roll")?, col("pitch")?, col("yaw")?);
-    out.push_str("{\"timestamp\":");
-    push_time(out, ns(trace.t[k]));
-    out.push_str(",\"parent_frame_id\":\"world\",\"child_frame_id\":\"uav");
-    out.push_str(itoa::Buffer::new().format(id));
-    out.push_str("\",\"translation\":");
-    push_vec3(out, [col("x")?, col("y")?, col("z")?]);
-    out.push_str(",\"rotation\":");
-    push_quat(out, q);
-    out.push('}');
+    push_frame_transform(out, ns(trace.t[k]), id, [col("x")?, col("y")?, col("z")?], q);
     Ok(())
 }
 

@@ -85,83 +85,100 @@ impl<'a> SceneWriter<'a> {
         Ok(SceneWriter { pos, links, forces })
     }
 
-    /// The SceneUpdate of row `k`: one entity with a sphere and a force arrow per live UAV (a
-    /// killed UAV's trace has ended: it is no longer there), one with the links in force.
+    /// The SceneUpdate of row `k` (see [`scene_update`]); a killed UAV's trace has ended: it is
+    /// no longer there.
     pub fn write(&self, k: usize, out: &mut String) {
         let (t, row) = (self.pos.t[k], &self.pos.at[k]);
-        let ns = (t * 1e9).round() as u64;
-        // Each live UAV's position as JSON, formatted once for its sphere, arrow and links.
-        let at: Vec<Option<String>> = row
+        // A killed UAV's columns end with its trace.
+        let forces: Vec<Option<[f64; 3]>> =
+            self.forces.iter().map(|f| (k < f[0].len()).then(|| [f[0][k], f[1][k], f[2][k]])).collect();
+        let index = |id: u16| self.pos.ids.iter().position(|&x| x == id);
+        let links: Vec<(usize, usize)> = self
+            .links
+            .at(t)
             .iter()
-            .map(|p| {
-                p.map(|p| {
-                    let mut s = String::with_capacity(64);
-                    push_vec3(&mut s, p);
-                    s
-                })
-            })
+            .filter_map(|&(listener, source)| Some((index(listener)?, index(source)?)))
             .collect();
-        out.push_str("{\"deletions\":[],\"entities\":[");
-        entity_head(out, ns, "uavs");
-        out.push_str(",\"spheres\":[");
-        let mut first = true;
-        for (i, p) in at.iter().enumerate() {
-            let Some(p) = p else { continue };
-            out.push_str(if std::mem::take(&mut first) {
-                "{\"pose\":{\"position\":"
-            } else {
-                ",{\"pose\":{\"position\":"
-            });
-            out.push_str(p);
-            out.push_str(IDENTITY_ORIENTATION);
-            // The leader in orange, the followers in blue.
-            out.push_str(if i == 0 { LEADER_LOOK } else { FOLLOWER_LOOK });
-        }
-        out.push_str("],\"arrows\":[");
-        let mut first = true;
-        for (i, p) in at.iter().enumerate() {
-            let Some(p) = p else { continue };
-            let f = [self.forces[i][0][k], self.forces[i][1][k], self.forces[i][2][k]];
-            let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-            if n > 1e-9 {
-                out.push_str(if std::mem::take(&mut first) { "" } else { "," });
-                arrow(out, p, f, n);
-            }
-        }
-        out.push_str("]},");
-        self.link_lines(out, ns, t, &at);
-        out.push_str("]}");
+        scene_update(out, (t * 1e9).round() as u64, row, &forces, &links);
     }
+}
 
-    /// The links in force as one LINE_LIST: the live UAVs' positions once each, and per link a
-    /// pair of indices into them (source, listener).
-    fn link_lines(&self, out: &mut String, ns: u64, t: f64, at: &[Option<String>]) {
-        entity_head(out, ns, "links");
-        out.push_str(",\"lines\":[{\"type\":2,\"pose\":{\"position\":{\"x\":0,\"y\":0,\"z\":0}");
+/// One instant's foxglove.SceneUpdate (`/scene`, in run.mcap and in the live view): entity `uavs`
+/// with a sphere per live UAV (`at[i]`, `None` if gone; the first is the leader, in orange) and
+/// the formation controller's force as an arrow where `forces[i]` is known; entity `links` with
+/// the links `(listener, source)`, as indices into `at`, between live UAVs.
+pub fn scene_update(
+    out: &mut String,
+    ns: u64,
+    at: &[Option<[f64; 3]>],
+    forces: &[Option<[f64; 3]>],
+    links: &[(usize, usize)],
+) {
+    // Each live UAV's position as JSON, formatted once for its sphere, arrow and links.
+    let at: Vec<Option<String>> = at
+        .iter()
+        .map(|p| {
+            p.map(|p| {
+                let mut s = String::with_capacity(64);
+                push_vec3(&mut s, p);
+                s
+            })
+        })
+        .collect();
+    out.push_str("{\"deletions\":[],\"entities\":[");
+    entity_head(out, ns, "uavs");
+    out.push_str(",\"spheres\":[");
+    let mut first = true;
+    for (i, p) in at.iter().enumerate() {
+        let Some(p) = p else { continue };
+        out.push_str(if std::mem::take(&mut first) { "{\"pose\":{\"position\":" } else { ",{\"pose\":{\"position\":" });
+        out.push_str(p);
         out.push_str(IDENTITY_ORIENTATION);
-        out.push_str(",\"thickness\":2,\"scale_invariant\":true,\"points\":[");
-        // index[i]: UAV i's place among the points, if it is alive.
-        let mut index = vec![None; at.len()];
-        let mut n = 0u32;
-        for (i, p) in at.iter().enumerate() {
-            let Some(p) = p else { continue };
-            out.push_str(if n == 0 { "" } else { "," });
-            out.push_str(p);
-            index[i] = Some(n);
-            n += 1;
-        }
-        out.push_str("],\"color\":{\"r\":0.2,\"g\":0.2,\"b\":0.2,\"a\":0.8},\"colors\":[],\"indices\":[");
-        let of = |id: u16| self.pos.ids.iter().position(|&x| x == id).and_then(|i| index[i]);
-        let mut first = true;
-        for &(listener, source) in self.links.at(t) {
-            let (Some(a), Some(b)) = (of(listener), of(source)) else { continue };
-            out.push_str(if std::mem::take(&mut first) { "" } else { "," });
-            out.push_str(itoa::Buffer::new().format(b));
-            out.push(',');
-            out.push_str(itoa::Buffer::new().format(a));
-        }
-        out.push_str("]}]}");
+        // The leader in orange, the followers in blue.
+        out.push_str(if i == 0 { LEADER_LOOK } else { FOLLOWER_LOOK });
     }
+    out.push_str("],\"arrows\":[");
+    let mut first = true;
+    for (p, f) in at.iter().zip(forces) {
+        let (Some(p), Some(f)) = (p, f) else { continue };
+        let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+        if n > 1e-9 {
+            out.push_str(if std::mem::take(&mut first) { "" } else { "," });
+            arrow(out, p, *f, n);
+        }
+    }
+    out.push_str("]},");
+    link_lines(out, ns, &at, links);
+    out.push_str("]}");
+}
+
+/// The links as one LINE_LIST: the live UAVs' positions once each, and per link a pair of
+/// indices into them (source, listener).
+fn link_lines(out: &mut String, ns: u64, at: &[Option<String>], links: &[(usize, usize)]) {
+    entity_head(out, ns, "links");
+    out.push_str(",\"lines\":[{\"type\":2,\"pose\":{\"position\":{\"x\":0,\"y\":0,\"z\":0}");
+    out.push_str(IDENTITY_ORIENTATION);
+    out.push_str(",\"thickness\":2,\"scale_invariant\":true,\"points\":[");
+    // index[i]: UAV i's place among the points, if it is alive.
+    let mut index = vec![None; at.len()];
+    let mut n = 0u32;
+    for (i, p) in at.iter().enumerate() {
+        let Some(p) = p else { continue };
+        out.push_str(if n == 0 { "" } else { "," });
+        out.push_str(p);
+        index[i] = Some(n);
+        n += 1;
+    }
+    out.push_str("],\"color\":{\"r\":0.2,\"g\":0.2,\"b\":0.2,\"a\":0.8},\"colors\":[],\"indices\":[");
+    let mut first = true;
+    for &(listener, source) in links {
+        let (Some(Some(a)), Some(Some(b))) = (index.get(listener), index.get(source)) else { continue };
+        out.push_str(if std::mem::take(&mut first) { "" } else { "," });
+        out.push_str(itoa::Buffer::new().format(*b));
+        out.push(',');
+        out.push_str(itoa::Buffer::new().format(*a));
+    }
+    out.push_str("]}]}");
 }
 
 const IDENTITY_ORIENTATION: &str = ",\"orientation\":{\"x\":0,\"y\":0,\"z\":0,\"w\":1}}";
