@@ -20,6 +20,7 @@ pub mod sweep;
 pub mod topology_cmd;
 pub mod trace_table;
 pub mod tracking;
+pub mod view;
 
 pub use driver::inproc::InProcessDriver;
 pub use run_result::RunResult;

@@ -11,6 +11,7 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let outcome = match Cli::parse().command {
         Command::Run(args) => cli::run::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::View(args) => cli::view::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Agent(args) => Ok(cli::peer::agent(&args)),
         Command::Operator(args) => Ok(cli::peer::operator(&args)),
         Command::Netem(args) => Ok(cli::peer::netem(&args)),

@@ -40,6 +40,9 @@ pub struct RunMode {
     /// Write `report.html` and `run.mcap` (teleswarm-report) into the run directory before it is
     /// moved into place; a sweep that deletes its runs' directories skips them.
     pub views: bool,
+    /// Hand every observation to this live view as well (`--live`, teleswarm-live); it never
+    /// waits, so the run and its traces are the same with or without it.
+    pub live: Option<teleswarm_live::LiveSink>,
 }
 
 impl RunMode {
@@ -54,6 +57,7 @@ impl RunMode {
         force: false,
         announce: false,
         views: true,
+        live: None,
     };
 
     pub fn zenoh(clock: ClockMode) -> Self {
@@ -77,9 +81,10 @@ pub fn run_scenario(
     std::fs::write(staged.path().join("scenario.toml"), scenario.to_toml()).context("cannot write scenario.toml")?;
     let started = Instant::now();
     let result = match mode.transport {
-        Transport::Inproc => {
-            InProcessDriver::new(scenario)?.with_window(mode.window).run(&staged.trace_dir(), progress)?
-        }
+        Transport::Inproc => InProcessDriver::new(scenario)?
+            .with_window(mode.window)
+            .with_live(mode.live.clone())
+            .run(&staged.trace_dir(), progress)?,
         Transport::Zenoh => {
             let z = ZenohRun {
                 clock: mode.clock,
@@ -94,6 +99,7 @@ pub fn run_scenario(
                 window: mode.window,
                 endpoints_file: staged.path().join("endpoints.json"),
                 announce: mode.announce,
+                live: mode.live.clone(),
             };
             crate::driver::zenoh::run(scenario, &z, progress)?
         }

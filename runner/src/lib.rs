@@ -21,7 +21,7 @@ pub mod watchdog;
 
 pub use peer_runner::{ClockMode, PeerReport, PeerRunOptions, observer_publisher, run_peer};
 pub use process::{ClockArg, PeerProcessArgs, WindowArg, run_peer_process, runtime};
-pub use session::open_session;
+pub use session::{open_client_session, open_session};
 pub use teleswarm_config::{Timing, ZenohEndpoints, parse_endpoint};
 
 #[derive(Debug, thiserror::Error)]

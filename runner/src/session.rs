@@ -40,6 +40,13 @@ pub(crate) fn client_config(endpoint: &str) -> Result<Config, DriverError> {
     Ok(c)
 }
 
+/// Opens a client session to `endpoint` (see [`client_config`]): an observer that joins a run
+/// through one of its peers, which routes to it (`teleswarm view --connect`); call from inside a
+/// multi-thread tokio runtime.
+pub async fn open_client_session(endpoint: &str) -> Result<Session, DriverError> {
+    zenoh::open(client_config(endpoint)?).await.map_err(DriverError::zenoh)
+}
+
 /// Opens a session; call from inside a multi-thread tokio runtime.
 pub async fn open_session(endpoints: &ZenohEndpoints) -> Result<Session, DriverError> {
     zenoh::open(config(endpoints)?).await.map_err(DriverError::zenoh)

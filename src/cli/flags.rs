@@ -17,6 +17,9 @@ pub struct Cli {
 pub enum Command {
     /// Run a scenario and write its results to a run directory.
     Run(RunArgs),
+    /// Serve a run already going (on any host) over the Foxglove WebSocket protocol, from its obs
+    /// stream: it joins the run as an observer that only subscribes, and ends with the run.
+    View(ViewArgs),
     /// Run one UAV as a Zenoh peer (what `teleswarm-agent` runs).
     Agent(AgentArgs),
     /// Run the operator as a Zenoh peer (what `teleswarm-operator` runs).
@@ -97,6 +100,33 @@ pub struct RunArgs {
     /// Do not write report.html and run.mcap (`teleswarm report DIR` writes the report later).
     #[arg(long)]
     pub no_views: bool,
+    /// Serve the run as it goes over the Foxglove WebSocket protocol on ADDR [default:
+    /// 127.0.0.1:8765]; in Foxglove: Open connection, Foxglove WebSocket, ws://ADDR
+    /// (docs/viewing.md). A scenario file goes before --live, or use --live=ADDR.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = teleswarm_live::DEFAULT_LISTEN,
+          value_parser = parse_listen)]
+    pub live: Option<String>,
+}
+
+#[derive(clap::Args)]
+pub struct ViewArgs {
+    /// A Zenoh endpoint of the run to view, e.g. netem's as `teleswarm run` prints it
+    /// (tcp/127.0.0.1:PORT, also in the run directory's endpoints.json).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: String,
+    /// Where the Foxglove WebSocket server listens.
+    #[arg(long, value_name = "ADDR", default_value = teleswarm_live::DEFAULT_LISTEN, value_parser = parse_listen)]
+    pub listen: String,
+    /// The run to view, by name (teleswarm/<run>/...) [default: the first one heard].
+    #[arg(long, value_name = "NAME")]
+    pub run: Option<String>,
+    /// The run's scenario file: the obstacles, and every peer's channels from the start.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// The view's instants: every 1/HZ s of simulated time [default: the scenario's trace rate,
+    /// without --scenario 50, the default scenario's].
+    #[arg(long, value_name = "HZ", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub rate_hz: Option<u32>,
 }
 
 #[derive(clap::Args)]
@@ -248,6 +278,17 @@ pub struct TopologyArgs {
 
 /// A `--seed`: a whole number in 0..=i64::MAX. The seed is written into the resolved
 /// scenario.toml, and a TOML integer is a signed 64-bit one.
+/// A live view's listening address: HOST:PORT (port 0: any free one).
+fn parse_listen(arg: &str) -> Result<String, String> {
+    use std::net::ToSocketAddrs;
+    match arg.to_socket_addrs().map(|mut a| a.next()) {
+        Ok(Some(_)) => Ok(arg.to_string()),
+        _ => Err(format!(
+            "`{arg}` is not an address to listen on: expected HOST:PORT, e.g. 127.0.0.1:8765 (a scenario file goes before --live)"
+        )),
+    }
+}
+
 fn parse_seed(arg: &str) -> Result<u64, String> {
     match arg.trim().parse::<i128>() {
         Ok(v) if (0..=i64::MAX as i128).contains(&v) => Ok(v as u64),

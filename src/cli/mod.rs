@@ -13,6 +13,7 @@ pub mod report;
 pub mod run;
 pub mod sweep;
 pub mod topology;
+pub mod view;
 
 use anyhow::Result;
 use flags::ScenarioArgs;

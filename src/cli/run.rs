@@ -9,6 +9,7 @@ use std::path::PathBuf;
 use teleswarm::run::{RunMode, run_scenario};
 use teleswarm::run_dir::{Existing, check_target};
 use teleswarm::summary::Summary;
+use teleswarm_live::{LiveOptions, LiveServer};
 use teleswarm_proto::PeerId;
 
 pub fn run(args: &RunArgs) -> Result<()> {
@@ -23,8 +24,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
         window: teleswarm_netem_peer::process::window_of(args.window),
         announce: true,
         views: !args.no_views,
+        live: None,
     };
     let (scenario, source) = super::load(&args.scenario, args.seed)?;
+    let mut mode = mode;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
     // Refused before anything runs, not after.
     check_target(&out, if mode.force { Existing::Replace } else { Existing::Refuse })?;
@@ -32,14 +35,38 @@ pub fn run(args: &RunArgs) -> Result<()> {
         "running `{}` from {source} (seed {}, {} s simulated)",
         scenario.name, scenario.seed, scenario.duration_s
     );
+    let live = match &args.live {
+        Some(addr) => Some(start_live(addr, &scenario)?),
+        None => None,
+    };
+    mode.live = live.as_ref().map(LiveServer::sink);
     let bar = Bar::new(1, Eta::Shown);
-    let (summary, dir) = run_scenario(&scenario, &out, mode, |f| {
+    let outcome = run_scenario(&scenario, &out, mode, |f| {
         bar.show(f, format!("sim {:.1} s", f * scenario.duration_s));
-    })?;
+    });
     bar.clear();
+    if let Some(live) = live {
+        super::view::report_live(live.finish(std::time::Duration::from_secs(2)));
+    }
+    let (summary, dir) = outcome?;
     print_table(&summary);
     println!("results in {}", dir.display());
     Ok(())
+}
+
+/// The live view of `--live`: the scenario's channels, at its trace instants (as run.mcap).
+fn start_live(addr: &str, s: &teleswarm_config::Scenario) -> Result<LiveServer> {
+    let mut metadata = serde_json::Map::new();
+    metadata.insert("scenario".into(), s.name.clone().into());
+    metadata.insert("seed".into(), s.seed.to_string().into());
+    let live = LiveServer::start(LiveOptions {
+        listen: addr,
+        scenario: Some(s),
+        period_ns: teleswarm_proto::SimTime::NANOS_PER_SEC / u64::from(s.time.trace_rate_hz.max(1)),
+        metadata,
+    })?;
+    eprintln!("live view: ws://{} (Foxglove: Open connection, Foxglove WebSocket, ws://{})", live.addr(), live.addr());
+    Ok(live)
 }
 
 /// `--peer-exec PEER=COMMAND` options: the command split on whitespace.

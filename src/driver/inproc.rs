@@ -11,6 +11,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use teleswarm_agents::AgentPeer;
 use teleswarm_config::Scenario;
+use teleswarm_live::LiveSink;
 use teleswarm_netem::Relay;
 use teleswarm_netem::conductor::{Conductor, Grant, Kill, Next, Sent, Window};
 use teleswarm_netem::proxy::{Delivery, MessageKey, Route};
@@ -48,6 +49,7 @@ pub struct InProcessDriver {
     relay: Relay,
     run_id: u64,
     window: Window,
+    live: Option<LiveSink>,
 }
 
 /// Observations at metric instants, waiting until every live peer has passed the instant.
@@ -80,12 +82,19 @@ impl InProcessDriver {
             relay,
             run_id: teleswarm_proto::stream_seed(scenario.seed, &scenario.name),
             window: Window::default(),
+            live: None,
         })
     }
 
     /// Grants of one physics step each (the lockstep) or up to the lookahead (the default).
     pub fn with_window(mut self, window: Window) -> Self {
         self.window = window;
+        self
+    }
+
+    /// Also hands each instant's observations to a live view, once every peer has passed it.
+    pub fn with_live(mut self, live: Option<LiveSink>) -> Self {
+        self.live = live;
         self
     }
 
@@ -141,6 +150,7 @@ impl InProcessDriver {
             let low = conductor.low_water();
             while pending.first_key_value().is_some_and(|(&t, _)| t < low) {
                 let (t, samples) = pending.pop_first().expect("checked");
+                show_live(self.live.as_ref(), t, &samples);
                 metrics.record(t, samples.into_iter().flatten());
             }
             let done = (low.as_nanos() * 100 / (end + h).as_nanos().max(1)).min(100);
@@ -150,6 +160,7 @@ impl InProcessDriver {
             }
         }
         for (t, samples) in std::mem::take(&mut pending) {
+            show_live(self.live.as_ref(), t, &samples);
             metrics.record(t, samples.into_iter().flatten());
         }
         for r in running.iter_mut() {
@@ -179,6 +190,15 @@ impl InProcessDriver {
             wall_clock: None,
             windows: Some(finished.stats),
         })
+    }
+}
+
+/// The observations of instant `t` to the live view, if there is one and `t` is one of its instants.
+fn show_live(live: Option<&LiveSink>, t: SimTime, samples: &[Option<Observation>]) {
+    if let Some(live) = live.filter(|l| l.wants(t)) {
+        for obs in samples.iter().flatten() {
+            live.offer(t, obs.clone());
+        }
     }
 }
 

@@ -61,6 +61,8 @@ pub struct ZenohRun {
     pub endpoints_file: PathBuf,
     /// Also print them on stderr, one line, before any peer starts (`teleswarm run` does).
     pub announce: bool,
+    /// The live view the recorder hands every observation it hears to (`--live`).
+    pub live: Option<teleswarm_live::LiveSink>,
 }
 
 /// The files through which a peer reports to the supervisor, in the run's log directory.
@@ -109,7 +111,7 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     let kills = faults.kills();
     let rt = runtime()?;
     let (metrics, rejected) = rt.block_on(async {
-        let mut recorder = recorder::Recorder::join(&ep, &keys, &peers, !faults.is_empty()).await?;
+        let mut recorder = recorder::Recorder::join(&ep, &keys, &peers, !faults.is_empty(), z.live.clone()).await?;
         let mut metrics = MetricsRecorder::new(s)?;
         for &(p, at) in &kills.0 {
             metrics.lose(p, at);

@@ -1,11 +1,12 @@
 //! The recorder: the supervisor's own Zenoh session. It hears the live `obs` stream (for the
-//! progress bar, and in wall time for the simulated time) and netem's grants (the simulated time
+//! progress bar, the live view of `--live`, and in wall time for the simulated time) and netem's grants (the simulated time
 //! in virtual time, for the process faults). The figures do not come from here but from the
 //! peers' observation logs (collect.rs): a stream may lose samples under load.
 
 use super::endpoints::Endpoints;
 use anyhow::Result;
 use std::sync::Arc;
+use teleswarm_live::LiveSink;
 use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects};
 use teleswarm_proto::{Keys, PeerId, SimTime};
 use teleswarm_runner::{ZenohEndpoints, open_session};
@@ -28,7 +29,14 @@ pub(super) struct Recorder {
 impl Recorder {
     /// Joins the run, subscribes, and then declares the recorder alive: netem starts the clock
     /// only once it sees that token, so no sample is published unheard.
-    pub async fn join(ep: &Endpoints, keys: &Keys, peers: &[PeerId], hear_grants: bool) -> Result<Self> {
+    /// With `live`, every observation heard goes on to that live view too.
+    pub async fn join(
+        ep: &Endpoints,
+        keys: &Keys,
+        peers: &[PeerId],
+        hear_grants: bool,
+        live: Option<LiveSink>,
+    ) -> Result<Self> {
         let session = open_session(&ZenohEndpoints {
             listen: vec![ep.recorder.clone()],
             connect: ep.netem_at.clone(),
@@ -48,6 +56,9 @@ impl Recorder {
                 match (peer, decode_obs_sample(sample.payload())) {
                     (Some(peer), Ok((t, obs))) if obs.peer() == peer => {
                         let _ = tx.send((peer, t));
+                        if let Some(live) = &live {
+                            live.offer(t, obs);
+                        }
                     }
                     (_, Err(e)) => counter.count(KeyFamily::Obs, Cause::of(&e)),
                     (_, Ok(_)) => counter.count(KeyFamily::Obs, Cause::WrongKey),
