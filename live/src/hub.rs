@@ -157,6 +157,7 @@ impl Hub {
                         c.subscriptions.insert(sub.id, sub.channel_id);
                         if let Some((t, payload)) = latched.get(&sub.channel_id) {
                             c.outbox.push(Frame::Binary(protocol::message_data(sub.id, *t, payload)));
+                            self.sent.fetch_add(1, Ordering::Relaxed);
                         }
                     }
                 }

@@ -20,6 +20,9 @@ use tokio_tungstenite::tungstenite::{Message, http};
 /// The run's observations wait for the view in a queue of at most this many samples.
 pub const INPUT_SAMPLES: usize = 65_536;
 
+/// How long the view and each client's sender wait after a wake-up before taking what came.
+const BATCH_PAUSE: std::time::Duration = std::time::Duration::from_millis(10);
+
 /// One observation sample at its simulated time.
 pub struct Sample(pub SimTime, pub Observation);
 
@@ -97,6 +100,7 @@ impl LiveServer {
             .worker_threads(2)
             .thread_name("live-view")
             .enable_io()
+            .enable_time()
             .build()
             .context("cannot start the live view's runtime")?;
         let hub = Arc::new(Hub::new("teleswarm", o.metadata));
@@ -121,6 +125,9 @@ impl LiveServer {
                     return;
                 }
                 queue.wait().await;
+                // Woken by the first sample, take the next few with it: one wake-up per batch,
+                // not per sample, keeps the view's share of the run's cores small.
+                tokio::time::sleep(BATCH_PAUSE).await;
             }
         });
         Ok(LiveServer { addr, hub, input, period_ns: o.period_ns.max(1), builder, runtime })
@@ -207,7 +214,7 @@ async fn serve(stream: TcpStream, hub: Arc<Hub>) {
                     Some(Ok(Message::Close(_))) | Some(Err(_)) | None => break,
                     Some(Ok(_)) => {}
                 },
-                () = outbox.wait() => {}
+                () = outbox.wait() => tokio::time::sleep(BATCH_PAUSE).await,
             }
             continue;
         }
