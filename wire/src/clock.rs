@@ -144,6 +144,29 @@ pub fn decode_obs_sample(bytes: &ZBytes) -> Result<(SimTime, Observation), WireE
     Ok((SimTime::from_nanos(t), wire::decode_observation(&raw[..split])?))
 }
 
+/// Bytes of a Start: version, kind, unix_ns.
+const START_LEN: usize = 2 + 8;
+/// Bytes of a Grant or Done before its list: version, kind, two instants, and a Done's `queried`.
+const GRANT_FIXED_LEN: usize = 2 + 8 + 8 + 4;
+const DONE_FIXED_LEN: usize = 2 + 8 + 8 + 4 + 4;
+/// A carried envelope's length field, and a peer (tag u8, id u16).
+const LEN_FIELD: usize = 4;
+const PEER_LEN: usize = 3;
+
+/// The encoded length of a Grant with these deliveries (a refusal counts the bytes past it).
+fn grant_encoded_len(deliveries: &[Delivery]) -> usize {
+    let one = |d: &Delivery| match &d.what {
+        Handed::Carried(env) => 8 + 1 + LEN_FIELD + envelope_encoded_len(env),
+        Handed::Queried { .. } => 8 + 1 + PEER_LEN + 8,
+    };
+    GRANT_FIXED_LEN + deliveries.iter().map(one).sum::<usize>()
+}
+
+/// The encoded length of a Done that sent these envelopes.
+fn done_encoded_len(sent: &[(PeerId, Envelope)]) -> usize {
+    DONE_FIXED_LEN + sent.iter().map(|(_, env)| PEER_LEN + LEN_FIELD + envelope_encoded_len(env)).sum::<usize>()
+}
+
 fn read_header(r: &mut Reader<'_>, kind: u8) -> Result<(), WireError> {
     r.version()?;
     match r.u8("kind")? {
@@ -185,9 +208,7 @@ pub fn decode_grant(bytes: &ZBytes) -> Result<Grant, WireError> {
     for _ in 0..n {
         deliveries.push(read_delivery(&mut r)?);
     }
-    if !r.is_done() {
-        return Err(WireError::TrailingBytes { count: 1 });
-    }
+    r.finish(bytes.len(), grant_encoded_len(&deliveries))?;
     if to < from || deliveries.iter().any(|d| d.at < from || d.at > to) {
         return Err(WireError::Unordered { field: "grant window" });
     }
@@ -209,9 +230,7 @@ pub fn decode_done(bytes: &ZBytes) -> Result<Done, WireError> {
         let dst = r.peer_field("done.dst tag", "done.dst id")?;
         sent.push((dst, read_carried(&mut r, "done.len")?));
     }
-    if !r.is_done() {
-        return Err(WireError::TrailingBytes { count: 1 });
-    }
+    r.finish(bytes.len(), done_encoded_len(&sent))?;
     Ok(Done { t, next_send, queried, sent })
 }
 
@@ -219,9 +238,7 @@ pub fn decode_start(bytes: &ZBytes) -> Result<u64, WireError> {
     let mut r = Reader::new(bytes);
     read_header(&mut r, KIND_START)?;
     let unix_ns = r.u64("start.unix_ns")?;
-    if !r.is_done() {
-        return Err(WireError::TrailingBytes { count: 1 });
-    }
+    r.finish(bytes.len(), START_LEN)?;
     Ok(unix_ns)
 }
 

@@ -348,11 +348,6 @@ impl<'a> Reader<'a> {
         Reader { de: ZDeserializer::new(bytes) }
     }
 
-    /// Whether every byte has been read.
-    pub(crate) fn is_done(&self) -> bool {
-        self.de.done()
-    }
-
     pub(crate) fn u32(&mut self, field: &'static str) -> Result<u32, WireError> {
         self.de.deserialize::<u32>().map_err(|_| WireError::Truncated { field })
     }
@@ -440,7 +435,7 @@ impl<'a> Reader<'a> {
     }
 
     /// `total` is the input's length, `used` the encoded length of what was decoded.
-    fn finish(self, total: usize, used: usize) -> Result<(), WireError> {
+    pub(crate) fn finish(self, total: usize, used: usize) -> Result<(), WireError> {
         if self.de.done() { Ok(()) } else { Err(WireError::TrailingBytes { count: total.saturating_sub(used) }) }
     }
 }

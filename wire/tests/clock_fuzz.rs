@@ -1,26 +1,35 @@
 //! Property tests over the clock decoders (Grant and Done with the envelopes they carry, Start, the
-//! observation sample): arbitrary bytes and mutations of valid messages never panic, and whatever decodes is canonical (encoding
-//! it again gives the same bytes), so no two byte strings mean the same message. The envelope and
-//! observation decoders have the same checks in tests/wire.rs.
+//! observation sample): arbitrary bytes and mutations of valid messages (teleswarm-fuzzkit's bit
+//! flips, cuts, truncations, splices, field edits) never panic; whatever decodes is canonical
+//! (encoding it again gives the same bytes), so no two byte strings mean the same message; a
+//! count or length field edited is refused as the truncation, trailing bytes or mismatch it made.
+//! The envelope and observation decoders have the same checks in codec_fuzz.rs.
 
 use proptest::prelude::*;
-use std::panic::{AssertUnwindSafe, catch_unwind};
-use teleswarm_proto::{
-    Body, EnergyLedger, Envelope, LeaderFeedback, Observation, PROTOCOL_VERSION, PeerId, SimTime, TopologyReport,
-};
+use teleswarm_fuzzkit::bytes::{add_le, apply, length_delta, mutations, read_le};
+use teleswarm_fuzzkit::messages::{envelope, observation, peer};
+use teleswarm_fuzzkit::no_panic;
+use teleswarm_proto::{SimTime, WireError};
 use teleswarm_wire::clock::{
     Delivery, Done, Grant, Handed, decode_done, decode_grant, decode_obs_sample, decode_start, encode_done,
     encode_grant, encode_obs_sample, encode_start,
 };
 use zenoh::bytes::ZBytes;
 
-/// Decodes `bytes` as every clock message; panics (failing the property) if a decoder panics or
-/// accepts a non-canonical encoding. Returns how many decoders accepted it.
+/// Decodes `bytes` as every clock message; panics (failing the property) if a decoder panics,
+/// accepts a non-canonical encoding or miscounts trailing bytes. Returns how many accepted it.
 fn decode_all(bytes: &[u8]) -> usize {
     let z = ZBytes::from(bytes.to_vec());
-    let out =
-        catch_unwind(AssertUnwindSafe(|| (decode_grant(&z), decode_done(&z), decode_start(&z), decode_obs_sample(&z))))
-            .unwrap_or_else(|_| panic!("a clock decoder panicked on {bytes:02x?}"));
+    let out = no_panic("a clock decoder", bytes, || {
+        (decode_grant(&z), decode_done(&z), decode_start(&z), decode_obs_sample(&z))
+    });
+    for e in
+        [out.0.as_ref().err(), out.1.as_ref().err(), out.2.as_ref().err(), out.3.as_ref().err()].into_iter().flatten()
+    {
+        if let WireError::TrailingBytes { count } = e {
+            assert!(*count >= 1 && *count < bytes.len(), "{count} trailing of {}", bytes.len());
+        }
+    }
     let mut accepted = 0;
     if let Ok(g) = &out.0 {
         assert_eq!(encode_grant(g).to_bytes().as_ref(), bytes, "grant not canonical");
@@ -39,29 +48,6 @@ fn decode_all(bytes: &[u8]) -> usize {
         accepted += 1;
     }
     accepted
-}
-
-fn peer() -> impl Strategy<Value = PeerId> {
-    prop_oneof![Just(PeerId::Operator), Just(PeerId::Netem), (1u16..=u16::MAX).prop_map(PeerId::Uav)]
-}
-
-/// A valid envelope: a fixed-size body or one with a list (its length then varies).
-fn envelope() -> impl Strategy<Value = Envelope> {
-    let finite = || any::<[f64; 3]>().prop_map(|v| v.map(|x| if x.is_finite() { x } else { 0.5 }));
-    let body = prop_oneof![
-        finite().prop_map(|v| Body::LeaderFeedback(LeaderFeedback { velocity_m_s: v })),
-        (1u16..50, any::<u64>(), finite(), prop::collection::vec(1u16..50, 0..4)).prop_map(|(id, epoch, p, silent)| {
-            Body::TopologyReport(TopologyReport { id, epoch, position_m: p, silent })
-        }),
-    ];
-    (peer(), any::<u64>(), any::<u64>(), any::<u64>(), body).prop_map(|(src, run_id, seq, t, body)| Envelope {
-        version: PROTOCOL_VERSION,
-        run_id,
-        src,
-        seq,
-        sent_at: SimTime::from_nanos(t),
-        body,
-    })
 }
 
 /// How a delivery travels: carried, or named.
@@ -100,16 +86,8 @@ fn done() -> impl Strategy<Value = Done> {
 }
 
 fn valid_messages() -> impl Strategy<Value = Vec<u8>> {
-    let obs = (any::<[f64; 3]>(), 1u16..100, any::<u64>()).prop_map(|(p, id, t)| {
-        let o = Observation::Uav {
-            id,
-            position_m: p.map(|x| if x.is_finite() { x } else { 0.0 }),
-            velocity_m_s: [0.0; 3],
-            commanded_velocity_m_s: None,
-            energy: EnergyLedger::default(),
-        };
-        encode_obs_sample(SimTime::from_nanos(t), &o).to_bytes().into_owned()
-    });
+    let obs = (any::<u64>(), observation())
+        .prop_map(|(t, o)| encode_obs_sample(SimTime::from_nanos(t), &o).to_bytes().into_owned());
     prop_oneof![
         grant().prop_map(|g| encode_grant(&g).to_bytes().into_owned()),
         done().prop_map(|d| encode_done(&d).to_bytes().into_owned()),
@@ -118,39 +96,26 @@ fn valid_messages() -> impl Strategy<Value = Vec<u8>> {
     ]
 }
 
-/// A mutation of a message: overwrite, insert or cut a few bytes at an offset.
-#[derive(Debug, Clone)]
-enum Mutation {
-    Overwrite(usize, u8),
-    Insert(usize, u8),
-    Cut(usize, usize),
+fn bytes_of(z: ZBytes) -> Vec<u8> {
+    z.to_bytes().into_owned()
 }
 
-fn mutations() -> impl Strategy<Value = Vec<Mutation>> {
-    prop::collection::vec(
-        prop_oneof![
-            (any::<usize>(), any::<u8>()).prop_map(|(i, b)| Mutation::Overwrite(i, b)),
-            (any::<usize>(), any::<u8>()).prop_map(|(i, b)| Mutation::Insert(i, b)),
-            (any::<usize>(), 1usize..9).prop_map(|(i, n)| Mutation::Cut(i, n)),
-        ],
-        1..4,
-    )
-}
+/// Offsets of a Grant's delivery count (u32) and, if its first delivery is carried, of that
+/// envelope's length field (u32): version, kind, from, to; then at, how.
+const GRANT_COUNT_AT: usize = 2 + 8 + 8;
+const GRANT_FIRST_LEN_AT: usize = GRANT_COUNT_AT + 4 + 8 + 1;
+/// A Done's count: version, kind, t, next_send, queried; its first length after the dst peer.
+const DONE_COUNT_AT: usize = 2 + 8 + 8 + 4;
+const DONE_FIRST_LEN_AT: usize = DONE_COUNT_AT + 4 + 3;
 
-fn mutate(mut bytes: Vec<u8>, ms: &[Mutation]) -> Vec<u8> {
-    for m in ms {
-        let n = bytes.len().max(1);
-        match *m {
-            Mutation::Overwrite(i, b) if !bytes.is_empty() => bytes[i % n] = b,
-            Mutation::Insert(i, b) => bytes.insert(i % (bytes.len() + 1), b),
-            Mutation::Cut(i, k) if !bytes.is_empty() => {
-                let at = i % n;
-                bytes.drain(at..(at + k).min(bytes.len()));
-            }
-            _ => {}
-        }
+/// What a count edited from `old` to `new` must give: a truncation, or as many trailing bytes
+/// as the entries past `new` take (`kept_len` is the length of the message with `new` entries).
+fn check_count_edit<T: std::fmt::Debug>(out: Result<T, WireError>, old: u64, new: u64, total: usize, kept_len: usize) {
+    match out {
+        Err(WireError::Truncated { .. }) if new > old => {}
+        Err(WireError::TrailingBytes { count }) if new < old => assert_eq!(count, total - kept_len),
+        other => panic!("count {old} edited to {new}: {other:?}"),
     }
-    bytes
 }
 
 proptest! {
@@ -170,9 +135,9 @@ proptest! {
     }
 
     #[test]
-    fn valid_messages_decode_and_mutations_never_panic(bytes in valid_messages(), ms in mutations()) {
+    fn valid_messages_decode_and_mutations_never_panic(bytes in valid_messages(), donor in valid_messages(), ms in mutations()) {
         prop_assert!(decode_all(&bytes) >= 1, "a valid message was refused: {:02x?}", bytes);
-        decode_all(&mutate(bytes, &ms));
+        decode_all(&apply(bytes, &ms, &donor));
     }
 
     #[test]
@@ -190,6 +155,68 @@ proptest! {
         prop_assert_eq!(&decode_done(&ZBytes::from(bytes.clone())).unwrap(), &d);
         for len in 0..bytes.len() {
             prop_assert!(decode_done(&ZBytes::from(bytes[..len].to_vec())).is_err(), "prefix {len} accepted");
+        }
+    }
+
+    /// Bytes after a complete message are refused, counted right.
+    #[test]
+    fn trailing_bytes_are_counted(g in grant(), d in done(), t in any::<u64>(), extra in prop::collection::vec(any::<u8>(), 1..20)) {
+        let with = |mut b: Vec<u8>| { b.extend(&extra); ZBytes::from(b) };
+        let want = Err(WireError::TrailingBytes { count: extra.len() });
+        prop_assert_eq!(decode_grant(&with(bytes_of(encode_grant(&g)))).map(|_| ()), want.clone());
+        prop_assert_eq!(decode_done(&with(bytes_of(encode_done(&d)))).map(|_| ()), want.clone());
+        prop_assert_eq!(decode_start(&with(bytes_of(encode_start(t)))).map(|_| ()), want);
+    }
+
+    /// A Grant's delivery count edited: refused, as the truncation or the trailing deliveries it made.
+    #[test]
+    fn an_edited_grant_count_is_refused(g in grant(), delta in length_delta()) {
+        let mut bytes = bytes_of(encode_grant(&g));
+        let old = read_le(&bytes, GRANT_COUNT_AT, 4);
+        prop_assert_eq!(old, g.deliveries.len() as u64);
+        add_le(&mut bytes, GRANT_COUNT_AT, 4, delta);
+        let new = read_le(&bytes, GRANT_COUNT_AT, 4);
+        prop_assume!(new != old);
+        let kept = Grant { deliveries: g.deliveries[..(new.min(old) as usize)].to_vec(), ..g.clone() };
+        let out = decode_grant(&ZBytes::from(bytes.clone()));
+        check_count_edit(out, old, new, bytes.len(), bytes_of(encode_grant(&kept)).len());
+    }
+
+    /// A Done's envelope count edited, likewise.
+    #[test]
+    fn an_edited_done_count_is_refused(d in done(), delta in length_delta()) {
+        let mut bytes = bytes_of(encode_done(&d));
+        let old = read_le(&bytes, DONE_COUNT_AT, 4);
+        prop_assert_eq!(old, d.sent.len() as u64);
+        add_le(&mut bytes, DONE_COUNT_AT, 4, delta);
+        let new = read_le(&bytes, DONE_COUNT_AT, 4);
+        prop_assume!(new != old);
+        let kept = Done { sent: d.sent[..(new.min(old) as usize)].to_vec(), ..d.clone() };
+        let out = decode_done(&ZBytes::from(bytes.clone()));
+        check_count_edit(out, old, new, bytes.len(), bytes_of(encode_done(&kept)).len());
+    }
+
+    /// A carried envelope's length field edited: refused as a mismatch naming both lengths.
+    #[test]
+    fn an_edited_envelope_length_is_refused(g in grant(), d in done(), delta in length_delta()) {
+        let carried_first = matches!(g.deliveries.first(), Some(Delivery { what: Handed::Carried(_), .. }));
+        let cases = [
+            (carried_first, bytes_of(encode_grant(&g)), GRANT_FIRST_LEN_AT, "grant.len"),
+            (!d.sent.is_empty(), bytes_of(encode_done(&d)), DONE_FIRST_LEN_AT, "done.len"),
+        ];
+        for (applies, mut bytes, at, field) in cases {
+            if !applies {
+                continue;
+            }
+            let actual = read_le(&bytes, at, 4) as usize;
+            add_le(&mut bytes, at, 4, delta);
+            let declared = read_le(&bytes, at, 4) as usize;
+            if declared == actual {
+                continue;
+            }
+            let z = ZBytes::from(bytes);
+            let out = if field == "grant.len" { decode_grant(&z).map(|_| ()) } else { decode_done(&z).map(|_| ()) };
+            prop_assert_eq!(out, Err(WireError::LengthMismatch { field, declared, actual }));
         }
     }
 }
