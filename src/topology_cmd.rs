@@ -39,7 +39,13 @@ pub fn read_positions(path: &Path) -> Result<Vec<(u16, Vector3<f64>)>> {
         Some("csv") => false,
         _ => text.trim_start().starts_with('['),
     };
-    let (positions, lines) = if json { parse_json(&text, &file)? } else { parse_csv(&text, &file)? };
+    parse_positions(&text, &file, json)
+}
+
+/// Parses POSITIONS text: JSON if `json`, else CSV; `file` names it in every error. The part of
+/// [`read_positions`] that needs no file system (the fuzz targets call it directly).
+pub fn parse_positions(text: &str, file: &str, json: bool) -> Result<Vec<(u16, Vector3<f64>)>> {
+    let (positions, lines) = if json { parse_json(text, file)? } else { parse_csv(text, file)? };
     let mut seen: BTreeMap<u16, &str> = BTreeMap::new();
     for ((id, _), place) in positions.iter().zip(&lines) {
         if let Some(first) = seen.insert(*id, place) {

@@ -1,22 +1,36 @@
 //! Property tests over the scenario loader and `--set` parsing: mutations of the embedded default
-//! scenario (bytes overwritten, inserted or cut; lines dropped or repeated; values swapped for
-//! hostile ones) and arbitrary override strings never panic. A refusal is one message that names
-//! the file; an accepted scenario loads again, identical, from its own resolved TOML.
+//! scenario (teleswarm-fuzzkit's byte mutations and line edits, and values swapped for hostile
+//! ones), mutations of valid overrides and arbitrary override strings never panic. A refusal is
+//! one message that names the file (and the `--set` it came from, when an override set the key);
+//! an accepted scenario loads again, identical, from its own resolved TOML.
 
 use proptest::prelude::*;
-use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 use teleswarm_config::{DEFAULT_SCENARIO_TOML, load_str, load_str_with};
+use teleswarm_fuzzkit::bytes::{Mutation, apply, mutation, mutations};
+use teleswarm_fuzzkit::lines::{LineEdit, apply_line_edit, line_edit};
+use teleswarm_fuzzkit::no_panic;
 
 const FILE: &str = "fuzz.toml";
 
 /// Loads `text` with `overrides`; fails the property on a panic, on an error that does not name
-/// the file, or on an accepted scenario that does not survive its own round trip.
+/// the file (or not the override that set its key), or on an accepted scenario that does not
+/// survive its own round trip.
 fn load_checked(text: &str, overrides: &[String]) {
-    let out = catch_unwind(AssertUnwindSafe(|| load_str_with(text, FILE, Path::new("."), overrides)))
-        .unwrap_or_else(|_| panic!("the loader panicked on overrides {overrides:?} and text:\n{text}"));
+    let input = format!("{overrides:?}\n{text}");
+    let out = no_panic("the loader", input.as_bytes(), || load_str_with(text, FILE, Path::new("."), overrides));
     match out {
-        Err(e) => assert!(e.to_string().contains(FILE), "an error that names no file: {e}"),
+        Err(e) => {
+            assert!(e.to_string().starts_with(FILE) && !e.problem.is_empty(), "an error that names no file: {e}");
+            let set_by =
+                overrides.iter().find(|o| o.split_once('=').is_some_and(|(k, _)| !k.is_empty() && k.trim() == e.key));
+            if let Some(o) = set_by {
+                assert!(
+                    e.file.contains(&format!("--set {o}")),
+                    "an error on a key --set set that does not say so: {e}"
+                );
+            }
+        }
         Ok(s) => {
             let again = load_str(&s.to_toml(), FILE, Path::new(".")).expect("a resolved scenario loads again");
             assert_eq!(again, s, "the resolved scenario changed on reload");
@@ -26,11 +40,8 @@ fn load_checked(text: &str, overrides: &[String]) {
 
 #[derive(Debug, Clone)]
 enum Edit {
-    Overwrite(usize, u8),
-    Insert(usize, u8),
-    Cut(usize, usize),
-    DropLine(usize),
-    RepeatLine(usize),
+    Bytes(Mutation),
+    Line(LineEdit),
     /// Replace the value of a `key = value` line with a hostile value.
     Value(usize, usize),
 }
@@ -41,59 +52,57 @@ const HOSTILE: [&str; 12] =
 fn edits() -> impl Strategy<Value = Vec<Edit>> {
     prop::collection::vec(
         prop_oneof![
-            (any::<usize>(), any::<u8>()).prop_map(|(i, b)| Edit::Overwrite(i, b)),
-            (any::<usize>(), any::<u8>()).prop_map(|(i, b)| Edit::Insert(i, b)),
-            (any::<usize>(), 1usize..40).prop_map(|(i, n)| Edit::Cut(i, n)),
-            any::<usize>().prop_map(Edit::DropLine),
-            any::<usize>().prop_map(Edit::RepeatLine),
+            mutation().prop_map(Edit::Bytes),
+            line_edit().prop_map(Edit::Line),
             (any::<usize>(), 0..HOSTILE.len()).prop_map(|(i, v)| Edit::Value(i, v)),
         ],
         1..4,
     )
 }
 
-fn apply(text: &str, edits: &[Edit]) -> String {
-    let mut bytes = text.as_bytes().to_vec();
+fn apply_edits(text: &str, edits: &[Edit]) -> String {
+    let mut text = text.to_string();
     for e in edits {
-        let n = bytes.len().max(1);
-        match *e {
-            Edit::Overwrite(i, b) if !bytes.is_empty() => bytes[i % n] = b,
-            Edit::Insert(i, b) => bytes.insert(i % (bytes.len() + 1), b),
-            Edit::Cut(i, k) if !bytes.is_empty() => {
-                let at = i % n;
-                bytes.drain(at..(at + k).min(bytes.len()));
-            }
-            Edit::DropLine(i) | Edit::RepeatLine(i) | Edit::Value(i, _) => {
-                let s = String::from_utf8_lossy(&bytes).into_owned();
-                let mut lines: Vec<String> = s.lines().map(str::to_string).collect();
-                if lines.is_empty() {
-                    continue;
+        text = match e {
+            // Splices copy from the default scenario: a table or key lands elsewhere in it.
+            Edit::Bytes(m) => String::from_utf8_lossy(&apply(
+                text.into_bytes(),
+                std::slice::from_ref(m),
+                DEFAULT_SCENARIO_TOML.as_bytes(),
+            ))
+            .into_owned(),
+            Edit::Line(l) => apply_line_edit(&text, l),
+            Edit::Value(i, v) => {
+                let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+                if let Some(line) = (!lines.is_empty()).then(|| i % lines.len()).map(|k| &mut lines[k])
+                    && let Some((key, _)) = line.split_once('=')
+                {
+                    *line = format!("{key}= {}", HOSTILE[*v]);
                 }
-                let k = i % lines.len();
-                match *e {
-                    Edit::DropLine(_) => drop(lines.remove(k)),
-                    Edit::RepeatLine(_) => lines.insert(k, lines[k].clone()),
-                    Edit::Value(_, v) => {
-                        if let Some((key, _)) = lines[k].split_once('=') {
-                            lines[k] = format!("{key}= {}", HOSTILE[v]);
-                        }
-                    }
-                    _ => unreachable!(),
-                }
-                bytes = (lines.join("\n") + "\n").into_bytes();
+                lines.iter().map(|l| format!("{l}\n")).collect()
             }
-            _ => {}
-        }
+        };
     }
-    String::from_utf8_lossy(&bytes).into_owned()
+    text
 }
+
+/// Overrides the loader accepts on the default scenario: a scalar, a vector, an indexed entry,
+/// a string, a nested table.
+const VALID_OVERRIDES: [&str; 6] = [
+    "gains.k_c=0.3",
+    "duration_s=500",
+    "uavs[1].initial_position_m=[0.0, 0.0, 0.5]",
+    "metrics.final_hover_s=2.0",
+    "formation.template_m[2]=[5.0, 0.0, 0.0]",
+    "seed=7",
+];
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
 
     #[test]
     fn mutated_default_scenarios_never_panic(e in edits()) {
-        load_checked(&apply(DEFAULT_SCENARIO_TOML, &e), &[]);
+        load_checked(&apply_edits(DEFAULT_SCENARIO_TOML, &e), &[]);
     }
 
     #[test]
@@ -113,6 +122,13 @@ proptest! {
         load_checked(DEFAULT_SCENARIO_TOML, &[format!("{key}={}", HOSTILE[v])]);
     }
 
+    /// A valid override with its bytes mutated (a splice copies from another valid override).
+    #[test]
+    fn mutated_overrides_never_panic(k in 0..VALID_OVERRIDES.len(), donor in 0..VALID_OVERRIDES.len(), ms in mutations()) {
+        let o = apply(VALID_OVERRIDES[k].as_bytes().to_vec(), &ms, VALID_OVERRIDES[donor].as_bytes());
+        load_checked(DEFAULT_SCENARIO_TOML, &[String::from_utf8_lossy(&o).into_owned()]);
+    }
+
     #[test]
     fn arbitrary_text_never_panics(text in "\\PC{0,300}") {
         load_checked(&text, &[]);
@@ -128,4 +144,15 @@ fn an_integer_beyond_the_limit_for_a_real_key_is_refused_at_once() {
         .expect_err("beyond the 1e9 limit");
     assert_eq!(e.key, "gains.k_c", "{e}");
     assert!(e.problem.contains("at most 1e9"), "{e}");
+}
+
+#[test]
+fn the_valid_overrides_are_applied() {
+    let default = load_str(DEFAULT_SCENARIO_TOML, FILE, Path::new(".")).unwrap();
+    for o in VALID_OVERRIDES {
+        let s = load_str_with(DEFAULT_SCENARIO_TOML, FILE, Path::new("."), &[o.to_string()])
+            .unwrap_or_else(|e| panic!("{o}: {e}"));
+        assert_ne!(s, default, "{o} changed nothing");
+        load_checked(DEFAULT_SCENARIO_TOML, &[o.to_string()]);
+    }
 }
