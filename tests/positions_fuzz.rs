@@ -62,9 +62,13 @@ proptest! {
         parse_checked(text.as_bytes(), false);
     }
 
-    /// Numbers of every size in valid rows: huge, tiny, negative zero, exponents.
+    /// Numbers of every size in valid rows: huge, tiny, negative zero, exponents; ids at and
+    /// past both ends of 1..=65535.
     #[test]
-    fn extreme_numbers_never_panic(xs in prop::collection::vec(any::<f64>(), 6), ids in prop::collection::vec(any::<u32>(), 2)) {
+    fn extreme_numbers_never_panic(
+        xs in prop::collection::vec(any::<f64>(), 6),
+        ids in prop::collection::vec(prop_oneof![0u32..=2, 65534u32..=65537, any::<u32>()], 2),
+    ) {
         let text = format!("id,x,y,z\n{},{:e},{:e},{:e}\n{},{:e},{:e},{:e}\n", ids[0], xs[0], xs[1], xs[2], ids[1], xs[3], xs[4], xs[5]);
         parse_checked(text.as_bytes(), false);
     }
