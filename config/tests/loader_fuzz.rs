@@ -24,11 +24,10 @@ fn load_checked(text: &str, overrides: &[String]) {
             assert!(e.to_string().starts_with(FILE) && !e.problem.is_empty(), "an error that names no file: {e}");
             let set_by =
                 overrides.iter().find(|o| o.split_once('=').is_some_and(|(k, _)| !k.is_empty() && k.trim() == e.key));
-            if let Some(o) = set_by {
-                assert!(
-                    e.file.contains(&format!("--set {o}")),
-                    "an error on a key --set set that does not say so: {e}"
-                );
+            // Several overrides may name one key (`_` and `_=1`): one of them must be named.
+            if set_by.is_some() {
+                let named = overrides.iter().any(|o| e.file.contains(&format!("--set {o}")));
+                assert!(named, "an error on a key --set set that does not say so: {e}");
             }
         }
         Ok(s) => {
