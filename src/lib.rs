@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod check;
 pub mod compare;
+pub mod credentials;
 pub mod driver;
 pub mod evaluation;
 pub mod fault_report;

@@ -10,7 +10,8 @@ use anyhow::{Result, bail};
 use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::net::IpAddr;
-use teleswarm_config::{PeerEndpoints, Scenario};
+use std::path::PathBuf;
+use teleswarm_config::{PeerEndpoints, Scenario, Security, SecurityMode};
 use teleswarm_proto::PeerId;
 use teleswarm_runner::ClockMode;
 
@@ -24,7 +25,12 @@ pub struct PlanOptions {
     pub clock: ClockMode,
     /// Seconds a peer waits for the others (they are started by hand, one host after another).
     pub timeout_s: f64,
+    /// `--secure DIR`: the run is `mtls`, with the credentials written to DIR (credentials.rs).
+    pub secure: Option<PathBuf>,
 }
+
+/// Where each host keeps its credentials, beside its scenario.toml.
+pub const HOST_CREDENTIALS: &str = "credentials";
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct HostPlan {
@@ -121,6 +127,9 @@ pub fn plan(s: &Scenario, o: &PlanOptions) -> Result<Plan> {
         "netem".to_string(),
         PeerEndpoints { listen: vec![netem_endpoint.clone()], connect: Vec::new() },
     )]);
+    if o.secure.is_some() {
+        scenario.security = Security { mode: SecurityMode::Mtls, credentials: Some(HOST_CREDENTIALS.into()) };
+    }
     Ok(Plan { hosts, netem_endpoint, scenario })
 }
 
@@ -178,6 +187,12 @@ pub fn render(p: &Plan, o: &PlanOptions, source: &str, scenario_cmd: &str) -> St
             h.address,
             if names.is_empty() { "nothing (more hosts than peers)".to_string() } else { names.join(", ") }
         );
+        if let (Some(dir), false) = (&o.secure, h.peers.is_empty()) {
+            let mut files = vec!["ca.pem".to_string()];
+            files.extend(h.peers.iter().flat_map(|p| [format!("{p}.pem"), format!("{p}.key")]));
+            let _ = writeln!(w, "# {HOST_CREDENTIALS}/ beside scenario.toml holds these files of {}:", dir.display());
+            let _ = writeln!(w, "#   {}", files.join(" "));
+        }
         let n = h.commands.len();
         for cmd in &h.commands {
             let line: Vec<String> = cmd.iter().map(|a| shell_word(a)).collect();
@@ -200,6 +215,14 @@ pub fn render(p: &Plan, o: &PlanOptions, source: &str, scenario_cmd: &str) -> St
         "# To watch the run live, subscribe to teleswarm/{}/obs/* through {} (docs/wire.md).",
         o.run, p.netem_endpoint
     );
+    if let Some(dir) = &o.secure {
+        let _ = writeln!(
+            w,
+            "# The run is mtls: an observer connects with tls/ and {0}/ca.pem, observer.pem, observer.key;\n\
+             # keep {0}/ca.key (it signs certificates) off the run's hosts.",
+            dir.display()
+        );
+    }
     out
 }
 
@@ -241,6 +264,7 @@ mod tests {
             run: "paper".into(),
             clock: ClockMode::Virtual,
             timeout_s: 600.0,
+            secure: None,
         }
     }
 

@@ -17,11 +17,11 @@
 //! the lease, Zenoh declares the followers' sessions dead and the run ends with an error.
 
 mod common;
-use common::skip;
+use common::netns::{Namespaces, hosts_or_skip, ip, start_run};
 
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Child, ExitStatus};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 use teleswarm::run::{RunMode, run_scenario};
@@ -31,114 +31,10 @@ use teleswarm_config::{DEFAULT_SCENARIO_TOML, load_file_with};
 /// Long enough to cross the first obstacle's approach, short enough for CI.
 const DURATION: &str = "duration_s=30";
 
-fn ip(args: &[&str]) -> Result<String, String> {
-    let out = Command::new("ip").args(args).stdin(Stdio::null()).output().map_err(|e| format!("ip: {e}"))?;
-    if out.status.success() {
-        Ok(String::from_utf8_lossy(&out.stdout).into_owned())
-    } else {
-        Err(format!("ip {}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr).trim()))
-    }
-}
-
-fn effective_uid() -> Option<u32> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("Uid:"))?;
-    line.split_whitespace().nth(2)?.parse().ok()
-}
-
-/// The namespaces of one test run; dropping it kills every process left in them and deletes them.
-struct Namespaces {
-    names: Vec<String>,
-}
-
-impl Namespaces {
-    fn create(names: &[String]) -> Result<Self, String> {
-        let mut made = Namespaces { names: Vec::new() };
-        let existing = ip(&["netns", "list"])?;
-        for n in names {
-            // A namespace of a dead run whose pid this one reuses (killed before its guard ran).
-            if existing.split_whitespace().any(|w| w == n) {
-                Namespaces::clear(n);
-            }
-            ip(&["netns", "add", n])?;
-            made.names.push(n.clone());
-            ip(&["-n", n, "link", "set", "lo", "up"])?;
-        }
-        Ok(made)
-    }
-
-    fn pids(name: &str) -> Vec<u32> {
-        ip(&["netns", "pids", name]).unwrap_or_default().split_whitespace().filter_map(|p| p.parse().ok()).collect()
-    }
-
-    /// Kills every process in namespace `name` (all started by this test, or by the dead run that
-    /// had this pid) and deletes it.
-    fn clear(name: &str) {
-        for _ in 0..50 {
-            let pids = Namespaces::pids(name);
-            if pids.is_empty() {
-                break;
-            }
-            for p in pids {
-                let _ = Command::new("kill").args(["-9", &p.to_string()]).stderr(Stdio::null()).status();
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
-        if let Err(e) = ip(&["netns", "del", name]) {
-            eprintln!("netns cleanup: {e}");
-        }
-    }
-}
-
-impl Drop for Namespaces {
-    fn drop(&mut self) {
-        for n in &self.names {
-            Namespaces::clear(n);
-        }
-    }
-}
-
-/// Hosts A, B, C at 10.77.0.1-3/24, each an `eth0` whose peer is a port of `br0` in the switch.
-fn build_network(prefix: &str) -> Result<(Namespaces, [String; 3]), String> {
-    let hosts = [format!("{prefix}a"), format!("{prefix}b"), format!("{prefix}c")];
-    let switch = format!("{prefix}s");
-    let mut all = hosts.to_vec();
-    all.push(switch.clone());
-    let ns = Namespaces::create(&all)?;
-    ip(&["-n", &switch, "link", "add", "br0", "type", "bridge"])?;
-    ip(&["-n", &switch, "link", "set", "br0", "up"])?;
-    for (i, h) in hosts.iter().enumerate() {
-        let port = format!("p{i}");
-        ip(&["-n", &switch, "link", "add", &port, "type", "veth", "peer", "name", "eth0", "netns", h])?;
-        ip(&["-n", &switch, "link", "set", &port, "master", "br0"])?;
-        ip(&["-n", &switch, "link", "set", &port, "up"])?;
-        ip(&["-n", h, "addr", "add", &format!("10.77.0.{}/24", i + 1), "dev", "eth0"])?;
-        ip(&["-n", h, "link", "set", "eth0", "up"])?;
-    }
-    Ok((ns, hosts))
-}
-
 /// The tests here run one at a time: each is seven processes on what may be a 2-core machine, and
 /// the outage tests measure a stall that a parallel run would blur. Their namespace names differ
 /// anyway (a prefix per test), so that a killed run never collides with another test's namespaces.
 static SERIAL: Mutex<()> = Mutex::new(());
-
-/// The three hosts, or `None` after saying why `test` skips (a failure with
-/// `TELESWARM_REQUIRE_ALL_TESTS` set, as in CI: see `tests/common/skip.rs`).
-fn hosts_or_skip(test: &str, prefix: &str) -> Option<(Namespaces, [String; 3])> {
-    if effective_uid() != Some(0) {
-        skip::skip(test, "not root (network namespaces need it)");
-        return None;
-    }
-    match build_network(&format!("{prefix}{}", std::process::id())) {
-        Ok(x) => Some(x),
-        Err(e) if e.starts_with("ip: ") || e.contains("netns add") => {
-            skip::skip(test, &format!("no `ip netns`: {e}"));
-            None
-        }
-        Err(e) => panic!("cannot build the namespaces: {e}"),
-    }
-}
 
 /// The default scenario with netem listening on host A, and its in-process run (the reference).
 fn scenario_and_reference(tmp: &Path) -> (PathBuf, Summary) {
@@ -151,23 +47,6 @@ fn scenario_and_reference(tmp: &Path) -> (PathBuf, Summary) {
     let s = load_file_with(&scenario, &[DURATION.to_string()]).unwrap();
     let (inproc, _) = run_scenario(&s, &tmp.join("inproc"), RunMode::INPROC, |_| {}).unwrap();
     (scenario, inproc)
-}
-
-/// `teleswarm run` inside A: netem and the supervisor on A, the operator and the leader on B, the
-/// followers on C; its stderr goes to `stderr`.
-fn start_run(scenario: &Path, out: &Path, stderr: &Path, [a, b, c]: &[String; 3]) -> Child {
-    let mut cmd = Command::new("ip");
-    cmd.args(["netns", "exec", a, env!("CARGO_BIN_EXE_teleswarm"), "run"])
-        .arg(scenario)
-        .args(["--set", DURATION, "--out"])
-        .arg(out);
-    for peer in ["operator", "uav1"] {
-        cmd.args(["--peer-exec", &format!("{peer}=ip netns exec {b}")]);
-    }
-    for id in 2..=5 {
-        cmd.args(["--peer-exec", &format!("uav{id}=ip netns exec {c}")]);
-    }
-    cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(std::fs::File::create(stderr).unwrap()).spawn().unwrap()
 }
 
 /// How far the run has got: the simulated time of the last complete row of the operator's trace,
@@ -261,7 +140,7 @@ fn three_hosts_in_network_namespaces_give_the_in_process_trace() {
     let (scenario, inproc) = scenario_and_reference(tmp.path());
     let out = tmp.path().join("zenoh");
     let stderr = tmp.path().join("run.stderr");
-    let mut run = start_run(&scenario, &out, &stderr, &hosts);
+    let mut run = start_run(&scenario, &out, &stderr, &hosts, &["--set", DURATION]);
     let (mut most_b, mut most_c) = (0, 0);
     let (status, progress, wall) = supervise(&mut run, tmp.path(), &stderr, |_, _| {
         most_b = most_b.max(Namespaces::pids(b).len());
@@ -314,7 +193,7 @@ fn run_with_follower_outage(tmp: &Path, hosts: &[String; 3], outage: Duration) -
     let (scenario, inproc) = scenario_and_reference(tmp);
     let out = tmp.join("zenoh");
     let stderr = tmp.join("run.stderr");
-    let mut run = start_run(&scenario, &out, &stderr, hosts);
+    let mut run = start_run(&scenario, &out, &stderr, hosts, &["--set", DURATION]);
     let (mut down_at, mut up_at) = (None, None);
     let mut timeline = Vec::new();
     let mut logged = std::collections::BTreeSet::new();

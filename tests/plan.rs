@@ -61,3 +61,33 @@ fn a_wrong_number_of_addresses_is_refused() {
         assert!(out.stdout.is_empty(), "{args:?}: {}", String::from_utf8_lossy(&out.stdout));
     }
 }
+
+#[test]
+fn plan_secure_writes_every_participants_credentials_once_and_never_overwrites() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (dir, file) = (tmp.path().join("creds"), tmp.path().join("scenario.toml"));
+    let args = ["--hosts", "3", "--secure", dir.to_str().unwrap(), "--write-scenario", file.to_str().unwrap()];
+    let (text, status) = plan(&args);
+    assert!(status.success(), "{text}");
+    let mut names: Vec<String> =
+        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    let mut expected = vec!["ca.key".to_string(), "ca.pem".to_string()];
+    for p in ["netem", "observer", "operator", "recorder", "uav1", "uav2", "uav3", "uav4", "uav5"] {
+        expected.extend([format!("{p}.key"), format!("{p}.pem")]);
+    }
+    expected.sort();
+    assert_eq!(names, expected);
+    // Each host's section names the files it needs: the CA and its own peers' pairs.
+    let sections: Vec<&str> = text.split("\n## host ").skip(1).collect();
+    assert!(sections[1].contains("#   ca.pem operator.pem operator.key uav1.pem uav1.key\n"), "{}", sections[1]);
+    // The scenario written is mtls, with each host's credentials beside it.
+    let written = std::fs::read_to_string(&file).unwrap();
+    assert!(written.contains("[security]\nmode = \"mtls\"\ncredentials = \"credentials\""), "{written}");
+    // A second plan into the same directory changes nothing there and says why.
+    let before = std::fs::read(dir.join("uav1.key")).unwrap();
+    let out = common::teleswarm().arg("plan").args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("exists") && err.contains("never overwritten"), "{err}");
+    assert_eq!(std::fs::read(dir.join("uav1.key")).unwrap(), before, "a key was overwritten");
+}

@@ -25,6 +25,9 @@ pub struct ZenohEndpoints {
     pub connect: Vec<String>,
     /// Multicast scouting finds peers on the LAN by itself; off unless asked for.
     pub multicast_scouting: bool,
+    /// In `mtls` mode, who this session is and its credentials: every endpoint is then opened as
+    /// `tls/` at the same address, and the run's access control is enforced.
+    pub tls: Option<crate::TlsIdentity>,
 }
 
 /// The form every Zenoh endpoint takes (zenoh's own message, without its source location).
@@ -111,10 +114,11 @@ impl Scenario {
         e
     }
 
-    /// [`Self::peer_endpoints`] as the Zenoh driver takes them (multicast scouting off).
+    /// [`Self::peer_endpoints`] as the Zenoh driver takes them (multicast scouting off), with
+    /// `peer`'s TLS identity in `mtls` mode.
     pub fn zenoh_endpoints(&self, peer: &str) -> ZenohEndpoints {
         let e = self.peer_endpoints(peer);
-        ZenohEndpoints { listen: e.listen, connect: e.connect, multicast_scouting: false }
+        ZenohEndpoints { listen: e.listen, connect: e.connect, multicast_scouting: false, tls: self.tls_identity(peer) }
     }
 
     /// Netem's `listen` endpoints as another peer connects to them.

@@ -26,6 +26,7 @@ mod obstacles;
 mod operator;
 mod radio;
 mod scenario;
+mod security;
 pub mod stability;
 mod timing;
 mod validate;
@@ -47,4 +48,5 @@ pub use obstacles::{FieldKind, FluxField, ObstacleSpec, Obstacles, PotentialFiel
 pub use operator::{HandParams, Interpolation, OmniParams, OperatorConfig, StylusScript, Waypoint};
 pub use radio::RadioConfig;
 pub use scenario::{MetricsConfig, Rates, Scenario, UavSpec};
+pub use security::{Security, SecurityMode, TlsIdentity, ca_file, identity_files};
 pub use timing::Timing;

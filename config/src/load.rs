@@ -104,6 +104,10 @@ fn first_non_finite(v: &toml::Value, path: String, ok: fn(f64) -> bool) -> Optio
 }
 
 fn resolve_paths(s: &mut Scenario, base: &Path) {
+    if let Some(dir) = s.security.credentials.as_mut().filter(|d| d.is_relative()) {
+        let joined = base.join(&*dir);
+        *dir = std::fs::canonicalize(&joined).unwrap_or(joined);
+    }
     let net = &mut s.network;
     let processes = [&mut net.master_to_leader.delay, &mut net.leader_to_master.delay, &mut net.uav_to_uav.delay]
         .into_iter()

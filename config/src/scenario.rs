@@ -42,6 +42,9 @@ pub struct Scenario {
     /// Link events and process faults (config/src/faults.rs), in any order.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub faults: Vec<crate::Fault>,
+    /// Mutual TLS and access control between the run's sessions; none by default.
+    #[serde(default, skip_serializing_if = "crate::Security::is_default")]
+    pub security: crate::Security,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -48,6 +48,7 @@ pub fn validate(s: &Scenario) -> Check {
     negotiation(s)?;
     failsafe(s)?;
     crate::endpoints::validate(s)?;
+    crate::security::validate(s)?;
     s.radio.validate()?;
     let mut peers = vec!["operator".to_string()];
     peers.extend(s.uav_ids().iter().map(|id| format!("uav{id}")));

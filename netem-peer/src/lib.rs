@@ -12,6 +12,7 @@
 
 #![warn(missing_docs)]
 
+pub mod forgery;
 pub mod process;
 pub mod realtime;
 pub mod scheduler;

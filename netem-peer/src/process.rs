@@ -62,9 +62,10 @@ pub struct NetemReport {
 /// Runs netem as a Zenoh peer until the end of the run (or an error, named), in the clock
 /// `args` gives, and writes its report to `--report` when asked.
 pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
-    // Agents and the operator arm theirs in run_peer_process; netem's runner is its own.
-    teleswarm_runner::watchdog::arm(args, "netem")?;
     let scenario = teleswarm_config::load_file(&args.scenario).map_err(|e| e.to_string())?;
+    let endpoints = args.endpoints_over(scenario.zenoh_endpoints("netem"));
+    // Agents and the operator arm theirs in run_peer_process; netem's runner is its own.
+    teleswarm_runner::watchdog::arm(args, "netem", endpoints.tls.clone())?;
     let relay = Relay::new(&scenario).map_err(|e| e.to_string())?;
     let peers: Vec<PeerId> =
         std::iter::once(PeerId::Operator).chain(scenario.uav_ids().into_iter().map(PeerId::Uav)).collect();
@@ -84,8 +85,8 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
     }
     let rt = runtime().map_err(|e| format!("cannot start the runtime: {e}"))?;
     let report = rt.block_on(async {
-        let session =
-            open_session(&args.endpoints_over(scenario.zenoh_endpoints("netem"))).await.map_err(|e| e.to_string())?;
+        let session = open_session(&endpoints).await.map_err(|e| e.to_string())?;
+        let forgeries = crate::forgery::ForgeryWatch::declare(&session, &keys).await?;
         let result = match ClockMode::from(args.clock) {
             ClockMode::Virtual => {
                 shuttle::run_virtual(&session, &keys, relay, &peers, args.run_id(), &opts).await.map(|c| (c, None))
@@ -94,10 +95,17 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
                 .await
                 .map(|w| (w.conductor, Some((w.lateness, w.realtime, w.start_unix_ns)))),
         };
+        let forged = forgeries.counted();
+        drop(forgeries);
         let _ = session.close().await;
-        result.map_err(|e| e.to_string())
+        result.map(|r| (r, forged)).map_err(|e| e.to_string())
     })?;
-    let (c, lateness) = report;
+    let ((mut c, lateness), forged) = report;
+    if let Some(line) = crate::forgery::warning(&forged) {
+        eprintln!("{line}");
+    }
+    c.rejects.add(&forged);
+    c.rejected = c.rejects.total;
     let report = NetemReport {
         ticks: c.ticks,
         relayed: c.relayed,

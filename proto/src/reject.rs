@@ -28,11 +28,15 @@ pub enum Cause {
     WrongKey,
     /// Virtual time only: an envelope or a Done stamped with another time than the current tick.
     WrongTime,
+    /// At netem: a publication from another session on a key only netem publishes (`rx/*`,
+    /// `clock/tick/*`), whatever its payload: a forgery, which access control keeps from its
+    /// addressee in an `mtls` run.
+    Forged,
 }
 
 impl Cause {
-    pub const ALL: [Cause; 5] =
-        [Cause::Malformed, Cause::WrongVersion, Cause::WrongRun, Cause::WrongKey, Cause::WrongTime];
+    pub const ALL: [Cause; 6] =
+        [Cause::Malformed, Cause::WrongVersion, Cause::WrongRun, Cause::WrongKey, Cause::WrongTime, Cause::Forged];
 
     /// The name used in reports and `summary.json`.
     pub fn name(self) -> &'static str {
@@ -42,6 +46,7 @@ impl Cause {
             Cause::WrongRun => "wrong_run",
             Cause::WrongKey => "wrong_key",
             Cause::WrongTime => "wrong_time",
+            Cause::Forged => "forged",
         }
     }
 
@@ -138,6 +143,8 @@ pub struct Rejects {
     pub wrong_run: u64,
     pub wrong_key: u64,
     pub wrong_time: u64,
+    #[serde(default)]
+    pub forged: u64,
     /// Key family (`tx`, `rx`, `obs`, `clock/tick`, ...) -> cause -> count; only non-zero counts.
     #[serde(default)]
     pub by_key: BTreeMap<String, BTreeMap<String, u64>>,
@@ -155,6 +162,7 @@ impl Rejects {
             Cause::WrongRun => &mut self.wrong_run,
             Cause::WrongKey => &mut self.wrong_key,
             Cause::WrongTime => &mut self.wrong_time,
+            Cause::Forged => &mut self.forged,
         } += n;
         *self.by_key.entry(family.to_string()).or_default().entry(cause.name().to_string()).or_default() += n;
     }

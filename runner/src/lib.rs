@@ -12,6 +12,7 @@
 //! opened only inside a multi-thread tokio runtime (the binaries build one), and callbacks that only
 //! decode and push into an unbounded channel, never block.
 
+pub mod acl;
 mod metronome;
 mod peer_runner;
 pub mod process;
@@ -22,7 +23,7 @@ pub mod watchdog;
 pub use peer_runner::{ClockMode, PeerReport, PeerRunOptions, observer_publisher, run_peer};
 pub use process::{ClockArg, PeerProcessArgs, WindowArg, run_peer_process, runtime};
 pub use session::open_session;
-pub use teleswarm_config::{Timing, ZenohEndpoints, parse_endpoint};
+pub use teleswarm_config::{Timing, TlsIdentity, ZenohEndpoints, parse_endpoint};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DriverError {

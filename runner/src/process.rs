@@ -98,6 +98,7 @@ impl PeerProcessArgs {
             listen: pick(&self.listen, scenario.listen),
             connect: pick(&self.connect, scenario.connect),
             multicast_scouting: self.multicast_scouting || scenario.multicast_scouting,
+            tls: scenario.tls,
         }
     }
 
@@ -127,7 +128,7 @@ pub fn run_peer_process(
     let (peer, timing, from_scenario) = build()?;
     let endpoints = args.endpoints_over(from_scenario);
     let me = peer.id();
-    super::watchdog::arm(args, &me.to_string())?;
+    super::watchdog::arm(args, &me.to_string(), endpoints.tls.clone())?;
     let keys = teleswarm_proto::Keys::new(&args.run)?;
     std::fs::create_dir_all(&args.trace_dir).map_err(|e| format!("{}: {e}", args.trace_dir.display()))?;
     let opts = super::PeerRunOptions {

@@ -1,7 +1,7 @@
 //! Opening a Zenoh session: peer mode, explicit listen/connect endpoints, no multicast scouting.
 
 use super::DriverError;
-use teleswarm_config::ZenohEndpoints;
+use teleswarm_config::{TlsIdentity, ZenohEndpoints};
 use zenoh::{Config, Session};
 
 /// How long a blocked put waits for room before Zenoh closes the link (µs): longer than any
@@ -13,13 +13,44 @@ fn json_list(items: &[String]) -> String {
     format!("[{}]", quoted.join(","))
 }
 
+/// An endpoint as this session opens it: in `mtls` mode every `tcp/` endpoint is a `tls/` one at the
+/// same address, so that a scenario names its addresses once for both modes.
+fn opened_as(endpoints: &[String], tls: bool) -> Vec<String> {
+    endpoints
+        .iter()
+        .map(|e| match e.strip_prefix("tcp/") {
+            Some(rest) if tls => format!("tls/{rest}"),
+            _ => e.clone(),
+        })
+        .collect()
+}
+
+fn set(c: &mut Config, k: &str, v: &str) -> Result<(), DriverError> {
+    c.insert_json5(k, v).map_err(|e| DriverError::Zenoh(format!("{k}: {e}")))
+}
+
+/// Mutual TLS with `id`'s certificate, and the run's access control (acl.rs). The peer's name is
+/// not checked against the endpoint's host (`verify_name_on_connect` off): a certificate names a
+/// participant, not a host, and what a participant may do is decided by that name.
+fn secure(c: &mut Config, id: &TlsIdentity) -> Result<(), DriverError> {
+    id.check_files().map_err(DriverError::Zenoh)?;
+    let path = |p: &std::path::Path| format!("{:?}", p.display().to_string());
+    set(c, "transport/link/tls/root_ca_certificate", &path(&id.ca))?;
+    set(c, "transport/link/tls/listen_certificate", &path(&id.certificate))?;
+    set(c, "transport/link/tls/listen_private_key", &path(&id.private_key))?;
+    set(c, "transport/link/tls/connect_certificate", &path(&id.certificate))?;
+    set(c, "transport/link/tls/connect_private_key", &path(&id.private_key))?;
+    set(c, "transport/link/tls/enable_mtls", "true")?;
+    set(c, "transport/link/tls/verify_name_on_connect", "false")?;
+    set(c, "access_control", &super::acl::access_control(&id.me, &id.peers).to_string())
+}
+
 pub fn config(endpoints: &ZenohEndpoints) -> Result<Config, DriverError> {
     let mut c = Config::default();
-    let set =
-        |c: &mut Config, k: &str, v: &str| c.insert_json5(k, v).map_err(|e| DriverError::Zenoh(format!("{k}: {e}")));
+    let tls = endpoints.tls.is_some();
     set(&mut c, "mode", "\"peer\"")?;
-    set(&mut c, "listen/endpoints", &json_list(&endpoints.listen))?;
-    set(&mut c, "connect/endpoints", &json_list(&endpoints.connect))?;
+    set(&mut c, "listen/endpoints", &json_list(&opened_as(&endpoints.listen, tls)))?;
+    set(&mut c, "connect/endpoints", &json_list(&opened_as(&endpoints.connect, tls)))?;
     set(&mut c, "scouting/multicast/enabled", if endpoints.multicast_scouting { "true" } else { "false" })?;
     // A blocking (virtual-time) message waits for queue space instead of closing the link after
     // Zenoh's default 5 s: on a starved host a busy receiver is slow, not dead, and a closed link
@@ -29,14 +60,17 @@ pub fn config(endpoints: &ZenohEndpoints) -> Result<Config, DriverError> {
         "transport/link/tx/queue/congestion_control/block/wait_before_close",
         &BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
     )?;
+    if let Some(id) = &endpoints.tls {
+        secure(&mut c, id)?;
+    }
     Ok(c)
 }
 
 /// A client session's configuration: it connects to `endpoint` only and takes no part in the
-/// peers' mesh (the supervisor watchdog's session, see `watchdog.rs`).
-pub(crate) fn client_config(endpoint: &str) -> Result<Config, DriverError> {
-    let mut c = config(&ZenohEndpoints { connect: vec![endpoint.to_string()], ..Default::default() })?;
-    c.insert_json5("mode", "\"client\"").map_err(|e| DriverError::Zenoh(format!("mode: {e}")))?;
+/// peers' mesh (the supervisor watchdog's session, see `watchdog.rs`), with `tls` in `mtls` mode.
+pub(crate) fn client_config(endpoint: &str, tls: Option<TlsIdentity>) -> Result<Config, DriverError> {
+    let mut c = config(&ZenohEndpoints { connect: vec![endpoint.to_string()], tls, ..Default::default() })?;
+    set(&mut c, "mode", "\"client\"")?;
     Ok(c)
 }
 

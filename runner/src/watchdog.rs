@@ -20,8 +20,9 @@ const RETRY: Duration = Duration::from_millis(100);
 
 /// Arms the watchdog of the peer `me` when `args.supervisor` is given: from then on the process
 /// exits (status 1, one line on stderr) when the supervisor's token goes away, or when it does not
-/// appear within `args.timeout()`. Returns at once; errors only on a bad endpoint or run name.
-pub fn arm(args: &PeerProcessArgs, me: &str) -> Result<(), String> {
+/// appear within `args.timeout()`. Its session authenticates with `tls` in an `mtls` run.
+/// Returns at once; errors only on a bad endpoint or run name.
+pub fn arm(args: &PeerProcessArgs, me: &str, tls: Option<teleswarm_config::TlsIdentity>) -> Result<(), String> {
     let Some(endpoint) = args.supervisor.clone() else { return Ok(()) };
     super::parse_endpoint(&endpoint).map_err(|e| format!("--supervisor: {e}"))?;
     let key = teleswarm_proto::Keys::new(&args.run)?.recorder_alive();
@@ -30,7 +31,7 @@ pub fn arm(args: &PeerProcessArgs, me: &str) -> Result<(), String> {
     std::thread::Builder::new()
         .name("watchdog".into())
         .spawn(move || {
-            let why = watch(&endpoint, &key, patience);
+            let why = watch(&endpoint, &key, patience, tls);
             eprintln!("error: {me}: {why}; exiting");
             std::process::exit(1);
         })
@@ -39,14 +40,14 @@ pub fn arm(args: &PeerProcessArgs, me: &str) -> Result<(), String> {
 }
 
 /// Watches `key` at `endpoint` until the supervisor is gone; returns why it stopped watching.
-fn watch(endpoint: &str, key: &str, patience: Duration) -> String {
+fn watch(endpoint: &str, key: &str, patience: Duration, tls: Option<teleswarm_config::TlsIdentity>) -> String {
     let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build() {
         Ok(rt) => rt,
         Err(e) => return format!("the supervisor watchdog has no runtime ({e})"),
     };
     rt.block_on(async {
         let deadline = Instant::now() + patience;
-        let config = match super::session::client_config(endpoint) {
+        let config = match super::session::client_config(endpoint, tls) {
             Ok(c) => c,
             Err(e) => return e.to_string(),
         };

@@ -192,6 +192,10 @@ pub struct PlanArgs {
     /// Write the resolved scenario, with netem's endpoint in `network.endpoints`, to this file.
     #[arg(long, value_name = "FILE")]
     pub write_scenario: Option<PathBuf>,
+    /// Make the run mutual TLS with access control: write a CA and a certificate and key for
+    /// every participant to this new directory, and `[security] mode = "mtls"` to the scenario.
+    #[arg(long, value_name = "DIR")]
+    pub secure: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]

@@ -17,8 +17,13 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         run,
         clock: args.clock.into(),
         timeout_s: args.timeout_s,
+        secure: args.secure.clone(),
     };
     let p = plan(&scenario, &opts)?;
+    if let Some(dir) = &args.secure {
+        let written = teleswarm::credentials::write_credentials(&scenario, dir)?;
+        eprintln!("wrote {} credential files to {}", written.len(), dir.display());
+    }
     print!("{}", render(&p, &opts, &source, &this_command_writing_scenario()));
     if let Some(path) = &args.write_scenario {
         super::write(path, p.scenario.to_toml())?;

@@ -4,6 +4,8 @@
 //! every item, hence the `dead_code` allowance.
 #![allow(dead_code)]
 
+pub mod intruders;
+pub mod netns;
 pub mod skip;
 
 use std::process::{Child, Command};

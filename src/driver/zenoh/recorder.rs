@@ -8,7 +8,7 @@ use anyhow::Result;
 use std::sync::Arc;
 use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects};
 use teleswarm_proto::{Keys, PeerId, SimTime};
-use teleswarm_runner::{ZenohEndpoints, open_session};
+use teleswarm_runner::{TlsIdentity, ZenohEndpoints, open_session};
 use teleswarm_wire::clock::decode_obs_sample;
 use tokio::sync::mpsc::UnboundedReceiver;
 
@@ -27,11 +27,19 @@ pub(super) struct Recorder {
 
 impl Recorder {
     /// Joins the run, subscribes, and then declares the recorder alive: netem starts the clock
-    /// only once it sees that token, so no sample is published unheard.
-    pub async fn join(ep: &Endpoints, keys: &Keys, peers: &[PeerId], hear_grants: bool) -> Result<Self> {
+    /// only once it sees that token, so no sample is published unheard. In an `mtls` run it
+    /// authenticates as `recorder` with `tls`.
+    pub async fn join(
+        ep: &Endpoints,
+        keys: &Keys,
+        peers: &[PeerId],
+        hear_grants: bool,
+        tls: Option<TlsIdentity>,
+    ) -> Result<Self> {
         let session = open_session(&ZenohEndpoints {
             listen: vec![ep.recorder.clone()],
             connect: ep.netem_at.clone(),
+            tls,
             ..Default::default()
         })
         .await

@@ -1,0 +1,177 @@
+//! The run's Zenoh access control, the one place that says who may publish what (docs/wire.md,
+//! "Who may publish what"). Every session of an `mtls` run enforces it on what it receives from
+//! each other session, which is named by the common name of its certificate.
+//!
+//! Zenoh applies a rule to the remote session in both flows: on ingress it is the sender, on
+//! egress the receiver. So the grants are ingress rules (a session takes from `uav3` only what
+//! `uav3` publishes), and egress is open to every authenticated participant: a session's own
+//! process decides what it sends, and every receiver checks it. Anything not granted is denied,
+//! and a session without a certificate of the run's CA never gets a link at all.
+
+use serde_json::{Value, json};
+
+/// Every kind of message Zenoh's access control filters.
+const ALL_MESSAGES: [&str; 9] = [
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "declare_queryable",
+    "reply",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+];
+
+/// Any run: the grants name peers, not runs, so one configuration serves every run name.
+const RUN: &str = "teleswarm/*";
+
+/// The certificate names of the participants that are not peers: `teleswarm run`'s recorder and
+/// any observer (a viewer, `docs/examples/decode.py`).
+pub const RECORDER: &str = "recorder";
+pub const OBSERVER: &str = "observer";
+
+fn keys(forms: &[String]) -> Vec<String> {
+    forms.iter().map(|f| format!("{RUN}/{f}")).collect()
+}
+
+fn rule(id: &str, messages: &[&str], key_exprs: Vec<String>) -> Value {
+    json!({ "id": id, "messages": messages, "flows": ["ingress"], "permission": "allow", "key_exprs": key_exprs })
+}
+
+/// What `peer` (the operator or a UAV) may send: its own `tx`, Done, observations and their copy,
+/// its liveliness token, its queryable and the replies from it, its queries to netem.
+fn peer_rules(peer: &str) -> Vec<Value> {
+    vec![
+        rule(
+            &format!("publish-{peer}"),
+            &["put"],
+            keys(&[
+                format!("tx/{peer}/*"),
+                format!("clock/done/{peer}"),
+                format!("obs/{peer}"),
+                format!("view/done/{peer}"),
+            ]),
+        ),
+        rule(&format!("alive-{peer}"), &["liveliness_token"], keys(&[format!("alive/*/{peer}")])),
+        rule(&format!("answer-{peer}"), &["declare_queryable", "reply"], keys(&[format!("ctl/{peer}/topology")])),
+        rule(&format!("ask-{peer}"), &["query"], keys(&[format!("net/{peer}/*")])),
+    ]
+}
+
+/// What netem may send: every delivery and every clock message, its proxies' queryable and
+/// replies, its forwarded queries.
+fn netem_rules() -> Vec<Value> {
+    let publications = ["rx/*", "clock/tick/*", "view/grant/*", "clock/start", "clock/end"];
+    vec![
+        rule("publish-netem", &["put"], keys(&publications.map(String::from))),
+        rule("alive-netem", &["liveliness_token"], keys(&["alive/netem/netem".into()])),
+        rule("proxy-netem", &["declare_queryable", "reply"], keys(&["net/*/*".into()])),
+        rule("forward-netem", &["query"], keys(&["ctl/*/topology".into()])),
+    ]
+}
+
+/// The access control of the session of `me` in a run of `peers` (`netem`, `operator`,
+/// `uav<N>`), as Zenoh's `access_control` configuration.
+///
+/// Netem's session also takes `rx` and `clock/tick` publications from anyone: it publishes those
+/// keys itself and nobody else may, so it hears every forgery there and reports it (netem-peer's
+/// `forgery.rs`); nobody else receives them from a forger.
+pub fn access_control(me: &str, peers: &[String]) -> Value {
+    let everyone: Vec<String> = peers.iter().cloned().chain([RECORDER.to_string(), OBSERVER.to_string()]).collect();
+    let subjects: Vec<Value> = everyone.iter().map(|id| json!({ "id": id, "cert_common_names": [id] })).collect();
+    let mut rules = Vec::new();
+    let mut policies = Vec::new();
+    let mut grant = |rules_of: Vec<Value>, subjects: Vec<String>| {
+        let ids: Vec<Value> = rules_of.iter().map(|r| r["id"].clone()).collect();
+        rules.extend(rules_of);
+        policies.push(json!({ "rules": ids, "subjects": subjects }));
+    };
+    for p in peers {
+        let own = if p == "netem" { netem_rules() } else { peer_rules(p) };
+        grant(own, vec![p.clone()]);
+    }
+    grant(
+        vec![rule("alive-recorder", &["liveliness_token"], keys(&["alive/recorder/recorder".into()]))],
+        vec![RECORDER.into()],
+    );
+    grant(
+        vec![rule(
+            "subscribe",
+            &["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+            vec!["teleswarm/**".into()],
+        )],
+        everyone.clone(),
+    );
+    if me == "netem" {
+        grant(vec![rule("hear-forgeries", &["put"], keys(&["rx/*".into(), "clock/tick/*".into()]))], everyone.clone());
+    }
+    let send = json!({
+        "id": "send", "messages": ALL_MESSAGES, "flows": ["egress"], "permission": "allow", "key_exprs": ["**"]
+    });
+    grant(vec![send], everyone);
+    json!({ "enabled": true, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn granted(acl: &Value, subject: &str, message: &str) -> Vec<String> {
+        let mut out = Vec::new();
+        for p in acl["policies"].as_array().unwrap() {
+            if !p["subjects"].as_array().unwrap().iter().any(|s| s == subject) {
+                continue;
+            }
+            for id in p["rules"].as_array().unwrap() {
+                let r = acl["rules"].as_array().unwrap().iter().find(|r| r["id"] == *id).unwrap();
+                if r["flows"][0] == "ingress" && r["messages"].as_array().unwrap().iter().any(|m| m == message) {
+                    out.extend(r["key_exprs"].as_array().unwrap().iter().map(|k| k.as_str().unwrap().to_string()));
+                }
+            }
+        }
+        out.sort();
+        out
+    }
+
+    fn peers() -> Vec<String> {
+        ["netem", "operator", "uav1", "uav2"].map(String::from).to_vec()
+    }
+
+    /// Only netem may publish deliveries and clock messages; a UAV only on its own keys; an
+    /// observer nothing; and every rule id is unique (Zenoh refuses duplicates).
+    #[test]
+    fn publications_are_granted_to_their_publishers_only() {
+        let acl = access_control("uav1", &peers());
+        assert_eq!(
+            granted(&acl, "uav2", "put"),
+            [
+                "teleswarm/*/clock/done/uav2",
+                "teleswarm/*/obs/uav2",
+                "teleswarm/*/tx/uav2/*",
+                "teleswarm/*/view/done/uav2"
+            ]
+        );
+        assert!(granted(&acl, "netem", "put").contains(&"teleswarm/*/rx/*".to_string()));
+        for who in ["operator", "uav2", RECORDER, OBSERVER] {
+            assert!(
+                granted(&acl, who, "put").iter().all(|k| !k.contains("/rx/") && !k.contains("clock/tick")),
+                "{who}"
+            );
+        }
+        assert!(granted(&acl, OBSERVER, "put").is_empty());
+        assert!(granted(&acl, OBSERVER, "query").is_empty());
+        assert_eq!(granted(&acl, OBSERVER, "declare_subscriber"), ["teleswarm/**"]);
+        let ids: Vec<&Value> = acl["rules"].as_array().unwrap().iter().map(|r| &r["id"]).collect();
+        let unique: std::collections::BTreeSet<String> = ids.iter().map(|v| v.to_string()).collect();
+        assert_eq!(unique.len(), ids.len());
+    }
+
+    /// Netem alone hears forgeries of its keys.
+    #[test]
+    fn netem_hears_forgeries_of_its_keys() {
+        let (netem, uav) = (access_control("netem", &peers()), access_control("uav1", &peers()));
+        assert!(granted(&netem, "uav2", "put").contains(&"teleswarm/*/rx/*".to_string()));
+        assert!(!granted(&uav, "uav2", "put").contains(&"teleswarm/*/rx/*".to_string()));
+    }
+}
