@@ -6,7 +6,7 @@
 //! `teleswarm run` is started inside A with the scenario's `network.endpoints` and a launcher per
 //! peer (`--peer-exec 'uav3=ip netns exec C'`): `ip netns exec` execs the peer, so the supervisor
 //! still owns every peer as its child and keeps its guarantees (a dead peer is named, nothing is
-//! left behind). The guard below kills whatever is still in the namespaces and deletes them, even
+//! left behind). The guard (`tests/common/netns.rs`, shared with tests/netns_security.rs) kills whatever is still in the namespaces and deletes them, even
 //! when the test fails. Without root or without `ip netns`, the test says why it skips (in `cargo
 //! test`'s output) and passes, or fails when `TELESWARM_REQUIRE_ALL_TESTS` is set, as `.ci/run` sets
 //! it (`tests/common/skip.rs`).

@@ -70,8 +70,8 @@ fn split_endpoint(s: &str) -> Result<(&str, &str), String> {
     Ok((&s[..pidx], &s[pidx + 1..end]))
 }
 
-/// Checks that `s` is a Zenoh endpoint this build can use: `tcp/<host>:<port>` (TCP is the only
-/// transport compiled in), e.g. `tcp/10.0.0.1:7447`, `tcp/[::1]:7447`, `tcp/0.0.0.0:7447`.
+/// Checks that `s` is a Zenoh endpoint this build can use: `tcp/<host>:<port>` (an `mtls` run
+/// opens it as `tls/` at the same address, teleswarm-runner's session), e.g. `tcp/10.0.0.1:7447`, `tcp/[::1]:7447`, `tcp/0.0.0.0:7447`.
 /// Returns the host and the port.
 pub fn parse_endpoint(s: &str) -> Result<(String, u16), String> {
     let (protocol, addr) =
