@@ -9,7 +9,7 @@ use std::sync::Arc;
 use teleswarm_live::LiveSink;
 use teleswarm_proto::reject::{Cause, KeyFamily, RejectCounter, Rejects};
 use teleswarm_proto::{Keys, PeerId, SimTime};
-use teleswarm_runner::{ZenohEndpoints, open_session};
+use teleswarm_runner::{TlsIdentity, ZenohEndpoints, open_session};
 use teleswarm_wire::clock::decode_obs_sample;
 use tokio::sync::mpsc::UnboundedReceiver;
 
@@ -28,18 +28,21 @@ pub(super) struct Recorder {
 
 impl Recorder {
     /// Joins the run, subscribes, and then declares the recorder alive: netem starts the clock
-    /// only once it sees that token, so no sample is published unheard.
-    /// With `live`, every observation heard goes on to that live view too.
+    /// only once it sees that token, so no sample is published unheard. In an `mtls` run it
+    /// authenticates as `recorder` with `tls`. With `live`, every observation heard goes on to
+    /// that live view too.
     pub async fn join(
         ep: &Endpoints,
         keys: &Keys,
         peers: &[PeerId],
         hear_grants: bool,
         live: Option<LiveSink>,
+        tls: Option<TlsIdentity>,
     ) -> Result<Self> {
         let session = open_session(&ZenohEndpoints {
             listen: vec![ep.recorder.clone()],
             connect: ep.netem_at.clone(),
+            tls,
             ..Default::default()
         })
         .await
