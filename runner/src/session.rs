@@ -76,9 +76,10 @@ pub(crate) fn client_config(endpoint: &str, tls: Option<TlsIdentity>) -> Result<
 
 /// Opens a client session to `endpoint` (see [`client_config`]): an observer that joins a run
 /// through one of its peers, which routes to it (`teleswarm view --connect`); call from inside a
-/// multi-thread tokio runtime.
+/// multi-thread tokio runtime. It opens no TLS: an `mtls` run refuses it (TODO: an observer's
+/// certificate, issue 10).
 pub async fn open_client_session(endpoint: &str) -> Result<Session, DriverError> {
-    zenoh::open(client_config(endpoint)?).await.map_err(DriverError::zenoh)
+    zenoh::open(client_config(endpoint, None)?).await.map_err(DriverError::zenoh)
 }
 
 /// Opens a session; call from inside a multi-thread tokio runtime.
