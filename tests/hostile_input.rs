@@ -26,6 +26,7 @@ use teleswarm_wire::clock::{
 use teleswarm_wire::encode_envelope;
 
 mod common;
+use common::summary_json::{count, figures, summary};
 use common::{Reaped, free_loopback_port};
 
 const SETTINGS: [&str; 4] = ["--set", "duration_s=20", "--set", "metrics.final_hover_s=5"];
@@ -136,6 +137,11 @@ impl Attacker {
             let cause = predicted_cause(family, *kind, bytes);
             for r in receivers(family, key, peers) {
                 *self.expected.entry((r, family.clone(), cause)).or_default() += 1;
+            }
+            // Only netem publishes there: its watch counts whatever else arrives as forged
+            // (netem-peer/src/forgery.rs), whatever the payload.
+            if matches!(family.as_str(), "rx" | "clock/tick") {
+                *self.expected.entry(("netem".into(), family.clone(), "forged")).or_default() += 1;
             }
         }
     }
@@ -287,24 +293,6 @@ impl Attacker {
         self.tally(&out, peers);
         out
     }
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    let path = dir.join("summary.json");
-    serde_json::from_str(&std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
-}
-
-/// The summary without what may differ between a clean in-process run and an attacked Zenoh run.
-fn figures(mut s: serde_json::Value) -> serde_json::Value {
-    let o = s.as_object_mut().unwrap();
-    for key in ["transport", "wall_time_s", "rejected"] {
-        assert!(o.remove(key).is_some(), "summary.json has no `{key}`");
-    }
-    s
-}
-
-fn count(s: &serde_json::Value, peer: &str, family: &str, cause: &str) -> u64 {
-    s["rejected"]["peers"][peer]["by_key"][family][cause].as_u64().unwrap_or(0)
 }
 
 #[test]
@@ -471,7 +459,7 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
     let sum: u64 = by_peer.values().map(|r| r["total"].as_u64().unwrap()).sum();
     assert_eq!(hostile["rejected"]["total"].as_u64(), Some(sum));
     for r in by_peer.values() {
-        let causes: u64 = ["malformed", "wrong_version", "wrong_run", "wrong_key", "wrong_time"]
+        let causes: u64 = ["malformed", "wrong_version", "wrong_run", "wrong_key", "wrong_time", "forged"]
             .iter()
             .map(|c| r[*c].as_u64().unwrap())
             .sum();

@@ -13,6 +13,7 @@ use teleswarm_runner::{ZenohEndpoints, runtime};
 
 mod common;
 use common::intruders::{Forge, attack, bare_stranger, credentials, identity};
+use common::summary_json::{count, figures, summary};
 use common::{Reaped, free_loopback_port};
 
 const SETTINGS: [&str; 4] = ["--set", "duration_s=20", "--set", "metrics.final_hover_s=5"];
@@ -26,24 +27,6 @@ fn scenario_file(tmp: &Path, credentials: Option<&Path>) -> PathBuf {
     let file = tmp.join(if credentials.is_some() { "secure.toml" } else { "open.toml" });
     std::fs::write(&file, text).unwrap();
     file
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    let path = dir.join("summary.json");
-    serde_json::from_str(&std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
-}
-
-/// The summary without what may differ between the in-process reference and a Zenoh run.
-fn figures(mut s: serde_json::Value) -> serde_json::Value {
-    let o = s.as_object_mut().unwrap();
-    for key in ["transport", "wall_time_s", "rejected"] {
-        assert!(o.remove(key).is_some(), "summary.json has no `{key}`");
-    }
-    s
-}
-
-fn count(s: &serde_json::Value, peer: &str, family: &str, cause: &str) -> u64 {
-    s["rejected"]["peers"][peer]["by_key"][family][cause].as_u64().unwrap_or(0)
 }
 
 /// `teleswarm run` of `scenario` over Zenoh with an observer endpoint and the recorder's.

@@ -7,6 +7,7 @@
 pub mod intruders;
 pub mod netns;
 pub mod skip;
+pub mod summary_json;
 
 use std::process::{Child, Command};
 
