@@ -265,13 +265,21 @@ fn after_a_sigkill_of_the_supervisor_no_peer_and_no_staging_is_left() {
     let sent = Instant::now();
     signal(run.0.id(), libc::SIGKILL);
     let _ = run.0.wait();
-    // Each peer is killed by its PR_SET_PDEATHSIG (SIGKILL), before its watchdog (exit status 1)
-    // or the run's end (LONG_RUN away) could stop it.
+    // Each peer is killed by its PR_SET_PDEATHSIG (SIGKILL), or by its watchdog (exit status 1),
+    // long before the run's end (LONG_RUN away). Both can win: Linux sends the death signal when
+    // the spawning thread exits but closes the sockets (the watchdog's cue) when the last thread
+    // does, and which of the supervisor's threads exits last is the scheduler's choice; CI saw
+    // one peer of seven exit 1. All seven get the signal at one instant, so without
+    // PR_SET_PDEATHSIG none would die of SIGKILL.
     let ended: Vec<(u32, ExitStatus)> = running.iter().map(|(pid, _)| (*pid, reap(*pid))).collect();
-    println!("SIGKILL: every peer gone {:.3} s after the signal", sent.elapsed().as_secs_f64());
+    println!("SIGKILL: every peer gone {:.3} s after the signal: {ended:?}", sent.elapsed().as_secs_f64());
     assert!(
-        ended.iter().all(|(_, s)| s.signal() == Some(libc::SIGKILL)),
-        "every peer dies of the supervisor's death (PR_SET_PDEATHSIG): {ended:?}"
+        ended.iter().all(|(_, s)| s.signal() == Some(libc::SIGKILL) || s.code() == Some(1)),
+        "every peer dies of the supervisor's death (PR_SET_PDEATHSIG or its watchdog): {ended:?}"
+    );
+    assert!(
+        ended.iter().any(|(_, s)| s.signal() == Some(libc::SIGKILL)),
+        "PR_SET_PDEATHSIG killed at least one peer: {ended:?}"
     );
     // The janitor removes the staging, then exits; no result was ever written.
     assert!(reap(janitor).success(), "the janitor");
