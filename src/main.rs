@@ -18,6 +18,7 @@ fn main() -> ExitCode {
         Command::Compare(args) => cli::compare::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Sweep(args) => cli::sweep::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Plan(args) => cli::plan::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Record(args) => cli::record::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Report(args) => cli::report::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Bench(args) => cli::bench::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Check(args) => cli::check::run(&args),

@@ -3,8 +3,9 @@
 //! Assignment: netem (and the virtual clock) on host 1, listening; the operator and the leader on
 //! host 2, so that the tightest loop of the teleoperation shares a host; the followers dealt in id
 //! order over hosts 3..=N. With two hosts every UAV is on host 2; with one, everything is on host 1.
-//! Every peer connects to netem at host 1's address, and nothing else is needed: there is no
-//! recorder, each peer writes its own `trace/<peer>.csv` where it runs, and netem its report.
+//! Every peer connects to netem at host 1's address, and nothing else is needed. Each peer writes
+//! its files where it runs and hands them over to `teleswarm record` (`--hand-over`), which
+//! netem waits for (`--await-recorder`) and which writes the run directory.
 
 use anyhow::{Result, bail};
 use std::collections::BTreeMap;
@@ -21,6 +22,8 @@ pub struct PlanOptions {
     /// One per host, in host order; empty: 10.0.0.1, 10.0.0.2, ...
     pub addresses: Vec<IpAddr>,
     pub port: u16,
+    /// Where `teleswarm record` listens (on `port + 1`); `None`: host 1's address.
+    pub recorder_address: Option<IpAddr>,
     pub run: String,
     pub clock: ClockMode,
     /// Seconds a peer waits for the others (they are started by hand, one host after another).
@@ -45,6 +48,8 @@ pub struct HostPlan {
 pub struct Plan {
     pub hosts: Vec<HostPlan>,
     pub netem_endpoint: String,
+    /// Where `teleswarm record` listens; every peer connects to it too.
+    pub recorder_endpoint: String,
     /// The scenario with `network.endpoints` filled in: what `scenario.toml` must hold on every host.
     pub scenario: Scenario,
 }
@@ -54,6 +59,12 @@ fn endpoint(ip: IpAddr, port: u16) -> String {
         IpAddr::V4(v4) => format!("tcp/{v4}:{port}"),
         IpAddr::V6(v6) => format!("tcp/[{v6}]:{port}"),
     }
+}
+
+/// The run name `plan` and `record` use when none is given: the scenario's name, with every
+/// character a key chunk cannot hold replaced by `_`.
+pub fn default_run_name(s: &Scenario) -> String {
+    s.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
 }
 
 /// Which host (1-based) runs `peer`.
@@ -87,6 +98,10 @@ pub fn plan(s: &Scenario, o: &PlanOptions) -> Result<Plan> {
         bail!("more than 254 hosts: give their addresses with --address");
     }
     let netem_endpoint = endpoint(addresses[0], o.port);
+    let Some(recorder_port) = o.port.checked_add(1) else {
+        bail!("--port {}: the recorder listens on the next port, so give one below 65535", o.port);
+    };
+    let recorder_endpoint = endpoint(o.recorder_address.unwrap_or(addresses[0]), recorder_port);
     let clock = match o.clock {
         ClockMode::Virtual => "virtual",
         ClockMode::Wall => "wall",
@@ -112,13 +127,23 @@ pub fn plan(s: &Scenario, o: &PlanOptions) -> Result<Plan> {
             PeerId::Uav(id) => cmd.extend(["agent".into(), "--id".into(), id.to_string()]),
         }
         common(&mut cmd);
+        let host = host_of(s, o.hosts, p);
         match p {
-            PeerId::Netem => {
-                cmd.extend(["--listen".into(), netem_endpoint.clone(), "--report".into(), "netem.json".into()])
+            PeerId::Netem => cmd
+                .extend(["--listen", &netem_endpoint, "--report", "netem.json", "--await-recorder"].map(String::from)),
+            _ => {
+                cmd.extend(["--connect".into(), netem_endpoint.clone()]);
+                for (flag, ext) in [("--report", "json"), ("--obs-log", "obs"), ("--events-log", "events")] {
+                    cmd.extend([flag.to_string(), format!("logs/{p}.{ext}")]);
+                }
             }
-            _ => cmd.extend(["--connect".into(), netem_endpoint.clone()]),
         }
-        let h = &mut hosts[host_of(s, o.hosts, p) - 1];
+        // Every peer hands its files over to `teleswarm record`, which names a lost one's host. It
+        // connects to the recorder directly: the recorder sees a lost peer's token go at once,
+        // not through netem, which may stop first.
+        cmd.extend(["--connect".into(), recorder_endpoint.clone()]);
+        cmd.extend(["--hand-over".into(), "--host-label".into(), format!("host{host}")]);
+        let h = &mut hosts[host - 1];
         h.peers.push(p);
         h.commands.push(cmd);
     }
@@ -130,7 +155,7 @@ pub fn plan(s: &Scenario, o: &PlanOptions) -> Result<Plan> {
     if o.secure.is_some() {
         scenario.security = Security { mode: SecurityMode::Mtls, credentials: Some(HOST_CREDENTIALS.into()) };
     }
-    Ok(Plan { hosts, netem_endpoint, scenario })
+    Ok(Plan { hosts, netem_endpoint, recorder_endpoint, scenario })
 }
 
 /// A shell word: quoted only when it needs to be.
@@ -203,13 +228,27 @@ pub fn render(p: &Plan, o: &PlanOptions, source: &str, scenario_cmd: &str) -> St
         }
     }
     let _ = writeln!(w);
-    let _ = writeln!(w, "# Afterwards: each host has trace/<peer>.csv for its peers (host 1 also netem.json).");
-    let _ = writeln!(w, "# Gather them in one trace/ directory; its trace_sha256 (docs/summary.md), to compare with");
-    let _ = writeln!(w, "# `teleswarm run --transport inproc` of the same scenario, is:");
+    let _ = writeln!(w, "# Netem starts the clock once every peer and the recorder are there. Record the run on the");
     let _ = writeln!(
         w,
-        "#   (cd trace && for f in $(ls *.csv | LC_ALL=C sort); do printf '%s\\0' \"$f\"; cat \"$f\"; done) | sha256sum"
+        "# machine at {} (--recorder-address), in a directory holding the same scenario.toml:",
+        p.recorder_endpoint
     );
+    let clock_flag = if o.clock == ClockMode::Wall { " --clock wall" } else { "" };
+    let _ = writeln!(
+        w,
+        "#   teleswarm record scenario.toml --connect {} --listen {} --run {}{clock_flag} --timeout-s {}",
+        p.netem_endpoint,
+        p.recorder_endpoint,
+        shell_word(&o.run),
+        o.timeout_s
+    );
+    let _ = writeln!(
+        w,
+        "# It collects every peer's files over Zenoh and writes runs/{}/ as `teleswarm run` does; each host",
+        s.name
+    );
+    let _ = writeln!(w, "# also keeps its own: trace/<peer>.csv and logs/ (host 1: netem.json).");
     let _ = writeln!(
         w,
         "# To watch the run live, subscribe to teleswarm/{}/obs/* through {} (docs/wire.md).",
@@ -265,6 +304,7 @@ mod tests {
             clock: ClockMode::Virtual,
             timeout_s: 600.0,
             secure: None,
+            recorder_address: None,
         }
     }
 
@@ -300,7 +340,11 @@ mod tests {
                 };
                 let from_file = resolved.zenoh_endpoints(&name);
                 assert_eq!(args.endpoints_over(from_file.clone()).listen, from_file.listen, "{name}");
-                assert_eq!(args.endpoints_over(from_file.clone()).connect, from_file.connect, "{name}");
+                // The scenario's, and the recorder's.
+                let mut connect = from_file.connect.clone();
+                connect.push(p.recorder_endpoint.clone());
+                assert_eq!(args.endpoints_over(from_file.clone()).connect, connect, "{name}");
+                assert!(args.hand_over, "{name} hands over");
                 assert_eq!(args.run, "paper");
                 seen.push(name);
             }

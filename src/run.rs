@@ -104,8 +104,23 @@ pub fn run_scenario(
             crate::driver::zenoh::run(scenario, &z, progress)?
         }
     };
-    let (transport, clock) = (mode.label_transport(), mode.label_clock());
-    let wall = started.elapsed().as_secs_f64();
+    let labels = (mode.label_transport(), mode.label_clock());
+    write_run_dir(scenario, staged, out, &result, labels, started.elapsed().as_secs_f64(), mode.views)
+}
+
+/// Writes the files of a run directory from `result` (the traces are already in
+/// `staged.trace_dir()`, scenario.toml in `staged`), then moves it to `out`: the summary,
+/// events.csv, energy.csv and, with `views`, report.html and run.mcap. `labels` are the
+/// transport and clock summary.json names; `wall` the run's wall time in seconds.
+pub fn write_run_dir(
+    scenario: &Scenario,
+    staged: StagedRunDir,
+    out: &Path,
+    result: &crate::RunResult,
+    (transport, clock): (&'static str, &'static str),
+    wall: f64,
+    views: bool,
+) -> Result<(Summary, PathBuf)> {
     let killed: Vec<_> = result.killed.iter().map(|&(p, _)| p).collect();
     // A killed process dies mid-write: keep its trace up to the last whole row.
     for p in &killed {
@@ -118,7 +133,7 @@ pub fn run_scenario(
     let hash = crate::run_dir::trace_sha256_except(&staged.trace_dir(), &killed)?;
 
     let evaluation = crate::evaluation::evaluate(scenario, &staged.trace_dir())?;
-    let summary = Summary::new(scenario, &result, transport, clock, wall, hash, evaluation);
+    let summary = Summary::new(scenario, result, transport, clock, wall, hash, evaluation);
 
     // The run's events, and the instant each fault's formation error got back under 0.1 m
     // (source `recorder`, after everything else at that instant).
@@ -153,8 +168,8 @@ pub fn run_scenario(
     events.flush()?;
 
     std::fs::write(staged.path().join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")?;
-    write_energy(&staged.path().join("energy.csv"), &result, scenario)?;
-    if mode.views {
+    write_energy(&staged.path().join("energy.csv"), result, scenario)?;
+    if views {
         teleswarm_report::write_run_outputs(staged.path(), out)
             .context("cannot write the run's report.html and run.mcap")?;
     }

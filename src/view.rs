@@ -53,7 +53,7 @@ const JOIN_PAUSE: std::time::Duration = std::time::Duration::from_millis(100);
 async fn join(connect: &str) -> Result<zenoh::Session> {
     let mut last = String::new();
     for _ in 0..JOIN_TRIES {
-        match open_client_session(connect).await {
+        match open_client_session(connect, None).await {
             Ok(s) => return Ok(s),
             Err(e) => last = e.to_string(),
         }

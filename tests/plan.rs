@@ -1,5 +1,6 @@
 //! `teleswarm plan --hosts N`: one section per host, every peer started exactly once, on its host,
-//! with commands that connect to netem's endpoint; `--write-scenario` writes a loadable scenario.
+//! with commands that connect to netem's endpoint and hand their files over to `record`, which the
+//! plan says how to start; `--write-scenario` writes a loadable scenario.
 
 mod common;
 
@@ -42,7 +43,17 @@ fn the_plan_has_one_section_per_host_and_every_peer_once() {
         assert!(c.contains("--run paper") && c.contains("--trace-dir trace") && c.ends_with(" &"), "{c}");
     }
     assert!(text.contains("--write-scenario scenario.toml"), "step 0 says how to write the scenario");
-    assert!(text.contains("sha256sum"), "and how to hash the gathered traces");
+    for (i, c) in commands.iter().enumerate() {
+        assert!(
+            c.contains(" --connect tcp/192.168.1.10:7448 --hand-over --host-label host"),
+            "hands over to record: {c}"
+        );
+        assert_eq!(c.contains("--await-recorder"), i == 0, "netem alone waits for the recorder: {c}");
+    }
+    assert!(
+        text.contains("#   teleswarm record scenario.toml --connect tcp/192.168.1.10:7447 --listen tcp/192.168.1.10:7448 --run paper --timeout-s 600"),
+        "and how to record the run: {text}"
+    );
     let s = teleswarm_config::load_file(&file).unwrap();
     assert_eq!(s.peer_endpoints("uav4").connect, ["tcp/192.168.1.10:7447"]);
 }

@@ -9,7 +9,9 @@ use teleswarm_netem::conductor::{Kill, Window, WindowStats};
 use teleswarm_netem::{LinkStats, Relay};
 use teleswarm_proto::reject::Rejects;
 use teleswarm_proto::{Keys, PeerId};
+use teleswarm_runner::handover::Handover;
 use teleswarm_runner::{ClockMode, PeerProcessArgs, open_session, runtime};
+use teleswarm_wire::handover::HandoverFile;
 
 /// The conductor's window mode for the `--window` flag.
 pub fn window_of(w: teleswarm_runner::WindowArg) -> Window {
@@ -83,24 +85,54 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
     {
         eprintln!("netem: keeps its normal priority (nice {} refused: {e})", wall::NETEM_NICE);
     }
+    let handover = if args.hand_over { Some(args.handover_files(PeerId::Netem)?) } else { None };
+    if let Some(path) = &args.report {
+        teleswarm_runner::process::create_parent(path)?;
+    }
     let rt = runtime().map_err(|e| format!("cannot start the runtime: {e}"))?;
-    let report = rt.block_on(async {
+    rt.block_on(async {
         let session = open_session(&endpoints).await.map_err(|e| e.to_string())?;
-        let forgeries = crate::forgery::ForgeryWatch::declare(&session, &keys).await?;
-        let result = match ClockMode::from(args.clock) {
-            ClockMode::Virtual => {
-                shuttle::run_virtual(&session, &keys, relay, &peers, args.run_id(), &opts).await.map(|c| (c, None))
-            }
-            ClockMode::Wall => wall::run_wall(&session, &keys, relay, &peers, args.run_id(), &opts)
-                .await
-                .map(|w| (w.conductor, Some((w.lateness, w.realtime, w.start_unix_ns)))),
-        };
-        let forged = forgeries.counted();
-        drop(forgeries);
+        let result = conduct_and_hand_over(&session, &keys, relay, &peers, args, &opts, handover.as_deref()).await;
         let _ = session.close().await;
-        result.map(|r| (r, forged)).map_err(|e| e.to_string())
-    })?;
-    let ((mut c, lateness), forged) = report;
+        result
+    })
+}
+
+/// Conducts the run in `args`'s clock, writes the report to `--report`, then hands it over when
+/// asked (runner's handover.rs).
+async fn conduct_and_hand_over(
+    session: &zenoh::Session,
+    keys: &Keys,
+    relay: Relay,
+    peers: &[PeerId],
+    args: &PeerProcessArgs,
+    opts: &ConductorOptions,
+    handover: Option<&[(HandoverFile, std::path::PathBuf)]>,
+) -> Result<NetemReport, String> {
+    let promise = match handover {
+        Some(_) => Some(Handover::announce(session, keys, PeerId::Netem, &args.host(), args.timeout()).await?),
+        None => None,
+    };
+    let forgeries = crate::forgery::ForgeryWatch::declare(session, keys).await?;
+    let result = match ClockMode::from(args.clock) {
+        ClockMode::Virtual => {
+            shuttle::run_virtual(session, keys, relay, peers, args.run_id(), opts).await.map(|c| (c, None))
+        }
+        ClockMode::Wall => wall::run_wall(session, keys, relay, peers, args.run_id(), opts)
+            .await
+            .map(|w| (w.conductor, Some((w.lateness, w.realtime, w.start_unix_ns)))),
+    };
+    let forged = forgeries.counted();
+    drop(forgeries);
+    let (mut c, lateness) = match result {
+        Ok(r) => r,
+        Err(e) => {
+            if let Some(promise) = promise {
+                promise.fail(session, &e.to_string()).await;
+            }
+            return Err(e.to_string());
+        }
+    };
     if let Some(line) = crate::forgery::warning(&forged) {
         eprintln!("{line}");
     }
@@ -125,6 +157,9 @@ pub fn run(args: &PeerProcessArgs) -> Result<NetemReport, String> {
     if let Some(path) = &args.report {
         let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
         std::fs::write(path, json + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    if let (Some(promise), Some(files)) = (promise, handover) {
+        promise.serve(session, files).await?;
     }
     Ok(report)
 }

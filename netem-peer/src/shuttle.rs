@@ -184,11 +184,7 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
             .declare_subscriber(keys.alive_all())
             .history(true)
             .callback(move |sample| {
-                let key = sample.key_expr().as_str();
-                // The recorder's token counts as the netem id: netem never waits for itself.
-                let peer =
-                    if key.ends_with("/alive/recorder/recorder") { Some(PeerId::Netem) } else { Keys::last_peer(key) };
-                if let Some(peer) = peer {
+                if let Some(peer) = awaited_by_token(sample.key_expr().as_str()) {
                     let _ = s.send(Event::Alive { peer, present: sample.kind() == SampleKind::Put });
                 }
             })
@@ -232,6 +228,20 @@ fn carried_sends(
             cause.inspect(|&c| rejects.count(KeyFamily::Done, c)).is_none()
         })
         .collect()
+}
+
+/// The participant a liveliness token of the run stands for, as netem waits for them: a peer by
+/// its id, and the recorder's token (`alive/recorder/recorder`) as the netem id, since netem
+/// never waits for itself. Netem's own token (which its subscriber also sees) stands for nobody:
+/// were it read as the netem id, `--await-recorder` would hold without any recorder.
+pub(crate) fn awaited_by_token(key: &str) -> Option<PeerId> {
+    if key.ends_with("/alive/recorder/recorder") {
+        Some(PeerId::Netem)
+    } else if key.ends_with("/alive/netem/netem") {
+        None
+    } else {
+        Keys::last_peer(key)
+    }
 }
 
 /// Waits until every expected peer's liveliness token is present.
@@ -431,4 +441,18 @@ fn late_error(
         .map(|(p, (from, to))| format!("{p} (granted {from} s ..= {to} s)"))
         .collect();
     DriverError::Timeout(format!("no answer to the grant from {}", late.join(", ")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn netems_own_token_is_not_the_recorders() {
+        let k = Keys::new("r").unwrap();
+        assert_eq!(awaited_by_token(&k.recorder_alive()), Some(PeerId::Netem));
+        assert_eq!(awaited_by_token(&k.alive(PeerId::Netem)), None);
+        assert_eq!(awaited_by_token(&k.alive(PeerId::Uav(3))), Some(PeerId::Uav(3)));
+        assert_eq!(awaited_by_token(&k.alive(PeerId::Operator)), Some(PeerId::Operator));
+    }
 }

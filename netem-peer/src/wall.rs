@@ -102,7 +102,7 @@ pub async fn run_wall(
         .declare_subscriber(keys.alive_all())
         .history(true)
         .callback(move |sample| {
-            if let Some(peer) = Keys::last_peer(sample.key_expr().as_str()) {
+            if let Some(peer) = crate::shuttle::awaited_by_token(sample.key_expr().as_str()) {
                 let _ = s.send(Event::Alive(peer, sample.kind() == SampleKind::Put));
             }
         })

@@ -93,6 +93,50 @@ impl Keys {
         format!("{}/obs/*", self.prefix)
     }
 
+    /// Liveliness token of a peer that hands its files over to a recorder (`--hand-over`), from
+    /// its start until the recorder has confirmed it holds them: `handover/alive/<host>/<peer>`.
+    /// `host` is a key chunk naming where the peer runs (see [`Keys::host_chunk`]).
+    pub fn handover_alive(&self, peer: PeerId, host: &str) -> String {
+        format!("{}/handover/alive/{host}/{peer}", self.prefix)
+    }
+    pub fn handover_alive_all(&self) -> String {
+        format!("{}/handover/alive/*/*", self.prefix)
+    }
+    /// Liveliness token of a peer whose files are complete and served on [`Keys::handover_files`].
+    pub fn handover_ready(&self, peer: PeerId) -> String {
+        format!("{}/handover/ready/{peer}", self.prefix)
+    }
+    pub fn handover_ready_all(&self) -> String {
+        format!("{}/handover/ready/*", self.prefix)
+    }
+    /// Where a handing-over peer whose run failed says why, just before it stops: a recorder
+    /// tells it from a peer that was lost.
+    pub fn handover_failed(&self, peer: PeerId) -> String {
+        format!("{}/handover/failed/{peer}", self.prefix)
+    }
+    pub fn handover_failed_all(&self) -> String {
+        format!("{}/handover/failed/*", self.prefix)
+    }
+    /// The queryable of a peer's files: a query fetches them, one with `confirm=<sha256>`
+    /// releases the peer (docs/wire.md, "Handing the files over").
+    pub fn handover_files(&self, peer: PeerId) -> String {
+        format!("{}/handover/files/{peer}", self.prefix)
+    }
+    /// A host name as one key chunk: every character outside letters, digits, `-`, `_` and `.`
+    /// becomes `_`, at most 64 characters, `unknown` when nothing is left.
+    pub fn host_chunk(host: &str) -> String {
+        let clean: String = host
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() || "-_.".contains(c) { c } else { '_' })
+            .take(64)
+            .collect();
+        if clean.is_empty() { "unknown".to_string() } else { clean }
+    }
+    /// The host chunk of a [`Keys::handover_alive`] key.
+    pub fn handover_host(key: &str) -> Option<&str> {
+        key.rsplit('/').nth(1)
+    }
+
     /// The peer named by the last chunk of a key (`.../tx/uav1/uav2` -> uav2, `.../done/uav3` -> uav3).
     pub fn last_peer(key: &str) -> Option<PeerId> {
         key.rsplit('/').next()?.parse().ok()
@@ -119,6 +163,12 @@ mod tests {
         assert_eq!(net, "teleswarm/r1/net/uav1/uav4");
         assert_eq!((Keys::second_last_peer(&net), Keys::last_peer(&net)), (Some(PeerId::Uav(1)), Some(PeerId::Uav(4))));
         assert_eq!(k.ctl_topology(PeerId::Uav(2)), "teleswarm/r1/ctl/uav2/topology");
+        let alive = k.handover_alive(PeerId::Uav(4), &Keys::host_chunk("h3.lab/x*y"));
+        assert_eq!(alive, "teleswarm/r1/handover/alive/h3.lab_x_y/uav4");
+        assert_eq!((Keys::last_peer(&alive), Keys::handover_host(&alive)), (Some(PeerId::Uav(4)), Some("h3.lab_x_y")));
+        assert_eq!(Keys::host_chunk(""), "unknown");
+        assert_eq!(Keys::host_chunk(&"a".repeat(100)).len(), 64);
+        assert_eq!(Keys::last_peer(&k.handover_files(PeerId::Netem)), Some(PeerId::Netem));
         assert!(Keys::new("a/b").is_err() && Keys::new("").is_err() && Keys::new("x*").is_err());
     }
 }

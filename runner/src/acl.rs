@@ -57,6 +57,31 @@ fn peer_rules(peer: &str) -> Vec<Value> {
         rule(&format!("answer-{peer}"), &["declare_queryable", "reply"], keys(&[format!("ctl/{peer}/topology")])),
         rule(&format!("ask-{peer}"), &["query"], keys(&[format!("net/{peer}/*")])),
     ]
+    .into_iter()
+    .chain(handover_rules(peer))
+    .collect()
+}
+
+/// What any peer (netem too) may send to hand its files over to `teleswarm record`
+/// (handover.rs): its handover tokens, its failure, its files' queryable and their replies.
+fn handover_rules(peer: &str) -> Vec<Value> {
+    vec![
+        rule(
+            &format!("handover-alive-{peer}"),
+            &["liveliness_token"],
+            keys(&[
+                format!("handover/alive/*/{peer}"),
+                format!("handover/ready/{peer}"),
+                format!("handover/failed/{peer}"),
+            ]),
+        ),
+        rule(&format!("handover-failed-{peer}"), &["put"], keys(&[format!("handover/failed/{peer}")])),
+        rule(
+            &format!("handover-files-{peer}"),
+            &["declare_queryable", "reply"],
+            keys(&[format!("handover/files/{peer}")]),
+        ),
+    ]
 }
 
 /// What netem may send: every delivery and every clock message, its proxies' queryable and
@@ -69,6 +94,9 @@ fn netem_rules() -> Vec<Value> {
         rule("proxy-netem", &["declare_queryable", "reply"], keys(&["net/*/*".into()])),
         rule("forward-netem", &["query"], keys(&["ctl/*/topology".into()])),
     ]
+    .into_iter()
+    .chain(handover_rules("netem"))
+    .collect()
 }
 
 /// The access control of the session of `me` in a run of `peers` (`netem`, `operator`,
@@ -92,7 +120,10 @@ pub fn access_control(me: &str, peers: &[String]) -> Value {
         grant(own, vec![p.clone()]);
     }
     grant(
-        vec![rule("alive-recorder", &["liveliness_token"], keys(&["alive/recorder/recorder".into()]))],
+        vec![
+            rule("alive-recorder", &["liveliness_token"], keys(&["alive/recorder/recorder".into()])),
+            rule("collect-recorder", &["query"], keys(&["handover/files/*".into()])),
+        ],
         vec![RECORDER.into()],
     );
     grant(
@@ -147,6 +178,7 @@ mod tests {
             granted(&acl, "uav2", "put"),
             [
                 "teleswarm/*/clock/done/uav2",
+                "teleswarm/*/handover/failed/uav2",
                 "teleswarm/*/obs/uav2",
                 "teleswarm/*/tx/uav2/*",
                 "teleswarm/*/view/done/uav2"
@@ -161,6 +193,12 @@ mod tests {
         }
         assert!(granted(&acl, OBSERVER, "put").is_empty());
         assert!(granted(&acl, OBSERVER, "query").is_empty());
+        // Only the recorder collects a peer's files, and only the peer serves them.
+        assert_eq!(granted(&acl, RECORDER, "query"), ["teleswarm/*/handover/files/*"]);
+        assert_eq!(
+            granted(&acl, "uav2", "declare_queryable"),
+            ["teleswarm/*/ctl/uav2/topology", "teleswarm/*/handover/files/uav2"]
+        );
         assert_eq!(granted(&acl, OBSERVER, "declare_subscriber"), ["teleswarm/**"]);
         let ids: Vec<&Value> = acl["rules"].as_array().unwrap().iter().map(|r| &r["id"]).collect();
         let unique: std::collections::BTreeSet<String> = ids.iter().map(|v| v.to_string()).collect();

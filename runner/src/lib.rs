@@ -4,7 +4,7 @@
 //! `teleswarm_proto::Peer` (with its query client, metronome and supervisor watchdog), and their errors.
 //!
 //! It depends on teleswarm-proto (the peer and its messages), teleswarm-wire (the bytes),
-//! teleswarm-config (a peer's [`Timing`] and [`ZenohEndpoints`], re-exported here), zenoh, tokio
+//! teleswarm-config (a peer's [`Timing`] and [`ZenohEndpoints`], re-exported here), zenoh, tokio, sha2 (the handover's hash)
 //! and clap. It must not depend on the peer crates (agents, operator, netem): they, their
 //! binaries and the root crate depend on it.
 //!
@@ -13,6 +13,7 @@
 //! decode and push into an unbounded channel, never block.
 
 pub mod acl;
+pub mod handover;
 mod metronome;
 mod peer_runner;
 pub mod process;

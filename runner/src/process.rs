@@ -4,6 +4,8 @@ use super::ClockMode;
 use std::path::PathBuf;
 use std::time::Duration;
 use teleswarm_config::{Timing, ZenohEndpoints};
+use teleswarm_proto::PeerId;
+use teleswarm_wire::handover::HandoverFile;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum ClockArg {
@@ -82,6 +84,14 @@ pub struct PeerProcessArgs {
     /// hand (`teleswarm plan`), nothing is watched.
     #[arg(long, value_name = "ENDPOINT")]
     pub supervisor: Option<String>,
+    /// Hand this peer's files over to `teleswarm record` when the run ends, and wait (up to
+    /// `--timeout-s`) until it confirms it holds them (runner/src/handover.rs). Needs `--report`,
+    /// and for agents and the operator also `--obs-log` and `--events-log`.
+    #[arg(long)]
+    pub hand_over: bool,
+    /// The host name the recorder reports this peer's loss with [default: this host's name].
+    #[arg(long, value_name = "NAME")]
+    pub host_label: Option<String>,
 }
 
 impl PeerProcessArgs {
@@ -104,6 +114,40 @@ impl PeerProcessArgs {
 
     pub fn timeout(&self) -> Duration {
         Duration::from_secs_f64(self.timeout_s.clamp(0.1, 86_400.0))
+    }
+
+    /// What `--hand-over` hands over for `me`, each file with where it is; errors, naming the
+    /// missing flags, when one of them is not given.
+    pub fn handover_files(&self, me: PeerId) -> Result<Vec<(HandoverFile, PathBuf)>, String> {
+        let mut files = Vec::new();
+        let mut missing = Vec::new();
+        if me != PeerId::Netem {
+            files.push((HandoverFile::Trace, self.trace_dir.join(format!("{me}.csv"))));
+        }
+        let wanted: &[(HandoverFile, &Option<PathBuf>, &str)] = if me == PeerId::Netem {
+            &[(HandoverFile::Report, &self.report, "--report")]
+        } else {
+            &[
+                (HandoverFile::Report, &self.report, "--report"),
+                (HandoverFile::ObsLog, &self.obs_log, "--obs-log"),
+                (HandoverFile::EventsLog, &self.events_log, "--events-log"),
+            ]
+        };
+        for (file, path, flag) in wanted {
+            match path {
+                Some(p) => files.push((*file, p.clone())),
+                None => missing.push(*flag),
+            }
+        }
+        if !missing.is_empty() {
+            return Err(format!("--hand-over needs {} (the files the recorder collects)", missing.join(", ")));
+        }
+        Ok(files)
+    }
+
+    /// The host name a recorder reports this peer with.
+    pub fn host(&self) -> String {
+        self.host_label.clone().unwrap_or_else(super::handover::this_host)
     }
 
     /// The envelope run id: a hash of the run name alone, so that strangers' runs are told apart.
@@ -143,28 +187,75 @@ pub fn run_peer_process(
         events_log: args.events_log.clone(),
         netem_timeout: args.timeout(),
     };
+    let handover = if args.hand_over { Some(args.handover_files(me)?) } else { None };
+    for path in [&args.report, &args.obs_log, &args.events_log].into_iter().flatten() {
+        create_parent(path)?;
+    }
     let rt = runtime().map_err(|e| format!("cannot start the runtime: {e}"))?;
-    let report = rt.block_on(async {
+    rt.block_on(async {
         let session = super::open_session(&endpoints).await.map_err(|e| e.to_string())?;
-        let result = super::run_peer(&session, &keys, peer, &opts).await;
+        let result = run_and_hand_over(&session, &keys, peer, &opts, args, handover.as_deref()).await;
         let _ = session.close().await;
-        result.map_err(|e| e.to_string())
-    })?;
+        result
+    })
+}
+
+/// Runs the peer, writes its `--report`, then hands its files over when asked.
+async fn run_and_hand_over(
+    session: &zenoh::Session,
+    keys: &teleswarm_proto::Keys,
+    peer: Box<dyn teleswarm_proto::Peer + Send>,
+    opts: &super::PeerRunOptions,
+    args: &PeerProcessArgs,
+    handover: Option<&[(HandoverFile, PathBuf)]>,
+) -> Result<super::PeerReport, String> {
+    let me = peer.id();
+    let promise = match handover {
+        Some(_) => Some(super::handover::Handover::announce(session, keys, me, &args.host(), args.timeout()).await?),
+        None => None,
+    };
+    let report = match super::run_peer(session, keys, peer, opts).await {
+        Ok(report) => report,
+        Err(e) => {
+            if let Some(promise) = promise {
+                promise.fail(session, &e.to_string()).await;
+            }
+            return Err(e.to_string());
+        }
+    };
     if let Some(path) = &args.report {
-        let json = serde_json::json!({
-            "peer": me.to_string(),
-            "ticks": report.ticks,
-            "sent": report.sent,
-            "received": report.received,
-            "observed": report.observed,
-            "late_steps": report.late_steps,
-            "max_step_lag_ms": report.max_step_lag.as_secs_f64() * 1e3,
-            "rejected": report.rejected,
-            "events": report.events,
-            "information_age": report.information_age,
-        })
-        .to_string();
-        std::fs::write(path, json).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_report(path, me, &report)?;
+    }
+    if let (Some(promise), Some(files)) = (promise, handover) {
+        promise.serve(session, files).await?;
     }
     Ok(report)
+}
+
+/// Creates the directory a file of the peer goes into.
+pub fn create_parent(path: &std::path::Path) -> Result<(), String> {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => {
+            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// The peer's `--report` JSON (what `teleswarm run`'s and `teleswarm record`'s collect.rs read).
+fn write_report(path: &std::path::Path, me: PeerId, report: &super::PeerReport) -> Result<(), String> {
+    let json = serde_json::json!({
+        "peer": me.to_string(),
+        "ticks": report.ticks,
+        "sent": report.sent,
+        "received": report.received,
+        "observed": report.observed,
+        "late_steps": report.late_steps,
+        "max_step_lag_ms": report.max_step_lag.as_secs_f64() * 1e3,
+        "rejected": report.rejected,
+        "events": report.events,
+        "information_age": report.information_age,
+    })
+    .to_string();
+    std::fs::write(path, json).map_err(|e| format!("{}: {e}", path.display()))
 }

@@ -74,12 +74,12 @@ pub(crate) fn client_config(endpoint: &str, tls: Option<TlsIdentity>) -> Result<
     Ok(c)
 }
 
-/// Opens a client session to `endpoint` (see [`client_config`]): an observer that joins a run
-/// through one of its peers, which routes to it (`teleswarm view --connect`); call from inside a
-/// multi-thread tokio runtime. It opens no TLS: an `mtls` run refuses it (TODO: an observer's
-/// certificate, issue 10).
-pub async fn open_client_session(endpoint: &str) -> Result<Session, DriverError> {
-    zenoh::open(client_config(endpoint, None)?).await.map_err(DriverError::zenoh)
+/// Opens a client session to `endpoint` (see [`client_config`]): a participant that joins a run
+/// through one of its peers, which routes to it (`teleswarm view --connect`, `teleswarm record
+/// --connect`); call from inside a multi-thread tokio runtime. With `tls` it authenticates as
+/// that identity, as an `mtls` run requires (`view` passes none yet: TODO, issue 10).
+pub async fn open_client_session(endpoint: &str, tls: Option<TlsIdentity>) -> Result<Session, DriverError> {
+    zenoh::open(client_config(endpoint, tls)?).await.map_err(DriverError::zenoh)
 }
 
 /// Opens a session; call from inside a multi-thread tokio runtime.

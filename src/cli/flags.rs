@@ -35,6 +35,10 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Print the commands that start SCENARIO across several hosts, host by host, to copy and paste.
     Plan(PlanArgs),
+    /// Record a run whose peers were started elsewhere (`plan`'s commands, on other hosts): join it
+    /// through netem's endpoint, follow it, collect every peer's files over Zenoh and write the
+    /// same run directory as `run`. Fails, naming the peers and their hosts, when a peer is lost.
+    Record(RecordArgs),
     /// Write the report (report.html: the summary's figures, then the paper's plots, one
     /// self-contained file) of a run directory, or of several overlaid in one plot per quantity.
     Report(ReportArgs),
@@ -208,9 +212,13 @@ pub struct PlanArgs {
     /// Each host's IP address, in host order (repeat once per host) [default: 10.0.0.1, 10.0.0.2, ...].
     #[arg(long = "address", value_name = "IP")]
     pub addresses: Vec<std::net::IpAddr>,
-    /// The TCP port netem listens on, on host 1.
+    /// The TCP port netem listens on, on host 1; `teleswarm record` listens on the next one.
     #[arg(long, default_value_t = 7447)]
     pub port: u16,
+    /// The IP address `teleswarm record` listens on, which every peer connects to as well as
+    /// to netem [default: host 1's].
+    #[arg(long, value_name = "IP")]
+    pub recorder_address: Option<std::net::IpAddr>,
     /// The run's name (the key prefix) [default: the scenario's name].
     #[arg(long)]
     pub run: Option<String>,
@@ -226,6 +234,40 @@ pub struct PlanArgs {
     /// every participant to this new directory, and `[security] mode = "mtls"` to the scenario.
     #[arg(long, value_name = "DIR")]
     pub secure: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+pub struct RecordArgs {
+    /// The scenario the peers run: the scenario.toml `plan --write-scenario` wrote.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Netem's endpoint, e.g. tcp/10.0.0.1:7447 (the plan prints it).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: String,
+    /// The endpoint to listen on, which the plan's peers connect to (the plan prints it). Without
+    /// it the recorder joins through netem as a client: it records the same run, but a lost
+    /// peer's token reaches it only through netem, which may stop first.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Option<String>,
+    /// The run's name, as `plan --run` gave it [default: the scenario's name, as `plan`'s default].
+    #[arg(long)]
+    pub run: Option<String>,
+    /// The clock the peers run in, as `plan --clock` gave it.
+    #[arg(long, value_enum, default_value_t = ClockArg::Virtual)]
+    pub clock: ClockArg,
+    /// The run directory to write [default: runs/<scenario name>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Replace an existing, non-empty --out once the run is recorded.
+    #[arg(long)]
+    pub force: bool,
+    /// Give up when nothing has come from the run for this long, s; also how long each peer is
+    /// given to answer.
+    #[arg(long, default_value_t = 600.0)]
+    pub timeout_s: f64,
+    /// Write no report.html and run.mcap.
+    #[arg(long)]
+    pub no_views: bool,
 }
 
 #[derive(clap::Args)]

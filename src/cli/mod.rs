@@ -9,6 +9,7 @@ pub mod flags;
 pub mod peer;
 pub mod plan;
 pub mod progress;
+pub mod record;
 pub mod report;
 pub mod run;
 pub mod sweep;

@@ -2,18 +2,17 @@
 
 use super::flags::PlanArgs;
 use anyhow::Result;
-use teleswarm::plan::{PlanOptions, plan, render, shell_word};
+use teleswarm::plan::{PlanOptions, default_run_name, plan, render, shell_word};
 
 pub fn run(args: &PlanArgs) -> Result<()> {
     let (scenario, source) = super::load(&args.scenario, args.seed)?;
-    let run = args.run.clone().unwrap_or_else(|| {
-        scenario.name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
-    });
+    let run = args.run.clone().unwrap_or_else(|| default_run_name(&scenario));
     teleswarm_proto::Keys::new(&run).map_err(|e| anyhow::anyhow!("--run {run}: {e}"))?;
     let opts = PlanOptions {
         hosts: args.hosts,
         addresses: args.addresses.clone(),
         port: args.port,
+        recorder_address: args.recorder_address,
         run,
         clock: args.clock.into(),
         timeout_s: args.timeout_s,

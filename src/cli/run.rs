@@ -93,7 +93,7 @@ fn launchers(specs: &[String]) -> Result<BTreeMap<PeerId, Vec<String>>> {
 
 /// The summary as a table on stdout: the figures, the energy, the trace's hash, and in wall time
 /// how well the run kept to the clock.
-fn print_table(s: &Summary) {
+pub(super) fn print_table(s: &Summary) {
     let mut rows = vec![
         (
             "scenario",

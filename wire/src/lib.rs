@@ -3,6 +3,7 @@
 //! - [`codec`] (re-exported at the root): envelopes and observations to and from bytes, and
 //!   [`accept_envelope`], the check every receiver applies to a payload (docs/wire.md, "Bad input").
 //! - [`clock`]: the virtual clock's messages (start, grant, done) and the ground-truth sample on `obs`.
+//! - [`handover`]: the bundle of files a peer hands over to `teleswarm record`.
 //! - The layout's tags, lengths and [`WireError`] are pure data and live in `teleswarm_proto::layout`;
 //!   they are re-exported here so that one path names the whole encoding.
 //!
@@ -12,6 +13,7 @@
 
 pub mod clock;
 pub mod codec;
+pub mod handover;
 
 pub use codec::*;
 pub use teleswarm_proto::layout::*;

@@ -5,8 +5,8 @@
 //! progress bar and for observers: a sample the stream loses (a link closed under load, a peer's
 //! death rerouting the mesh) must not change a figure.
 
+use super::PeerFiles;
 use super::faults::Kills;
-use super::{PeerFiles, ZenohRun};
 use crate::metrics::MetricsRecorder;
 use crate::run_result::RunResult;
 use anyhow::{Context, Result, bail};
@@ -85,15 +85,15 @@ pub(super) struct Supervisor {
 /// The run's result, as the in-process driver returns it.
 pub(super) fn result(
     s: &Scenario,
-    z: &ZenohRun,
+    (log_dir, netem_report): (&Path, &Path),
     mut sup: Supervisor,
     peers: &[PeerId],
     kills: &Kills,
 ) -> Result<RunResult> {
-    let files = PeerFiles(&z.log_dir);
+    let files = PeerFiles(log_dir);
     let netem_report: NetemReport = serde_json::from_str(
-        &std::fs::read_to_string(&z.netem_report)
-            .with_context(|| format!("netem wrote no report ({})", z.netem_report.display()))?,
+        &std::fs::read_to_string(netem_report)
+            .with_context(|| format!("netem wrote no report ({})", netem_report.display()))?,
     )?;
     // As the in-process driver orders them: by time, and within one instant by peer, then netem's link-fault events, then the recorder.
     let mut events: Vec<(String, PeerEvent)> = sup.events.into_iter().map(|e| ("driver".to_string(), e)).collect();

@@ -47,6 +47,17 @@ impl Recorder {
         })
         .await
         .map_err(|e| anyhow::anyhow!("the supervisor cannot join the run: {e}"))?;
+        Self::join_session(session, keys, peers, hear_grants, live).await
+    }
+
+    /// [`Recorder::join`] on a session already open (`teleswarm record`'s client session).
+    pub async fn join_session(
+        session: zenoh::Session,
+        keys: &Keys,
+        peers: &[PeerId],
+        hear_grants: bool,
+        live: Option<LiveSink>,
+    ) -> Result<Self> {
         let rejects = Arc::new(RejectCounter::default());
         let (tx, samples) = tokio::sync::mpsc::unbounded_channel();
         // The callback only counts what it drops.
@@ -94,6 +105,16 @@ impl Recorder {
             .await
             .map_err(|e| anyhow::anyhow!("cannot declare the recorder: {e}"))?;
         Ok(Recorder { samples, grants, rejects, _token: token, _grants: grants_sub, _obs: obs, session })
+    }
+
+    /// The recorder's session, for what else it asks of the run (record.rs).
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
+    /// What the recorder has dropped so far.
+    pub fn rejects(&self) -> Rejects {
+        self.rejects.snapshot()
     }
 
     /// Leaves the run; returns what the recorder dropped.

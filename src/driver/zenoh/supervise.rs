@@ -118,25 +118,25 @@ fn netem_loss(children: &mut [Supervised], what: &str, at: Instant) -> Option<St
 /// The progress shown is the slowest live peer's latest sample, not the last complete instant:
 /// the obs stream drops samples under load (Drop congestion control), and one lost sample must
 /// not freeze the progress until the end.
-struct Progress {
+pub(super) struct Progress {
     latest: BTreeMap<PeerId, SimTime>,
     shown: SimTime,
     end: f64,
 }
 
 impl Progress {
-    fn new(end: SimTime) -> Self {
+    pub fn new(end: SimTime) -> Self {
         Progress { latest: BTreeMap::new(), shown: SimTime::ZERO, end: end.as_secs_f64().max(1e-9) }
     }
 
-    fn heard(&mut self, peer: PeerId, t: SimTime) {
+    pub fn heard(&mut self, peer: PeerId, t: SimTime) {
         let l = self.latest.entry(peer).or_insert(t);
         *l = (*l).max(t);
     }
 
     /// The fraction to show, when it has moved: once every peer alive at the shown time has
     /// been heard from.
-    fn advance(&mut self, w: &Watch<'_>) -> Option<f64> {
+    pub fn advance(&mut self, w: &Watch<'_>) -> Option<f64> {
         let expected = w.peers.iter().filter(|&&p| w.kills.alive_at(p, self.shown)).count();
         let slowest = self.latest.iter().filter(|&(&p, &t)| w.kills.alive_at(p, t)).map(|(_, &t)| t).min()?;
         if self.latest.len() >= expected && slowest > self.shown {
