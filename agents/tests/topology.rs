@@ -147,7 +147,8 @@ fn rounding_threshold(s: &[f64]) -> f64 {
 /// `RowTest::relative_residual` for the rows it accepted).
 fn acceptance_angles(uavs: &[(u16, V)], edges: &[(u16, u16)]) -> Vec<f64> {
     let r = dense_matrix(uavs, edges, true).transpose().qr().r();
-    (0..edges.len()).map(|k| r[(k, k)].abs()).collect()
+    // `dense_matrix`'s unit rows are unit in `q_i - q_j`: the row itself has norm sqrt(2).
+    (0..edges.len()).map(|k| r[(k, k)].abs() / std::f64::consts::SQRT_2).collect()
 }
 
 /// Exact rank over the rationals of the rigidity matrix at the positions as given, certified modulo the
@@ -155,6 +156,7 @@ fn acceptance_angles(uavs: &[(u16, V)], edges: &[(u16, u16)]) -> Vec<f64> {
 /// power of two are integers and the rows are integer vectors. The rank modulo p never exceeds the rank
 /// over the rationals, so full rank modulo p proves the rows exactly independent, with no tolerance at
 /// all; a rank that drops only modulo p needs p to divide every maximal minor (a chance of about 1/p).
+#[derive(Clone)]
 struct ExactRank {
     /// The coordinates, scaled to integers, modulo p.
     coords: Vec<[u64; 3]>,
@@ -573,6 +575,7 @@ fn large_random_swarms_are_minimally_rigid_and_orientable() {
             (1..=n as u16).map(|id| (id, V::from([(); 3].map(|_| rng.random_range(0.0..side))))).collect();
         let g = min_weight_rigid_graph(&q, all_usable).unwrap();
         assert_eq!((g.edges.len(), g.rank), (894, 894));
+        assert_eq!(g.refused_by_tolerance.count, 0, "seed {seed}");
         let p = orient(&g, 1).unwrap();
         check_orientation(&g, &p, 1);
     }
@@ -929,6 +932,7 @@ fn hakimi_orientation_is_exact() {
         edges: (1..=5u16).flat_map(|a| (a + 1..=5).map(move |b| (a, b, 1.0))).collect(),
         rank: 9,
         total_weight: 10.0,
+        refused_by_tolerance: Default::default(),
     };
     assert!(matches!(orient(&k5, 1), Err(TopologyError::NoOrientation { oriented: 9, edges: 10 })));
 }
@@ -1023,6 +1027,8 @@ fn check_swarm(q: &[(u16, V)], leader: u16) -> Result<(RigidGraph, SwapMargins),
     // No row accepted at an angle below the tolerance (half of it: the two computations round differently).
     let angle = acceptance_angles(q, &pairs(&g)).into_iter().fold(f64::INFINITY, f64::min);
     prop_assert!(angle > 0.5 * ANGLE_TOLERANCE, "a row was accepted at sine {}", angle);
+    // Generic positions: every refused row is exactly dependent, none refused by the tolerance.
+    prop_assert_eq!(g.refused_by_tolerance, Default::default());
     let sum: f64 = g.edges.iter().map(|e| e.2).sum();
     prop_assert!((sum - g.total_weight).abs() < 1e-9 * sum);
     let p = orient(&g, leader).unwrap();
@@ -1098,5 +1104,90 @@ fn the_graph_is_the_same_at_every_scale_within_the_limits_and_refused_beyond_the
         let text = err.to_string();
         assert!(text.contains("too large or too small to compare"), "{text}");
         assert!(!text.contains("coincident"), "{text}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Rows refused by the tolerance (see "Refused by the tolerance" in `topology::rigidity`)
+
+/// The greedy replayed with the oracles: for each candidate edge it tested and refused (all edges
+/// usable, sorted by length then ids, up to the last accepted edge), whether the row is exactly
+/// independent of the rows `g` had accepted before it, and the sine of its angle to them by a dense QR.
+fn refused_candidates(q: &[(u16, V)], g: &RigidGraph) -> Vec<(u16, u16, bool, f64)> {
+    let mut q = q.to_vec();
+    q.sort_by_key(|u| u.0);
+    let n = q.len();
+    let mut candidates: Vec<(f64, usize, usize)> =
+        (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).map(|(i, j)| ((q[i].1 - q[j].1).norm(), i, j)).collect();
+    candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let mut exact = ExactRank::new(&q.iter().map(|u| u.1).collect::<Vec<_>>());
+    let mut accepted: Vec<(u16, u16)> = Vec::new();
+    let mut refused = Vec::new();
+    for (_, i, j) in candidates {
+        if accepted.len() == g.edges.len() {
+            break;
+        }
+        let e = (q[i].0, q[j].0);
+        if g.edges.get(accepted.len()).is_some_and(|c| (c.0, c.1) == e) {
+            assert!(exact.insert(i, j), "an accepted row is exactly dependent");
+            accepted.push(e);
+            continue;
+        }
+        let independent = exact.clone().insert(i, j);
+        let mut rows = accepted.clone();
+        rows.push(e);
+        let sine = acceptance_angles(&q, &rows)[accepted.len()];
+        refused.push((e.0, e.1, independent, sine));
+    }
+    refused
+}
+
+/// `n` UAVs uniform in [-50, 50]^2 and within `delta * 50` m of the plane z = 0.
+fn near_planar_uavs(n: u16, seed: u64, delta: f64) -> Vec<(u16, V)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut at = || rng.random_range(-50.0..50.0);
+    (1..=n).map(|id| (id, V::new(at(), at(), delta * at()))).collect()
+}
+
+/// On swarms within a few 1e-9 of a plane the tolerance refuses rows that exact arithmetic would take:
+/// the graph counts exactly those, with the smallest sine among them (computed here by a dense QR),
+/// and comes out heavier than the exact greedy's. Nearer 1e-8 the same swarms have no such row.
+#[test]
+fn near_planar_swarms_count_the_rows_the_tolerance_refused() {
+    for (seed, delta, expect_some) in [(4u64, 3e-9, true), (5, 2e-9, true), (3, 1e-8, false), (2, 3e-8, false)] {
+        let q = near_planar_uavs(16, seed, delta);
+        let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+        let refused = refused_candidates(&q, &g);
+        // A refused row that is exactly independent is one the tolerance refused; the others are
+        // exactly dependent and come out at rounding.
+        let by_tolerance: Vec<f64> = refused.iter().filter(|r| r.2).map(|r| r.3).collect();
+        let dependent = refused.iter().filter(|r| !r.2).map(|r| r.3).fold(0.0, f64::max);
+        println!(
+            "seed {seed}, delta {delta:e}: {:?}; {} refused, exactly dependent up to sine {dependent:e}",
+            g.refused_by_tolerance,
+            refused.len()
+        );
+        assert_eq!(by_tolerance.is_empty(), !expect_some, "seed {seed}: the swarm is not the case it should be");
+        assert!(dependent < 1e-12, "seed {seed}: an exactly dependent row at sine {dependent:e}");
+        assert_eq!(g.refused_by_tolerance.count, by_tolerance.len(), "seed {seed}");
+        let smallest = by_tolerance.iter().copied().reduce(f64::min);
+        match (g.refused_by_tolerance.smallest_sine, smallest) {
+            (Some(s), Some(m)) => {
+                // Two computations of a sine near 3e-11 agree to about 1e-6 of it (rounding in the accepted rows).
+                assert!((s - m).abs() <= 1e-4 * m, "seed {seed}: smallest sine {s:e}, dense QR {m:e}");
+                assert!(s <= ANGLE_TOLERANCE, "seed {seed}: a row refused at sine {s:e}");
+            }
+            (None, None) => {}
+            other => panic!("seed {seed}: {other:?}"),
+        }
+        let exact = exact_greedy(&q);
+        let weight = |edges: &[(u16, u16)]| -> f64 {
+            edges.iter().map(|&(a, b)| (position(&q, a) - position(&q, b)).norm()).sum()
+        };
+        if expect_some {
+            assert!(g.total_weight > weight(&exact), "seed {seed}: no heavier than exact arithmetic's");
+        } else {
+            assert_eq!(pairs(&g), exact, "seed {seed}");
+        }
     }
 }

@@ -22,10 +22,11 @@ pub mod screening;
 pub use error::{Degeneracy, TopologyError};
 pub use persistence::{PersistentGraph, hakimi_orientation, orient};
 pub use rigid_graph::{
-    GEOMETRY_TOLERANCE, MAX_COORDINATE_M, MIN_SPREAD_M, RigidGraph, degeneracy, min_weight_rigid_graph,
+    GEOMETRY_TOLERANCE, MAX_COORDINATE_M, MIN_SPREAD_M, RigidGraph, ToleranceRefusals, degeneracy,
+    min_weight_rigid_graph, min_weight_rigid_graph_with_progress,
 };
 pub use rigidity::{
-    IncrementalRank, NOISE_FACTOR, RANK_TOLERANCE, RigidityRow, RowTest, required_rank, rigidity_matrix,
+    IncrementalRank, Insertion, NOISE_FACTOR, RANK_TOLERANCE, RigidityRow, RowTest, required_rank, rigidity_matrix,
 };
 pub use screening::{Screen, Unusable};
 
@@ -60,6 +61,8 @@ pub struct Topology {
     /// Sum of edge lengths, m.
     pub total_weight_m: f64,
     pub acyclic: bool,
+    /// Candidate edges the rank tolerance refused (see [`RigidGraph::refused_by_tolerance`]).
+    pub refused_by_tolerance: ToleranceRefusals,
 }
 
 impl Topology {
@@ -99,6 +102,7 @@ impl Topology {
             required_rank: required_rank(rigid.vertices.len()),
             total_weight_m: rigid.total_weight,
             acyclic: persistent.acyclic,
+            refused_by_tolerance: rigid.refused_by_tolerance,
         }
     }
 }
@@ -124,6 +128,15 @@ impl fmt::Display for Topology {
         write!(f, "  out-degree:")?;
         for (id, d) in &self.out_degree {
             write!(f, " uav{id}={d}")?;
+        }
+        let r = &self.refused_by_tolerance;
+        write!(
+            f,
+            "\n  refused by the rank tolerance (sine at most {RANK_TOLERANCE:e}, above rounding): {} candidate edges",
+            r.count
+        )?;
+        if let Some(sine) = r.smallest_sine {
+            write!(f, ", smallest sine {sine:.3e}")?;
         }
         Ok(())
     }

@@ -17,7 +17,7 @@
 //! tells a degenerate configuration from a screening that leaves the framework flexible.
 
 use super::error::{Degeneracy, TopologyError};
-use super::rigidity::{IncrementalRank, RigidityRow, required_rank};
+use super::rigidity::{IncrementalRank, Insertion, RigidityRow, required_rank};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use std::cmp::Ordering;
 
@@ -47,6 +47,26 @@ pub struct RigidGraph {
     pub rank: usize,
     /// Sum of the edge lengths, m.
     pub total_weight: f64,
+    /// The candidate edges the greedy tested and the angle tolerance refused (see "Refused by the
+    /// tolerance" in [`super::rigidity`]).
+    pub refused_by_tolerance: ToleranceRefusals,
+}
+
+/// How many candidate edges the rank tolerance refused although rounding does not explain their
+/// dependence, and the smallest sine among them.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ToleranceRefusals {
+    pub count: usize,
+    /// The smallest sine of the angle between such an edge's row and the rows accepted before it;
+    /// `None` when `count` is 0.
+    pub smallest_sine: Option<f64>,
+}
+
+impl ToleranceRefusals {
+    fn add(&mut self, sine: f64) {
+        self.count += 1;
+        self.smallest_sine = Some(self.smallest_sine.map_or(sine, |s| s.min(sine)));
+    }
 }
 
 impl RigidGraph {
@@ -184,7 +204,17 @@ pub fn degeneracy(positions: &[(u16, Vector3<f64>)]) -> Option<Degeneracy> {
 /// returned then), [`TopologyError::Flexible`] when the usable edges cannot reach full rank.
 pub fn min_weight_rigid_graph(
     positions: &[(u16, Vector3<f64>)],
+    usable: impl FnMut(u16, u16) -> bool,
+) -> Result<RigidGraph, TopologyError> {
+    min_weight_rigid_graph_with_progress(positions, usable, |_, _| {})
+}
+
+/// [`min_weight_rigid_graph`], calling `progress(rank, required)` after each accepted edge: the rank
+/// reached and the rank of a rigid graph (the same graph; a command shows it for large swarms).
+pub fn min_weight_rigid_graph_with_progress(
+    positions: &[(u16, Vector3<f64>)],
     mut usable: impl FnMut(u16, u16) -> bool,
+    mut progress: impl FnMut(usize, usize),
 ) -> Result<RigidGraph, TopologyError> {
     let verts = sorted_vertices(positions)?;
     let n = verts.len();
@@ -219,17 +249,24 @@ pub fn min_weight_rigid_graph(
 
     let mut basis = IncrementalRank::new(3 * n);
     let mut edges = Vec::with_capacity(required);
+    let mut refused_by_tolerance = ToleranceRefusals::default();
     for c in &allowed {
         if basis.rank() == required {
             break;
         }
-        if basis.insert(&RigidityRow::new(c.i, c.j, &verts[c.i].1, &verts[c.j].1)) {
-            edges.push((verts[c.i].0, verts[c.j].0, c.w));
+        match basis.insert_classified(&RigidityRow::new(c.i, c.j, &verts[c.i].1, &verts[c.j].1)) {
+            Insertion::Accepted => {
+                edges.push((verts[c.i].0, verts[c.j].0, c.w));
+                progress(basis.rank(), required);
+            }
+            Insertion::RefusedByTolerance { sine } => refused_by_tolerance.add(sine),
+            Insertion::Dependent => {}
         }
     }
     if basis.rank() == required {
         let total_weight = edges.iter().map(|e| e.2).sum();
-        return Ok(RigidGraph { vertices: verts.iter().map(|v| v.0).collect(), edges, rank: required, total_weight });
+        let vertices = verts.iter().map(|v| v.0).collect();
+        return Ok(RigidGraph { vertices, edges, rank: required, total_weight, refused_by_tolerance });
     }
 
     // Not rigid on the usable edges: is the complete graph rigid at all?

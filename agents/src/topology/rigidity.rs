@@ -42,6 +42,17 @@
 //! regression swarm "seed 5157"), but at most 0.071 times the floor's `EPSILON * (..)`; the independent
 //! rows had relative residuals of at least 3.7e-7 and at least 1.9e6 times `EPSILON * (..)`.
 //!
+//! # Refused by the tolerance
+//!
+//! A refused row is **refused by the tolerance** when its residual (after the second pass) is above
+//! the rounding floor `NOISE_FACTOR * EPSILON * (|a| + sum_k |c_k| |a_k|)` and so at most
+//! `RANK_TOLERANCE * |a|`: rounding alone does not explain it, and only the angle test, a sine of at
+//! most 1e-9, made it dependent. Every other refused row is within the floor, as an exactly dependent
+//! row comes out (above). Points within about 1e-9 of a plane give such rows: the greedy then takes
+//! a longer edge, and the graph can be heavier than the exact minimum. On the generic swarms above no
+//! row is refused by the tolerance (`agents/tests/topology.rs`). [`IncrementalRank::insert_classified`]
+//! tells the two apart; [`IncrementalRank::insert`] does not, and skips the extra work.
+//!
 //! # Rank is not conditioning
 //!
 //! The test is per row: every accepted row is at an angle above the tolerance to the rows accepted
@@ -160,6 +171,18 @@ pub struct RowTest {
     pub independent: bool,
 }
 
+/// What [`IncrementalRank::insert_classified`] did with a row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Insertion {
+    /// Independent: the rank rose.
+    Accepted,
+    /// Refused as dependent: its residual is within the rounding floor (or it is a zero row).
+    Dependent,
+    /// Refused by the angle tolerance alone: its residual is above the rounding floor, but the
+    /// sine of its angle to the accepted rows, `sine`, is at most [`RANK_TOLERANCE`].
+    RefusedByTolerance { sine: f64 },
+}
+
 impl IncrementalRank {
     /// An empty basis for rows of `dim` (= 3n) columns, with [`RANK_TOLERANCE`].
     pub fn new(dim: usize) -> Self {
@@ -203,14 +226,48 @@ impl IncrementalRank {
     pub fn insert(&mut self, row: &RigidityRow) -> bool {
         let t = self.project(row);
         if t.independent {
-            let norm = norm(&self.work);
-            let inv = 1.0 / norm;
-            self.basis.extend(self.work.iter().map(|x| x * inv));
-            self.lower.extend_from_slice(&self.coef);
-            self.lower.push(norm);
-            self.row_norms.push(row.norm());
+            self.accept(row);
         }
         t.independent
+    }
+
+    /// [`IncrementalRank::insert`] (the same decision, the same basis after it), and for a refused
+    /// row whether the angle tolerance refused it ("Refused by the tolerance" in the module
+    /// documentation). Costs a second pass and the rounding floor for a refused row that has not
+    /// settled as dependent on the first pass, which `insert` does not pay.
+    pub fn insert_classified(&mut self, row: &RigidityRow) -> Insertion {
+        let t = self.project(row);
+        if t.independent {
+            self.accept(row);
+            return Insertion::Accepted;
+        }
+        let row_norm = row.norm();
+        let floor = match t.relative_noise_floor {
+            Some(floor) => floor,
+            // A zero row, or one the first pass left below every possible floor.
+            None if t.relative_residual <= NOISE_FACTOR * f64::EPSILON => return Insertion::Dependent,
+            None => {
+                self.reorthogonalise();
+                let floor = NOISE_FACTOR * f64::EPSILON * (row_norm + self.combination_weight()) / row_norm;
+                let sine = norm(&self.work) / row_norm;
+                return if sine > floor { Insertion::RefusedByTolerance { sine } } else { Insertion::Dependent };
+            }
+        };
+        if t.relative_residual > floor {
+            Insertion::RefusedByTolerance { sine: t.relative_residual }
+        } else {
+            Insertion::Dependent
+        }
+    }
+
+    /// Adds the residual `project` left in `self.work` to the basis.
+    fn accept(&mut self, row: &RigidityRow) {
+        let norm = norm(&self.work);
+        let inv = 1.0 / norm;
+        self.basis.extend(self.work.iter().map(|x| x * inv));
+        self.lower.extend_from_slice(&self.coef);
+        self.lower.push(norm);
+        self.row_norms.push(row.norm());
     }
 
     /// Largest `|<b_i, b_j> - delta_ij|` over the basis: a diagnostic for tests, O(rank^2 * dim).
@@ -268,18 +325,24 @@ impl IncrementalRank {
         if r1 >= std::f64::consts::FRAC_1_SQRT_2 * row_norm {
             return RowTest { relative_residual: r1 / row_norm, relative_noise_floor: None, independent: true };
         }
-        // Pass 2: re-orthogonalise the residual (modified Gram-Schmidt over the dense residual).
-        for (b, h) in self.basis.chunks_exact(dim).zip(self.coef.iter_mut()) {
-            let c: f64 = w.iter().zip(b).map(|(x, y)| x * y).sum();
-            *h += c;
-            w.iter_mut().zip(b).for_each(|(x, y)| *x -= c * y);
-        }
-        let r2 = norm(w);
+        self.reorthogonalise();
+        let r2 = norm(&self.work);
         let floor = NOISE_FACTOR * f64::EPSILON * (row_norm + self.combination_weight());
         RowTest {
             relative_residual: r2 / row_norm,
             relative_noise_floor: Some(floor / row_norm),
             independent: r2 > (self.tolerance * row_norm).max(floor),
+        }
+    }
+
+    /// Pass 2: re-orthogonalises the residual in `self.work` (modified Gram-Schmidt over the dense
+    /// residual), adding what it removes to `self.coef`.
+    fn reorthogonalise(&mut self) {
+        let w = &mut self.work;
+        for (b, h) in self.basis.chunks_exact(self.dim).zip(self.coef.iter_mut()) {
+            let c: f64 = w.iter().zip(b).map(|(x, y)| x * y).sum();
+            *h += c;
+            w.iter_mut().zip(b).for_each(|(x, y)| *x -= c * y);
         }
     }
 
