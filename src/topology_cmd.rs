@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 use teleswarm_agents::obstacles::ObstacleWorld;
-use teleswarm_agents::topology::{Topology, TopologyError};
+use teleswarm_agents::topology::{Topology, TopologyError, min_weight_rigid_graph_reporting, orient};
 use teleswarm_config::Scenario;
 
 /// What the command prints and the process's exit status.
@@ -148,6 +148,17 @@ pub struct TopologyJson {
     pub total_weight: f64,
     pub acyclic: bool,
     pub screened: Screened,
+    /// Candidate edges the rank tolerance refused although rounding does not explain it
+    /// (docs/topology.md).
+    pub refused_by_tolerance: RefusedByTolerance,
+}
+
+/// [`teleswarm_agents::topology::ToleranceRefusals`] as JSON.
+#[derive(Debug, Serialize)]
+pub struct RefusedByTolerance {
+    pub count: usize,
+    /// `null` when `count` is 0.
+    pub smallest_sine: Option<f64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -170,8 +181,32 @@ pub struct Screened {
     pub beyond_range: usize,
 }
 
+/// The most UAVs `topology` takes. Its rank test is dense: the time grows about as n^3 and the
+/// memory as n^2 (docs/topology.md, "Cost": 0.6 s at 300, 50 s at 1000 on the project's 2-core
+/// machine; more than 10 minutes at 2000), so past this an answer is more than a minute away.
+pub const MAX_TOPOLOGY_UAVS: usize = 1000;
+
 /// Computes and formats the topology of `positions` (see the module documentation).
 pub fn topology(positions: &[(u16, Vector3<f64>)], scenario: Option<&Scenario>, json: bool) -> Result<Outcome> {
+    topology_with_progress(positions, scenario, json, |_, _| {})
+}
+
+/// [`topology`], calling `progress(rank, required)` as the rigid graph grows. More than
+/// [`MAX_TOPOLOGY_UAVS`] UAVs are refused before any work.
+pub fn topology_with_progress(
+    positions: &[(u16, Vector3<f64>)],
+    scenario: Option<&Scenario>,
+    json: bool,
+    progress: impl FnMut(usize, usize),
+) -> Result<Outcome> {
+    if positions.len() > MAX_TOPOLOGY_UAVS {
+        bail!(
+            "{} UAVs: `teleswarm topology` takes at most {MAX_TOPOLOGY_UAVS}, because its dense rank test grows \
+             as n^3 in time and n^2 in memory (about 50 s and 130 MiB at 1000 UAVs on a 2-core machine, over \
+             10 minutes at 2000; docs/topology.md, \"Cost\")",
+            positions.len()
+        );
+    }
     let leader = match scenario {
         Some(s) => {
             let l = s.formation.leader;
@@ -201,7 +236,9 @@ pub fn topology(positions: &[(u16, Vector3<f64>)], scenario: Option<&Scenario>, 
             true
         }
     };
-    let t = match Topology::compute(positions, leader, usable) {
+    let computed = min_weight_rigid_graph_reporting(positions, usable, progress)
+        .and_then(|rigid| Ok(Topology::from_parts(&rigid, &orient(&rigid, leader)?)));
+    let t = match computed {
         Ok(t) => t,
         Err(
             e @ (TopologyError::Degenerate(_) | TopologyError::Flexible { .. } | TopologyError::NoOrientation { .. }),
@@ -229,6 +266,10 @@ pub fn topology(positions: &[(u16, Vector3<f64>)], scenario: Option<&Scenario>, 
             total_weight: t.total_weight_m,
             acyclic: t.acyclic,
             screened,
+            refused_by_tolerance: {
+                let r = t.refused_by_tolerance.expect("counted by min_weight_rigid_graph_reporting");
+                RefusedByTolerance { count: r.count, smallest_sine: r.smallest_sine }
+            },
         };
         serde_json::to_string_pretty(&j)? + "\n"
     } else {

@@ -123,6 +123,48 @@ fn topology_of_the_papers_positions_is_k5_minus_uav2_uav3() {
     assert_eq!(json(&text2), j);
 }
 
+/// Rows the rank tolerance refused: none for the paper's positions; some for 16 UAVs within 1.5e-7 m
+/// of a plane 100 m across (agents/tests/topology.rs checks the count against exact arithmetic).
+#[test]
+fn topology_says_how_many_edges_the_rank_tolerance_refused() {
+    use rand::{RngExt, SeedableRng};
+    let (code, text, err) = topology_of("paper.csv", PAPER_CSV, &[]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        text.contains("refused by the rank tolerance (sine at most 1e-9, above rounding): 0 candidate edges\n"),
+        "{text}"
+    );
+    let (_, text, _) = topology_of("paper.csv", PAPER_CSV, &["--json"]);
+    assert_eq!(json(&text)["refused_by_tolerance"], serde_json::json!({"count": 0, "smallest_sine": null}));
+
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    let mut at = || rng.random_range(-50.0..50.0);
+    let mut csv = String::from("id,x,y,z\n");
+    for id in 1..=16 {
+        let (x, y, z) = (at(), at(), 3e-9 * at());
+        csv += &format!("{id},{x},{y},{z}\n");
+    }
+    let (code, text, err) = topology_of("flat.csv", &csv, &["--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    let r = &json(&text)["refused_by_tolerance"];
+    let (count, sine) = (r["count"].as_u64().unwrap(), r["smallest_sine"].as_f64().unwrap());
+    assert!(count > 0 && sine > 0.0 && sine <= 1e-9, "{r}");
+    let (_, text, _) = topology_of("flat.csv", &csv, &[]);
+    let line = format!("above rounding): {count} candidate edges, smallest sine {sine:.3e}\n");
+    assert!(text.contains(&line), "{line} not in {text}");
+}
+
+#[test]
+fn topology_refuses_more_uavs_than_its_limit_naming_it() {
+    let csv: String = std::iter::once("id,x,y,z\n".to_string())
+        .chain((1..=1001).map(|id| format!("{id},{},{},{}\n", id % 10, (id / 10) % 10, id / 100)))
+        .collect();
+    let (code, text, err) = topology_of("big.csv", &csv, &[]);
+    assert_eq!((code, text.as_str()), (Some(2), ""), "{err}");
+    assert!(err.contains("1001 UAVs") && err.contains("takes at most 1000") && err.contains("n^3"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+}
+
 #[test]
 fn a_byte_order_mark_before_the_header_is_accepted() {
     let (code, text, err) = topology_of("paper.csv", PAPER_CSV, &[]);

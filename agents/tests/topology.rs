@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use teleswarm_agents::topology::{
     Degeneracy, IncrementalRank, PersistentGraph, RigidGraph, RigidityRow, Topology, TopologyError, hakimi_orientation,
-    min_weight_rigid_graph, orient, required_rank,
+    min_weight_rigid_graph, min_weight_rigid_graph_reporting, orient, required_rank,
 };
 
 type V = Vector3<f64>;
@@ -573,9 +573,9 @@ fn large_random_swarms_are_minimally_rigid_and_orientable() {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let q: Vec<(u16, V)> =
             (1..=n as u16).map(|id| (id, V::from([(); 3].map(|_| rng.random_range(0.0..side))))).collect();
-        let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+        let g = min_weight_rigid_graph_reporting(&q, all_usable, |_, _| {}).unwrap();
         assert_eq!((g.edges.len(), g.rank), (894, 894));
-        assert_eq!(g.refused_by_tolerance.count, 0, "seed {seed}");
+        assert_eq!(g.refused_by_tolerance, Some(Default::default()), "seed {seed}");
         let p = orient(&g, 1).unwrap();
         check_orientation(&g, &p, 1);
     }
@@ -932,7 +932,7 @@ fn hakimi_orientation_is_exact() {
         edges: (1..=5u16).flat_map(|a| (a + 1..=5).map(move |b| (a, b, 1.0))).collect(),
         rank: 9,
         total_weight: 10.0,
-        refused_by_tolerance: Default::default(),
+        refused_by_tolerance: None,
     };
     assert!(matches!(orient(&k5, 1), Err(TopologyError::NoOrientation { oriented: 9, edges: 10 })));
 }
@@ -1028,7 +1028,10 @@ fn check_swarm(q: &[(u16, V)], leader: u16) -> Result<(RigidGraph, SwapMargins),
     let angle = acceptance_angles(q, &pairs(&g)).into_iter().fold(f64::INFINITY, f64::min);
     prop_assert!(angle > 0.5 * ANGLE_TOLERANCE, "a row was accepted at sine {}", angle);
     // Generic positions: every refused row is exactly dependent, none refused by the tolerance.
-    prop_assert_eq!(g.refused_by_tolerance, Default::default());
+    let counted = min_weight_rigid_graph_reporting(q, all_usable, |_, _| {}).unwrap();
+    prop_assert_eq!(counted.refused_by_tolerance, Some(Default::default()));
+    prop_assert_eq!(&counted.edges, &g.edges);
+    prop_assert_eq!(g.refused_by_tolerance, None);
     let sum: f64 = g.edges.iter().map(|e| e.2).sum();
     prop_assert!((sum - g.total_weight).abs() < 1e-9 * sum);
     let p = orient(&g, leader).unwrap();
@@ -1156,7 +1159,11 @@ fn near_planar_uavs(n: u16, seed: u64, delta: f64) -> Vec<(u16, V)> {
 fn near_planar_swarms_count_the_rows_the_tolerance_refused() {
     for (seed, delta, expect_some) in [(4u64, 3e-9, true), (5, 2e-9, true), (3, 1e-8, false), (2, 3e-8, false)] {
         let q = near_planar_uavs(16, seed, delta);
-        let g = min_weight_rigid_graph(&q, all_usable).unwrap();
+        let mut ranks = Vec::new();
+        let g = min_weight_rigid_graph_reporting(&q, all_usable, |rank, of| ranks.push((rank, of))).unwrap();
+        assert_eq!(pairs(&g), pairs(&min_weight_rigid_graph(&q, all_usable).unwrap()), "seed {seed}");
+        assert_eq!(ranks, (1..=g.rank).map(|r| (r, g.rank)).collect::<Vec<_>>(), "seed {seed}: progress");
+        let counted = g.refused_by_tolerance.expect("counted");
         let refused = refused_candidates(&q, &g);
         // A refused row that is exactly independent is one the tolerance refused; the others are
         // exactly dependent and come out at rounding.
@@ -1169,9 +1176,9 @@ fn near_planar_swarms_count_the_rows_the_tolerance_refused() {
         );
         assert_eq!(by_tolerance.is_empty(), !expect_some, "seed {seed}: the swarm is not the case it should be");
         assert!(dependent < 1e-12, "seed {seed}: an exactly dependent row at sine {dependent:e}");
-        assert_eq!(g.refused_by_tolerance.count, by_tolerance.len(), "seed {seed}");
+        assert_eq!(counted.count, by_tolerance.len(), "seed {seed}");
         let smallest = by_tolerance.iter().copied().reduce(f64::min);
-        match (g.refused_by_tolerance.smallest_sine, smallest) {
+        match (counted.smallest_sine, smallest) {
             (Some(s), Some(m)) => {
                 // Two computations of a sine near 3e-11 agree to about 1e-6 of it (rounding in the accepted rows).
                 assert!((s - m).abs() <= 1e-4 * m, "seed {seed}: smallest sine {s:e}, dense QR {m:e}");

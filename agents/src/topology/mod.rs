@@ -23,7 +23,7 @@ pub use error::{Degeneracy, TopologyError};
 pub use persistence::{PersistentGraph, hakimi_orientation, orient};
 pub use rigid_graph::{
     GEOMETRY_TOLERANCE, MAX_COORDINATE_M, MIN_SPREAD_M, RigidGraph, ToleranceRefusals, degeneracy,
-    min_weight_rigid_graph, min_weight_rigid_graph_with_progress,
+    min_weight_rigid_graph, min_weight_rigid_graph_reporting,
 };
 pub use rigidity::{
     IncrementalRank, Insertion, NOISE_FACTOR, RANK_TOLERANCE, RigidityRow, RowTest, required_rank, rigidity_matrix,
@@ -61,8 +61,8 @@ pub struct Topology {
     /// Sum of edge lengths, m.
     pub total_weight_m: f64,
     pub acyclic: bool,
-    /// Candidate edges the rank tolerance refused (see [`RigidGraph::refused_by_tolerance`]).
-    pub refused_by_tolerance: ToleranceRefusals,
+    /// Candidate edges the rank tolerance refused, when counted (see [`RigidGraph::refused_by_tolerance`]).
+    pub refused_by_tolerance: Option<ToleranceRefusals>,
 }
 
 impl Topology {
@@ -129,14 +129,15 @@ impl fmt::Display for Topology {
         for (id, d) in &self.out_degree {
             write!(f, " uav{id}={d}")?;
         }
-        let r = &self.refused_by_tolerance;
-        write!(
-            f,
-            "\n  refused by the rank tolerance (sine at most {RANK_TOLERANCE:e}, above rounding): {} candidate edges",
-            r.count
-        )?;
-        if let Some(sine) = r.smallest_sine {
-            write!(f, ", smallest sine {sine:.3e}")?;
+        if let Some(r) = &self.refused_by_tolerance {
+            write!(
+                f,
+                "\n  refused by the rank tolerance (sine at most {RANK_TOLERANCE:e}, above rounding): {} candidate edges",
+                r.count
+            )?;
+            if let Some(sine) = r.smallest_sine {
+                write!(f, ", smallest sine {sine:.3e}")?;
+            }
         }
         Ok(())
     }

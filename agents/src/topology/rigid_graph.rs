@@ -48,8 +48,9 @@ pub struct RigidGraph {
     /// Sum of the edge lengths, m.
     pub total_weight: f64,
     /// The candidate edges the greedy tested and the angle tolerance refused (see "Refused by the
-    /// tolerance" in [`super::rigidity`]).
-    pub refused_by_tolerance: ToleranceRefusals,
+    /// tolerance" in [`super::rigidity`]); counted by [`min_weight_rigid_graph_reporting`] only
+    /// (`None` otherwise: the count costs a triangular solve per refused edge).
+    pub refused_by_tolerance: Option<ToleranceRefusals>,
 }
 
 /// How many candidate edges the rank tolerance refused although rounding does not explain their
@@ -206,14 +207,24 @@ pub fn min_weight_rigid_graph(
     positions: &[(u16, Vector3<f64>)],
     usable: impl FnMut(u16, u16) -> bool,
 ) -> Result<RigidGraph, TopologyError> {
-    min_weight_rigid_graph_with_progress(positions, usable, |_, _| {})
+    greedy(positions, usable, false, |_, _| {})
 }
 
-/// [`min_weight_rigid_graph`], calling `progress(rank, required)` after each accepted edge: the rank
-/// reached and the rank of a rigid graph (the same graph; a command shows it for large swarms).
-pub fn min_weight_rigid_graph_with_progress(
+/// [`min_weight_rigid_graph`] (the same graph) that also counts the candidate edges the rank
+/// tolerance refused, and calls `progress(rank, required)` after each accepted edge: the rank
+/// reached and the rank of a rigid graph (a command shows it for large swarms).
+pub fn min_weight_rigid_graph_reporting(
+    positions: &[(u16, Vector3<f64>)],
+    usable: impl FnMut(u16, u16) -> bool,
+    progress: impl FnMut(usize, usize),
+) -> Result<RigidGraph, TopologyError> {
+    greedy(positions, usable, true, progress)
+}
+
+fn greedy(
     positions: &[(u16, Vector3<f64>)],
     mut usable: impl FnMut(u16, u16) -> bool,
+    count_refusals: bool,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<RigidGraph, TopologyError> {
     let verts = sorted_vertices(positions)?;
@@ -254,7 +265,15 @@ pub fn min_weight_rigid_graph_with_progress(
         if basis.rank() == required {
             break;
         }
-        match basis.insert_classified(&RigidityRow::new(c.i, c.j, &verts[c.i].1, &verts[c.j].1)) {
+        let row = RigidityRow::new(c.i, c.j, &verts[c.i].1, &verts[c.j].1);
+        let inserted = if count_refusals {
+            basis.insert_classified(&row)
+        } else if basis.insert(&row) {
+            Insertion::Accepted
+        } else {
+            Insertion::Dependent
+        };
+        match inserted {
             Insertion::Accepted => {
                 edges.push((verts[c.i].0, verts[c.j].0, c.w));
                 progress(basis.rank(), required);
@@ -266,6 +285,7 @@ pub fn min_weight_rigid_graph_with_progress(
     if basis.rank() == required {
         let total_weight = edges.iter().map(|e| e.2).sum();
         let vertices = verts.iter().map(|v| v.0).collect();
+        let refused_by_tolerance = count_refusals.then_some(refused_by_tolerance);
         return Ok(RigidGraph { vertices, edges, rank: required, total_weight, refused_by_tolerance });
     }
 

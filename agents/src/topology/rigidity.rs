@@ -44,11 +44,12 @@
 //!
 //! # Refused by the tolerance
 //!
-//! A refused row is **refused by the tolerance** when its residual (after the second pass) is above
-//! the rounding floor `NOISE_FACTOR * EPSILON * (|a| + sum_k |c_k| |a_k|)` and so at most
-//! `RANK_TOLERANCE * |a|`: rounding alone does not explain it, and only the angle test, a sine of at
-//! most 1e-9, made it dependent. Every other refused row is within the floor, as an exactly dependent
-//! row comes out (above). Points within about 1e-9 of a plane give such rows: the greedy then takes
+//! A refused row is **refused by the tolerance** when its residual is above the rounding floor
+//! `NOISE_FACTOR * EPSILON * (|a| + sum_k |c_k| |a_k|)` and so at most `RANK_TOLERANCE * |a|`:
+//! rounding alone does not explain it, and only the angle test, a sine of at most 1e-9, made it
+//! dependent. Residual and coefficients are the test's: after the second pass when the test ran
+//! one, else the first pass's (a row refused on the first pass gets its floor computed from them).
+//! Every other refused row is within the floor, as an exactly dependent row comes out (above). Points within about 1e-9 of a plane give such rows: the greedy then takes
 //! a longer edge, and the graph can be heavier than the exact minimum. On the generic swarms above no
 //! row is refused by the tolerance (`agents/tests/topology.rs`). [`IncrementalRank::insert_classified`]
 //! tells the two apart; [`IncrementalRank::insert`] does not, and skips the extra work.
@@ -233,25 +234,20 @@ impl IncrementalRank {
 
     /// [`IncrementalRank::insert`] (the same decision, the same basis after it), and for a refused
     /// row whether the angle tolerance refused it ("Refused by the tolerance" in the module
-    /// documentation). Costs a second pass and the rounding floor for a refused row that has not
-    /// settled as dependent on the first pass, which `insert` does not pay.
+    /// documentation). Costs the rounding floor's triangular solve, O(rank^2), for a refused row
+    /// whose first pass did not compute it, which `insert` does not pay.
     pub fn insert_classified(&mut self, row: &RigidityRow) -> Insertion {
         let t = self.project(row);
         if t.independent {
             self.accept(row);
             return Insertion::Accepted;
         }
-        let row_norm = row.norm();
         let floor = match t.relative_noise_floor {
             Some(floor) => floor,
             // A zero row, or one the first pass left below every possible floor.
             None if t.relative_residual <= NOISE_FACTOR * f64::EPSILON => return Insertion::Dependent,
-            None => {
-                self.reorthogonalise();
-                let floor = NOISE_FACTOR * f64::EPSILON * (row_norm + self.combination_weight()) / row_norm;
-                let sine = norm(&self.work) / row_norm;
-                return if sine > floor { Insertion::RefusedByTolerance { sine } } else { Insertion::Dependent };
-            }
+            // The floor of the first pass's coefficients: a triangular solve, no second pass.
+            None => NOISE_FACTOR * f64::EPSILON * (1.0 + self.combination_weight() / row.norm()),
         };
         if t.relative_residual > floor {
             Insertion::RefusedByTolerance { sine: t.relative_residual }
