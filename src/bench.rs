@@ -9,7 +9,8 @@
 //!    --clock virtual` with N agents (a grid formation, generated) and of the default scenario,
 //!    timed between 20 % and 80 % of simulated time on the recorder's progress, so that process
 //!    start-up and shutdown are left out; with netem's window counts (`netem.json` `windows`).
-//! 3. The default scenario in process, both modes, whole runs.
+//! 3. The same grids in process (lookahead), and the default scenario in process, both modes, whole
+//!    runs.
 
 use crate::driver::Transport;
 use crate::run::{RunMode, run_scenario};
@@ -70,6 +71,9 @@ pub struct StepRate {
     pub round_over_round_trip: Option<f64>,
     /// Simulated seconds per wall second in the timed part.
     pub real_time_factor: f64,
+    /// Wall time of the timed part per envelope sent in it, us (every cost of the run charged to
+    /// its envelopes; `check`'s estimate takes grid50's in process, src/check.rs).
+    pub us_per_envelope: f64,
     /// The whole run, start-up and shutdown included.
     pub total_wall_s: f64,
 }
@@ -278,6 +282,7 @@ fn step_rate(
         envelopes_per_round: (w.deliveries + w.sent) as f64 / w.rounds.max(1) as f64,
         round_over_round_trip: (transport == Transport::Zenoh).then(|| round_ms * 1e3 / rtt_us),
         real_time_factor: sim / timed,
+        us_per_envelope: timed * 1e6 / (w.sent as f64 * sim / s.duration_s).max(1.0),
         total_wall_s,
     })
 }
@@ -305,6 +310,11 @@ pub fn lockstep(o: &LockstepOptions, mut progress: impl FnMut(&str)) -> Result<L
         progress(&format!("the default scenario, {} s simulated, window {window:?}", o.default_sim_s));
         runs.push(step_rate(&paper, Transport::Zenoh, window, &o.peer_exe, rtt)?);
     }
+    for &n in &o.agents {
+        let sim_s = o.sim_s.unwrap_or(default_grid_sim_s(n));
+        progress(&format!("{n} agents in process, {sim_s} s simulated"));
+        runs.push(step_rate(&grid_scenario(n, sim_s), Transport::Inproc, Window::Lookahead, &o.peer_exe, rtt)?);
+    }
     let mut whole = default_scenario();
     whole.name = "paper-170".into();
     for window in [Window::Lookahead, Window::Step] {
@@ -323,7 +333,7 @@ pub fn table(r: &LockstepReport) -> String {
         rt.count, rt.median_us, rt.p99_us, rt.min_us
     );
     out.push_str(&format!(
-        "{:<10} {:>6} {:>9} {:>6} {:>6} {:>8} {:>8} {:>9} {:>8} {:>8} {:>9} {:>8} {:>8}\n",
+        "{:<10} {:>6} {:>9} {:>6} {:>6} {:>8} {:>8} {:>9} {:>8} {:>8} {:>9} {:>8} {:>7} {:>8}\n",
         "scenario",
         "via",
         "window",
@@ -336,12 +346,13 @@ pub fn table(r: &LockstepReport) -> String {
         "env/rnd",
         "rnd/rtt",
         "rtf",
+        "us/env",
         "total s"
     ));
     for x in &r.runs {
         let per_rtt = x.round_over_round_trip.map_or("-".to_string(), |v| format!("{v:.1}"));
         out.push_str(&format!(
-            "{:<10} {:>6} {:>9} {:>6} {:>6.1} {:>8.2} {:>8.1} {:>9.1} {:>8.1} {:>8.1} {:>9} {:>8.3} {:>8.1}\n",
+            "{:<10} {:>6} {:>9} {:>6} {:>6.1} {:>8.2} {:>8.1} {:>9.1} {:>8.1} {:>8.1} {:>9} {:>8.3} {:>7.2} {:>8.1}\n",
             x.scenario,
             x.transport,
             x.window,
@@ -354,6 +365,7 @@ pub fn table(r: &LockstepReport) -> String {
             x.envelopes_per_round,
             per_rtt,
             x.real_time_factor,
+            x.us_per_envelope,
             x.total_wall_s
         ));
     }
@@ -371,7 +383,7 @@ pub fn table(r: &LockstepReport) -> String {
     out.push_str(&format!(
         "({} cores; rounds/s: rounds of grants per simulated second; steps/win: physics steps per grant; \
          clk/rnd: Grants and Dones per round; env/rnd: envelopes delivered and sent per round; \
-         rtf: simulated seconds per wall second)\n",
+         rtf: simulated seconds per wall second; us/env: timed wall time per envelope sent)\n",
         r.cores
     ));
     out

@@ -110,6 +110,8 @@ pub fn check(s: &Scenario, source: &str) -> CheckOutcome {
         Ok(g) => g,
         Err(e) => {
             let _ = writeln!(t, "{source}: {e}");
+            // What a run would cost does not need the graph: say it anyway (a flat swarm still runs).
+            write_cost(&mut t, &Cost::of(s));
             let why = vec![format!("no initial graph: {e}")];
             return CheckOutcome { graphs: Vec::new(), verdict: Verdict::NotCovered(why), text: t, exit_code: 1 };
         }
@@ -128,10 +130,7 @@ pub fn check(s: &Scenario, source: &str) -> CheckOutcome {
         s.formation.topology.name(),
         graphs.iter().map(links).map(|n| n.to_string()).collect::<Vec<_>>().join(" then ")
     );
-    let _ = writeln!(t, "{}", cost.line());
-    if let Some(w) = cost.warning() {
-        let _ = writeln!(t, "{w}");
-    }
+    write_cost(&mut t, &cost);
     write_master(&mut t, s, &graphs[0].report);
     for g in &graphs {
         write_vertices(&mut t, g);
@@ -149,6 +148,15 @@ pub fn check(s: &Scenario, source: &str) -> CheckOutcome {
     };
     let exit_code = write_verdict(&mut t, s, &verdict, failing);
     CheckOutcome { graphs, verdict, text: t, exit_code }
+}
+
+/// The cost lines: envelopes, the estimated wall time, the warning for a large run.
+fn write_cost(t: &mut String, cost: &Cost) {
+    let _ = writeln!(t, "{}", cost.line());
+    let _ = writeln!(t, "{}", cost.estimate());
+    if let Some(w) = cost.warning() {
+        let _ = writeln!(t, "{w}");
+    }
 }
 
 /// How many vertex conditions of a report fail (each vertex has two: paper (45), conservative).
@@ -247,6 +255,13 @@ fn write_verdict(t: &mut String, s: &Scenario, v: &Verdict, failing: usize) -> i
 /// 0.72 million (docs/scenario.md, "Limits"; its wall time is in README.md).
 pub const COST_WARN_ENVELOPES: f64 = 2e7;
 
+/// Wall time per envelope of an in-process run of a generated grid of 50 UAVs (rows of 8, 2 m
+/// apart, 4 s simulated), in microseconds: `timed s` x 1e6 / envelopes sent, the `us/env` column of
+/// `teleswarm bench virtual`'s row `grid50 inproc lookahead`, 10.54 on the project's 2-core machine
+/// at 11:04-11:06 UTC on 2026-12-17 (docs/performance.md, "Per-envelope cost"). Every cost of the
+/// run is charged to its envelopes, physics included.
+pub const INPROC_US_PER_ENVELOPE: f64 = 10.5;
+
 /// What a run costs, from the number of UAVs and links alone: an upper bound, taking the most
 /// links the run can fly at once for its whole duration.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -257,11 +272,13 @@ pub struct Cost {
     /// (3N - 6 edges, both ways for `min-weighted`, one way for `persistent`).
     pub links: usize,
     /// Envelopes per simulated second with that many links: links x control rate, plus the
-    /// operator's commands and the leader's feedback.
+    /// operator's commands, the leader's feedback and, when the topology is negotiated, every
+    /// member's report to the leader (N - 1 per `negotiation.report_period_s`). A switch of graph
+    /// adds a prepare, a vote and a commit per member, which this leaves out.
     pub envelopes_per_s: f64,
     /// Physics steps of the run (every peer takes each).
     pub steps: f64,
-    /// Envelopes over the whole run at the bootstrap rate.
+    /// Envelopes over the whole run at that rate.
     pub envelopes: f64,
 }
 
@@ -276,8 +293,12 @@ impl Cost {
             TopologyMode::MinWeighted => bootstrap().max(2 * rigid_edges),
             TopologyMode::Persistent => bootstrap().max(rigid_edges),
         };
+        let reports = match s.formation.topology {
+            TopologyMode::Full => 0.0,
+            _ => n.saturating_sub(1) as f64 / s.negotiation.report_period_s,
+        };
         let envelopes_per_s =
-            (links as f64) * t.control_rate_hz as f64 + (t.command_rate_hz + t.feedback_rate_hz) as f64;
+            (links as f64) * t.control_rate_hz as f64 + (t.command_rate_hz + t.feedback_rate_hz) as f64 + reports;
         Cost {
             uavs: n,
             links,
@@ -287,7 +308,7 @@ impl Cost {
         }
     }
 
-    /// The one-line estimate `check` prints.
+    /// The one-line count `check` prints.
     pub fn line(&self) -> String {
         format!(
             "cost: {} UAVs; with at most {} directed UAV links at once, {:.0} envelopes per simulated second; {:.0} physics steps x {} peers; {:.3e} envelopes in all (at most)",
@@ -297,6 +318,21 @@ impl Cost {
             self.steps,
             self.uavs + 2,
             self.envelopes
+        )
+    }
+
+    /// In-process wall time at [`INPROC_US_PER_ENVELOPE`], s.
+    pub fn estimated_inproc_wall_s(&self) -> f64 {
+        self.envelopes * INPROC_US_PER_ENVELOPE * 1e-6
+    }
+
+    /// The estimated wall time line.
+    pub fn estimate(&self) -> String {
+        let per_sim_s = self.envelopes_per_s * INPROC_US_PER_ENVELOPE * 1e-6;
+        format!(
+            "estimated wall time in process: about {:.0} s ({:.2} s per simulated second) = the envelopes above x {INPROC_US_PER_ENVELOPE} us, the wall time per envelope `teleswarm bench virtual` measured for 50 UAVs in process on a 2-core machine (docs/performance.md); an estimate, not a bound: the cost per envelope moves with the machine, its load and the swarm's size (it was 54 us at 200 UAVs), and a run over Zenoh is slower",
+            self.estimated_inproc_wall_s(),
+            per_sim_s
         )
     }
 
@@ -458,7 +494,10 @@ mod tests {
         assert!((6 * 50..=2 * 6 * 50).contains(&nearest), "{nearest}");
         let cost = Cost::of(&s);
         assert_eq!(cost.links, nearest);
-        assert_eq!(cost.envelopes_per_s, (nearest * 200 + 30 + 200) as f64);
+        assert_eq!(cost.estimated_inproc_wall_s(), cost.envelopes * INPROC_US_PER_ENVELOPE * 1e-6);
+        assert!(cost.estimate().contains("an estimate, not a bound"), "{}", cost.estimate());
+        // The state on every link, the commands, the feedback, 49 members' reports at 1 Hz.
+        assert_eq!(cost.envelopes_per_s, (nearest * 200 + 30 + 200 + 49) as f64);
         s.negotiation.bootstrap = Bootstrap::Full;
         assert_eq!(Cost::of(&s).links, 50 * 49);
         // A sparser bootstrap than the rigid graph: the rigid graph bounds it.

@@ -129,12 +129,15 @@ fn check_estimates_the_cost_and_warns_when_large() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{text}");
     // The bootstrap of 5 UAVs is complete: 5 x 4 links x 200 Hz + 30 Hz commands + 200 Hz
-    // feedback; 170 s at 1 ms.
+    // feedback + 4 members' reports at 1 Hz; 170 s at 1 ms.
     assert!(text.contains("cost: 5 UAVs; with at most 20 directed UAV links at once"), "{text}");
-    assert!(text.contains("4230 envelopes per simulated second") && text.contains("170000 physics steps"), "{text}");
+    assert!(text.contains("4234 envelopes per simulated second") && text.contains("170000 physics steps"), "{text}");
+    // 4234 x 170 envelopes x 10.5 us (src/check.rs INPROC_US_PER_ENVELOPE) = 7.6 s.
+    assert!(text.contains("estimated wall time in process: about 8 s (0.04 s per simulated second)"), "{text}");
+    assert!(text.contains("an estimate, not a bound"), "{text}");
     assert!(!text.contains("warning"), "{text}");
     let out = teleswarm(&["check", "--set", "duration_s=10000", "--set", "metrics.final_hover_s=20"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "a warning, not a refusal: {text}");
-    assert!(text.contains("warning: a large run: 4.230e7 envelopes"), "{text}");
+    assert!(text.contains("warning: a large run: 4.234e7 envelopes"), "{text}");
 }
