@@ -23,7 +23,15 @@ impl Bar {
         // Each part in thousandths: fine enough for 40 cells and a percentage.
         let bar = ProgressBar::new(parts * 1000);
         bar.set_style(ProgressStyle::with_template(template).expect("static template"));
+        // Redrawn (the elapsed time) even while the work reports nothing, e.g. a large swarm's
+        // peers being built: the command shows it is alive within a second.
+        bar.enable_steady_tick(std::time::Duration::from_millis(250));
         Bar(bar)
+    }
+
+    /// Prints a line on stderr above the bar.
+    pub fn println(&self, line: impl AsRef<str>) {
+        self.0.suspend(|| eprintln!("{}", line.as_ref()));
     }
 
     /// `done` parts are done (a fraction of one counts), and `msg` says where the work is.

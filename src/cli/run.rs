@@ -6,6 +6,7 @@ use super::progress::{Bar, Eta};
 use anyhow::{Result, bail};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use teleswarm::driver::Transport;
 use teleswarm::run::{RunMode, run_scenario};
 use teleswarm::run_dir::{Existing, check_target};
 use teleswarm::summary::Summary;
@@ -26,23 +27,28 @@ pub fn run(args: &RunArgs) -> Result<()> {
         views: !args.no_views,
         live: None,
     };
-    let (scenario, source) = super::load(&args.scenario, args.seed)?;
-    let mut mode = mode;
-    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
-    // Refused before anything runs, not after.
-    check_target(&out, if mode.force { Existing::Replace } else { Existing::Refuse })?;
-    eprintln!(
-        "running `{}` from {source} (seed {}, {} s simulated)",
-        scenario.name, scenario.seed, scenario.duration_s
-    );
-    let live = match &args.live {
-        Some(addr) => Some(start_live(addr, &scenario)?),
-        None => None,
-    };
-    mode.live = live.as_ref().map(LiveServer::sink);
+    // The bar is up before the scenario is loaded: loading builds every peer once (preflight),
+    // which takes seconds for a few hundred UAVs.
     let bar = Bar::new(1, Eta::Shown);
+    bar.show(0.0, "checking the scenario");
+    let prepared = prepare(args, &bar);
+    let (scenario, out, live) = match prepared {
+        Ok(p) => p,
+        Err(e) => {
+            bar.clear();
+            return Err(e);
+        }
+    };
+    let mut mode = mode;
+    mode.live = live.as_ref().map(LiveServer::sink);
+    bar.show(0.0, starting(&scenario, mode.transport));
     let outcome = run_scenario(&scenario, &out, mode, |f| {
-        bar.show(f, format!("sim {:.1} s", f * scenario.duration_s));
+        let msg = if f >= 1.0 {
+            format!("sim {:.1} s; writing the run directory", scenario.duration_s)
+        } else {
+            format!("sim {:.1} s", f * scenario.duration_s)
+        };
+        bar.show(f, msg);
     });
     bar.clear();
     if let Some(live) = live {
@@ -54,8 +60,33 @@ pub fn run(args: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+/// The scenario loaded and checked, its run directory refused now if it must be (not after the
+/// run), and the live view started if asked for.
+fn prepare(args: &RunArgs, bar: &Bar) -> Result<(teleswarm_config::Scenario, PathBuf, Option<LiveServer>)> {
+    let (scenario, source) = super::load(&args.scenario, args.seed)?;
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
+    check_target(&out, if args.force { Existing::Replace } else { Existing::Refuse })?;
+    bar.println(format!(
+        "running `{}` from {source} (seed {}, {} s simulated)",
+        scenario.name, scenario.seed, scenario.duration_s
+    ));
+    let live = match &args.live {
+        Some(addr) => Some(start_live(addr, &scenario, bar)?),
+        None => None,
+    };
+    Ok((scenario, out, live))
+}
+
+/// What the run does before its first simulated instant.
+fn starting(s: &teleswarm_config::Scenario, transport: Transport) -> String {
+    match transport {
+        Transport::Inproc => format!("building {} UAV peers, the operator and netem", s.uavs.len()),
+        Transport::Zenoh => format!("starting {} peer processes", s.uavs.len() + 2),
+    }
+}
+
 /// The live view of `--live`: the scenario's channels, at its trace instants (as run.mcap).
-fn start_live(addr: &str, s: &teleswarm_config::Scenario) -> Result<LiveServer> {
+fn start_live(addr: &str, s: &teleswarm_config::Scenario, bar: &Bar) -> Result<LiveServer> {
     let mut metadata = serde_json::Map::new();
     metadata.insert("scenario".into(), s.name.clone().into());
     metadata.insert("seed".into(), s.seed.to_string().into());
@@ -65,7 +96,11 @@ fn start_live(addr: &str, s: &teleswarm_config::Scenario) -> Result<LiveServer> 
         period_ns: teleswarm_proto::SimTime::NANOS_PER_SEC / u64::from(s.time.trace_rate_hz.max(1)),
         metadata,
     })?;
-    eprintln!("live view: ws://{} (Foxglove: Open connection, Foxglove WebSocket, ws://{})", live.addr(), live.addr());
+    bar.println(format!(
+        "live view: ws://{} (Foxglove: Open connection, Foxglove WebSocket, ws://{})",
+        live.addr(),
+        live.addr()
+    ));
     Ok(live)
 }
 

@@ -99,7 +99,9 @@ impl InProcessDriver {
     }
 
     /// Runs the whole scenario, writing one trace per peer into `trace_dir` (as `<peer>.csv`).
-    /// `progress` is called with the fraction done, about a hundred times.
+    /// `progress` is called with the fraction done: 0 once the peers are built, then after every
+    /// round that moved the time every peer has passed (so a large swarm reports as often as it
+    /// makes progress, not once per hundredth of the run), ending with 1.
     pub fn run(self, trace_dir: &Path, mut progress: impl FnMut(f64)) -> Result<RunResult> {
         let s = &self.scenario;
         let h = s.physics_step();
@@ -125,7 +127,8 @@ impl InProcessDriver {
         let mut pending: PendingSamples = BTreeMap::new();
         let mut driver_events = Vec::new();
         let mut killed = Vec::new();
-        let mut reported = 0u64;
+        let (mut reported, mut fraction) = (SimTime::ZERO, 0.0);
+        progress(fraction);
         loop {
             let round = match conductor.poll_round() {
                 Next::Round(round) => round,
@@ -153,11 +156,14 @@ impl InProcessDriver {
                 show_live(self.live.as_ref(), t, &samples);
                 metrics.record(t, samples.into_iter().flatten());
             }
-            let done = (low.as_nanos() * 100 / (end + h).as_nanos().max(1)).min(100);
-            if done > reported {
-                reported = done;
-                progress(done as f64 / 100.0);
+            if low > reported {
+                reported = low;
+                fraction = (low.as_nanos() as f64 / (end + h).as_nanos().max(1) as f64).min(1.0);
+                progress(fraction);
             }
+        }
+        if fraction < 1.0 {
+            progress(1.0);
         }
         for (t, samples) in std::mem::take(&mut pending) {
             show_live(self.live.as_ref(), t, &samples);
