@@ -133,9 +133,9 @@ pub fn plan(s: &Scenario, o: &PlanOptions) -> Result<Plan> {
     Ok(Plan { hosts, netem_endpoint, scenario })
 }
 
-/// A shell word: quoted only when it needs to be.
+/// A shell word: quoted only when it needs to be (`[` and `]` do: they are glob characters).
 pub fn shell_word(w: &str) -> String {
-    if !w.is_empty() && w.chars().all(|c| c.is_ascii_alphanumeric() || "-_./:=@[]".contains(c)) {
+    if !w.is_empty() && w.chars().all(|c| c.is_ascii_alphanumeric() || "-_./:=@".contains(c)) {
         w.to_string()
     } else {
         format!("'{}'", w.replace('\'', r"'\''"))

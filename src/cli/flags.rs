@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use teleswarm::driver::Transport;
+use teleswarm::launcher::Launcher;
 use teleswarm_runner::{ClockArg, PeerProcessArgs, WindowArg};
 
 #[derive(Parser)]
@@ -226,6 +227,19 @@ pub struct PlanArgs {
     /// every participant to this new directory, and `[security] mode = "mtls"` to the scenario.
     #[arg(long, value_name = "DIR")]
     pub secure: Option<PathBuf>,
+    /// Instead of printing the plan, write one launch script (docs/launchers.md): shell (run it on
+    /// each host with the host's number), ssh (run it here: scp, then one ssh per host; needs
+    /// --address), slurm (a batch script for sbatch: one srun step per peer).
+    #[arg(long, value_enum)]
+    pub launcher: Option<Launcher>,
+    /// Write the launch script to this new file, executable (an existing one is refused)
+    /// [default: standard output].
+    #[arg(long, value_name = "FILE", requires = "launcher")]
+    pub out: Option<PathBuf>,
+    /// --launcher ssh: each host's directory for scenario.toml, its credentials, the peers' logs/ and
+    /// trace/; relative to the remote home, or absolute [default: teleswarm-<run>].
+    #[arg(long, value_name = "DIR", requires = "launcher")]
+    pub remote_dir: Option<String>,
 }
 
 #[derive(clap::Args)]

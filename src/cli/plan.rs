@@ -2,6 +2,7 @@
 
 use super::flags::PlanArgs;
 use anyhow::Result;
+use teleswarm::launcher::{self, LaunchOptions};
 use teleswarm::plan::{PlanOptions, plan, render, shell_word};
 
 pub fn run(args: &PlanArgs) -> Result<()> {
@@ -20,11 +21,29 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         secure: args.secure.clone(),
     };
     let p = plan(&scenario, &opts)?;
+    // Everything a launch script could refuse is refused before anything is written.
+    let script = match args.launcher {
+        Some(launcher) => {
+            if let Some(out) = &args.out {
+                launcher::check_out(out)?;
+            }
+            let l = LaunchOptions { launcher, remote_dir: args.remote_dir.clone(), source: source.clone() };
+            Some((launcher, launcher::script(&p, &opts, &l)?))
+        }
+        None => None,
+    };
     if let Some(dir) = &args.secure {
         let written = teleswarm::credentials::write_credentials(&scenario, dir)?;
         eprintln!("wrote {} credential files to {}", written.len(), dir.display());
     }
-    print!("{}", render(&p, &opts, &source, &this_command_writing_scenario()));
+    match (&script, &args.out) {
+        (Some((launcher, text)), Some(out)) => {
+            launcher::write_script(out, text)?;
+            eprintln!("wrote {}: {}", out.display(), launcher::how_to_run(*launcher, out, opts.hosts));
+        }
+        (Some((_, text)), None) => print!("{text}"),
+        (None, _) => print!("{}", render(&p, &opts, &source, &this_command_writing_scenario())),
+    }
     if let Some(path) = &args.write_scenario {
         super::write(path, p.scenario.to_toml())?;
         eprintln!("wrote {}", path.display());
