@@ -34,7 +34,8 @@ pub enum Command {
     /// Run a grid of in-process runs: every combination of the `--set` lists, times N seeds, on all
     /// cores, into DIR/sweep.csv, one row per run (docs/experiments.md).
     Sweep(SweepArgs),
-    /// Print the commands that start SCENARIO across several hosts, host by host, to copy and paste.
+    /// Print the commands that start SCENARIO across several hosts, host by host, to copy and paste;
+    /// with --launcher, write them as one launch script instead (docs/launchers.md).
     Plan(PlanArgs),
     /// Write the report (report.html: the summary's figures, then the paper's plots, one
     /// self-contained file) of a run directory, or of several overlaid in one plot per quantity.
