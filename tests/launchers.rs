@@ -146,6 +146,34 @@ fn the_shell_script_starts_on_each_host_exactly_its_own_peers() {
 }
 
 #[test]
+fn the_shell_script_with_the_real_binary_on_one_host_flies_the_in_process_trace() {
+    // The peers it starts find each other through netem's endpoint alone, on loopback.
+    let tmp = tempfile::tempdir().unwrap();
+    let bin = tmp.path().join("bin");
+    std::fs::create_dir(&bin).unwrap();
+    std::os::unix::fs::symlink(env!("CARGO_BIN_EXE_teleswarm"), bin.join("teleswarm")).unwrap();
+    let port = common::free_loopback_port().to_string();
+    let short = ["--set", "duration_s=20", "--set", "metrics.final_hover_s=5"];
+    let mut args = vec!["--hosts", "1", "--address", "127.0.0.1", "--port", &port, "--timeout-s", "60"];
+    args.extend(short);
+    args.extend(["--launcher", "shell", "--out", "launch.sh", "--write-scenario", "scenario.toml"]);
+    ok(&plan_in(tmp.path(), &args));
+    let out = Command::new("bash")
+        .args(["launch.sh", "1"])
+        .current_dir(tmp.path())
+        .env("PATH", path_with(&bin))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let inproc = tmp.path().join("inproc");
+    let run = common::teleswarm().args(["run", "--transport", "inproc", "--out"]).arg(&inproc).args(short).output();
+    assert!(run.unwrap().status.success());
+    let want = common::summary_json::summary(&inproc)["trace_sha256"].as_str().unwrap().to_string();
+    assert_eq!(teleswarm::run_dir::trace_sha256(&tmp.path().join("trace")).unwrap(), want);
+    assert!(tmp.path().join("netem.json").is_file());
+}
+
+#[test]
 fn the_shell_script_goes_to_stdout_without_out() {
     let tmp = tempfile::tempdir().unwrap();
     let text = ok(&plan_in(tmp.path(), &["--hosts", "2", "--launcher", "shell"]));
