@@ -87,6 +87,7 @@ pub fn write_script(path: &Path, text: &str) -> Result<()> {
 pub fn how_to_run(l: Launcher, path: &Path, hosts: usize) -> String {
     let shown = Path::new(".").join(path.file_name().unwrap_or(path.as_os_str())).display().to_string();
     match l {
+        Launcher::Shell if hosts == 1 => format!("run it beside scenario.toml: {shown} 1"),
         Launcher::Shell => {
             format!("run it on every host, beside scenario.toml, with the host's number: {shown} 1 ... {shown} {hosts}")
         }
