@@ -165,18 +165,7 @@ mod tests {
     use super::*;
     use crate::plan::plan;
 
-    /// The plan options tests build from: the defaults of `teleswarm plan`.
-    pub(super) fn options(hosts: usize) -> PlanOptions {
-        PlanOptions {
-            hosts,
-            addresses: Vec::new(),
-            port: 7447,
-            run: "paper".into(),
-            clock: ClockMode::Virtual,
-            timeout_s: 600.0,
-            secure: None,
-        }
-    }
+    pub(super) use crate::plan::tests::options;
 
     pub(super) fn launch(launcher: Launcher) -> LaunchOptions {
         LaunchOptions { launcher, remote_dir: None, source: "test".into() }

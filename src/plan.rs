@@ -266,7 +266,7 @@ pub fn render(p: &Plan, o: &PlanOptions, source: &str, scenario_cmd: &str) -> St
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use clap::Parser;
     use teleswarm_runner::PeerProcessArgs;
@@ -295,7 +295,8 @@ mod tests {
         },
     }
 
-    fn options(hosts: usize) -> PlanOptions {
+    /// The plan options tests build from: the defaults of `teleswarm plan`.
+    pub(crate) fn options(hosts: usize) -> PlanOptions {
         PlanOptions {
             hosts,
             addresses: Vec::new(),
