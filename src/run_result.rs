@@ -45,6 +45,14 @@ pub struct WallClock {
     /// Per peer that ran to the end: steps taken after the next one was already due, and the
     /// largest lag of a step's start behind its due instant.
     pub peers: BTreeMap<String, PeerClock>,
+    /// Per peer that heard it: when it heard netem's `clock/start` by its own clock, less when
+    /// netem published it by netem's, in seconds: its host's clock offset from netem's plus the
+    /// announcement's one-way delay (the two cannot be told apart from one message).
+    pub start_offset_s: BTreeMap<String, f64>,
+    /// `teleswarm record` only: per host (as each peer named its own), the smallest of its peers'
+    /// `start_offset_s`, the tightest bound on that host's offset.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub host_offset_s: BTreeMap<String, f64>,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]

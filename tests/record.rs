@@ -3,7 +3,8 @@
 //! On one machine over loopback, `plan --hosts 1 --address 127.0.0.1` plus `record` gives the
 //! run directory `teleswarm run` gives: every figure of summary.json but the wall time, and the
 //! trace hash, which is also the in-process run's. A host whose peers are killed mid-run makes
-//! `record` fail, naming those peers and their host. Each "host" is a directory of its own here
+//! `record` fail, naming those peers and their host. In wall time it states the clock offset
+//! each peer saw on `clock/start`, and each host's. Each "host" is a directory of its own here
 //! (tests/netns_record.rs puts them in network namespaces).
 
 mod common;
@@ -21,12 +22,18 @@ const TIMEOUT_S: &str = "60";
 /// Runs `teleswarm plan` for `hosts` hosts, all at 127.0.0.1, and returns each host's peer
 /// commands (argv without the program) and the record command's words, from the printed plan.
 fn plan(dir: &Path, hosts: usize, port: u16) -> (Vec<Vec<Vec<String>>>, Vec<String>) {
+    plan_with(dir, hosts, port, &["--set", DURATION])
+}
+
+/// [`plan`] with `extra` arguments in place of the duration.
+fn plan_with(dir: &Path, hosts: usize, port: u16, extra: &[&str]) -> (Vec<Vec<Vec<String>>>, Vec<String>) {
     let mut args = vec!["plan".to_string(), "--hosts".into(), hosts.to_string()];
     for _ in 0..hosts {
         args.extend(["--address".into(), "127.0.0.1".into()]);
     }
     args.extend(["--port".into(), port.to_string(), "--timeout-s".into(), TIMEOUT_S.into()]);
-    args.extend(["--set".into(), DURATION.into(), "--write-scenario".into()]);
+    args.extend(extra.iter().map(|a| a.to_string()));
+    args.push("--write-scenario".into());
     args.push(dir.join("scenario.toml").display().to_string());
     let out = common::teleswarm().args(&args).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -193,4 +200,31 @@ fn record_refuses_a_scenario_with_process_faults_and_a_bad_endpoint() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("--connect"), "{err}");
     assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0, "nothing written: {err}");
+}
+
+/// In wall time the recorder states each peer's clock offset as seen from `clock/start`: on one
+/// machine every clock is the same, so each offset is the announcement's delay, never negative,
+/// and each host's offset is the smallest of its peers'.
+#[test]
+fn in_wall_time_record_states_the_start_offsets_of_every_peer_and_host() {
+    let tmp = tempfile::tempdir().unwrap();
+    let extra = ["--clock", "wall", "--set", "duration_s=4", "--set", "metrics.final_hover_s=1"];
+    let (hosts, record) = plan_with(tmp.path(), 3, common::free_loopback_port(), &extra);
+    assert!(record.windows(2).any(|w| w == ["--clock", "wall"]), "{record:?}");
+    let scenario = tmp.path().join("scenario.toml");
+    let _started: Vec<Vec<Reaped>> =
+        (0..3).map(|h| start_host(&tmp.path().join(format!("host{}", h + 1)), &scenario, &hosts[h])).collect();
+    let recorded = tmp.path().join("recorded");
+    let out = record_command(tmp.path(), &record, &recorded).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let clock = &summary(&recorded)["wall_clock"];
+    let offsets = clock["start_offset_s"].as_object().expect("start_offset_s");
+    assert_eq!(offsets.len(), 6, "the operator and every UAV: {clock}");
+    assert!(offsets.values().all(|o| o.as_f64().unwrap() >= 0.0), "one clock: heard after published: {clock}");
+    let hosts = clock["host_offset_s"].as_object().expect("host_offset_s");
+    for (h, peers) in [("host2", &["operator", "uav1"][..]), ("host3", &["uav2", "uav3", "uav4", "uav5"][..])] {
+        let least = peers.iter().map(|p| offsets[*p].as_f64().unwrap()).fold(f64::INFINITY, f64::min);
+        assert_eq!(hosts[h].as_f64(), Some(least), "{h}: {clock}");
+    }
+    assert!(!hosts.contains_key("host1"), "netem's own host hears nothing: {clock}");
 }

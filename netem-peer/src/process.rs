@@ -59,6 +59,9 @@ pub struct NetemReport {
     /// Wall time only: the instant of simulated time 0, ns since the UNIX epoch.
     #[serde(default)]
     pub clock_start_unix_ns: Option<u64>,
+    /// Wall time only: when netem published that instant on `clock/start`, by its clock.
+    #[serde(default)]
+    pub clock_start_published_unix_ns: Option<u64>,
 }
 
 /// Runs netem as a Zenoh peer until the end of the run (or an error, named), in the clock
@@ -120,7 +123,7 @@ async fn conduct_and_hand_over(
         }
         ClockMode::Wall => wall::run_wall(session, keys, relay, peers, args.run_id(), opts)
             .await
-            .map(|w| (w.conductor, Some((w.lateness, w.realtime, w.start_unix_ns)))),
+            .map(|w| (w.conductor, Some((w.lateness, w.realtime, (w.start_unix_ns, w.start_published_unix_ns))))),
     };
     let forged = forgeries.counted();
     drop(forgeries);
@@ -152,7 +155,8 @@ async fn conduct_and_hand_over(
         delivery_lateness_p99_s: lateness.map(|(l, _, _)| l.p99.as_secs_f64()),
         delivery_lateness_max_s: lateness.map(|(l, _, _)| l.max.as_secs_f64()),
         delivery_realtime: lateness.map(|(_, rt, _)| rt),
-        clock_start_unix_ns: lateness.map(|(_, _, start)| start),
+        clock_start_unix_ns: lateness.map(|(_, _, (start, _))| start),
+        clock_start_published_unix_ns: lateness.map(|(_, _, (_, published))| published),
     };
     if let Some(path) = &args.report {
         let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;

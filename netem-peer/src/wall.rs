@@ -53,6 +53,8 @@ pub struct WallReport {
     pub realtime: bool,
     /// The announced instant of simulated time 0, ns since the UNIX epoch.
     pub start_unix_ns: u64,
+    /// When netem published that announcement, by its own clock (ns since the UNIX epoch).
+    pub start_published_unix_ns: u64,
 }
 
 /// The SCHED_FIFO priority netem asks for its delivery thread (crate::realtime): above every
@@ -209,6 +211,8 @@ pub async fn run_wall(
         ),
         None => {}
     }
+    report.start_published_unix_ns =
+        SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0);
     session.put(keys.start(), encode_start(start_unix)).await.map_err(DriverError::zenoh)?;
 
     let end_instant = start + Duration::from_nanos(opts.end.as_nanos());

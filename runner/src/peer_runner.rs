@@ -86,6 +86,9 @@ pub struct PeerReport {
     pub max_step_lag: Duration,
     /// The age of the samples the peer's controller used, per source (`Peer::information_age`).
     pub information_age: teleswarm_proto::InformationAge,
+    /// Wall time only: when the peer heard netem's `clock/start`, by its own clock (ns since the
+    /// UNIX epoch), for the recorder's clock offsets.
+    pub start_heard_unix_ns: Option<u64>,
 }
 
 struct Wiring {
@@ -563,6 +566,7 @@ async fn run_wall(
         }
     };
     let now_unix = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as i128).unwrap_or(0);
+    report.start_heard_unix_ns = u64::try_from(now_unix).ok();
     let offset = start_unix as i128 - now_unix;
     let start = if offset >= 0 {
         Instant::now() + Duration::from_nanos(offset as u64)

@@ -255,6 +255,7 @@ fn write_report(path: &std::path::Path, me: PeerId, report: &super::PeerReport) 
         "rejected": report.rejected,
         "events": report.events,
         "information_age": report.information_age,
+        "start_heard_unix_ns": report.start_heard_unix_ns,
     })
     .to_string();
     std::fs::write(path, json).map_err(|e| format!("{}: {e}", path.display()))

@@ -132,5 +132,5 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
         anyhow::Ok((metrics, recorder.close().await))
     })?;
     let sup = collect::Supervisor { metrics, events: faults.events, rejected, command_start };
-    collect::result(s, (&z.log_dir, &z.netem_report), sup, &peers, &kills)
+    collect::result(s, (&z.log_dir, &z.netem_report), sup, &peers, &kills, &BTreeMap::new())
 }

@@ -76,7 +76,13 @@ impl Drop for Namespaces {
 
 /// Hosts A, B, C at 10.77.0.1-3/24, each an `eth0` whose peer is a port of `br0` in the switch.
 pub fn build_network(prefix: &str) -> Result<(Namespaces, [String; 3]), String> {
-    let hosts = [format!("{prefix}a"), format!("{prefix}b"), format!("{prefix}c")];
+    let (ns, hosts) = build_hosts(prefix, 3)?;
+    Ok((ns, [hosts[0].clone(), hosts[1].clone(), hosts[2].clone()]))
+}
+
+/// `n` hosts (a, b, c, ...) at 10.77.0.1.. /24 on one switch, as [`build_network`].
+pub fn build_hosts(prefix: &str, n: usize) -> Result<(Namespaces, Vec<String>), String> {
+    let hosts: Vec<String> = (0..n).map(|i| format!("{prefix}{}", (b'a' + i as u8) as char)).collect();
     let switch = format!("{prefix}s");
     let mut all = hosts.to_vec();
     all.push(switch.clone());
@@ -97,11 +103,17 @@ pub fn build_network(prefix: &str) -> Result<(Namespaces, [String; 3]), String> 
 /// The three hosts, or `None` after saying why `test` skips (a failure with
 /// `TELESWARM_REQUIRE_ALL_TESTS` set, as in CI: see `tests/common/skip.rs`).
 pub fn hosts_or_skip(test: &str, prefix: &str) -> Option<(Namespaces, [String; 3])> {
+    let (ns, h) = n_hosts_or_skip(test, prefix, 3)?;
+    Some((ns, [h[0].clone(), h[1].clone(), h[2].clone()]))
+}
+
+/// `n` hosts, or `None` after saying why `test` skips, as [`hosts_or_skip`].
+pub fn n_hosts_or_skip(test: &str, prefix: &str, n: usize) -> Option<(Namespaces, Vec<String>)> {
     if effective_uid() != Some(0) {
         super::skip::skip(test, "not root (network namespaces need it)");
         return None;
     }
-    match build_network(&format!("{prefix}{}", std::process::id())) {
+    match build_hosts(&format!("{prefix}{}", std::process::id()), n) {
         Ok(x) => Some(x),
         Err(e) if e.starts_with("ip: ") || e.contains("netns add") => {
             super::skip::skip(test, &format!("no `ip netns`: {e}"));

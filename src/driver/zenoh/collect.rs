@@ -33,6 +33,9 @@ struct PeerProcessReport {
     /// Wall time: how the peer kept to the clock.
     #[serde(flatten)]
     clock: crate::run_result::PeerClock,
+    /// Wall time: when it heard netem's `clock/start`, by its clock.
+    #[serde(default)]
+    start_heard_unix_ns: Option<u64>,
 }
 
 /// Records every peer's observation log into `recorder`, then removes the logs. Samples of one
@@ -89,6 +92,7 @@ pub(super) fn result(
     mut sup: Supervisor,
     peers: &[PeerId],
     kills: &Kills,
+    hosts: &BTreeMap<PeerId, String>,
 ) -> Result<RunResult> {
     let files = PeerFiles(log_dir);
     let netem_report: NetemReport = serde_json::from_str(
@@ -98,6 +102,7 @@ pub(super) fn result(
     // As the in-process driver orders them: by time, and within one instant by peer, then netem's link-fault events, then the recorder.
     let mut events: Vec<(String, PeerEvent)> = sup.events.into_iter().map(|e| ("driver".to_string(), e)).collect();
     let mut clocks = BTreeMap::new();
+    let mut heard = BTreeMap::new();
     let mut information_age = BTreeMap::new();
     let mut rejected =
         BTreeMap::from([("netem".to_string(), netem_report.rejects.clone()), ("recorder".to_string(), sup.rejected)]);
@@ -110,12 +115,17 @@ pub(super) fn result(
         events.extend(report.events.into_iter().map(|e| (p.to_string(), e)));
         rejected.insert(p.to_string(), report.rejected);
         clocks.insert(p.to_string(), report.clock);
+        if let Some(at) = report.start_heard_unix_ns {
+            heard.insert(p, at);
+        }
         information_age.insert(p, report.information_age);
     }
     let wall_clock = netem_report.clock_start_unix_ns.map(|start| {
         let since_epoch = sup.command_start.duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
         let start_after_s = (start as f64 - since_epoch.as_nanos() as f64) / 1e9;
-        crate::run_result::WallClock { start_after_s, peers: clocks }
+        let published = netem_report.clock_start_published_unix_ns.unwrap_or(start);
+        let (start_offset_s, host_offset_s) = start_offsets(&heard, published, hosts);
+        crate::run_result::WallClock { start_after_s, peers: clocks, start_offset_s, host_offset_s }
     });
     events.extend(netem_report.events.into_iter().map(|e| ("netem".to_string(), e)));
     events.extend(sup.metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
@@ -140,6 +150,26 @@ pub(super) fn result(
         windows: netem_report.windows,
         information_age,
     })
+}
+
+/// Each peer's `start_offset_s` (when it heard `clock/start` by its clock, less when netem
+/// published it by netem's), and per host the smallest of its peers'.
+fn start_offsets(
+    heard: &BTreeMap<PeerId, u64>,
+    published: u64,
+    hosts: &BTreeMap<PeerId, String>,
+) -> (BTreeMap<String, f64>, BTreeMap<String, f64>) {
+    let mut by_peer = BTreeMap::new();
+    let mut by_host: BTreeMap<String, f64> = BTreeMap::new();
+    for (&p, &at) in heard {
+        let offset = (at as i128 - published as i128) as f64 / 1e9;
+        by_peer.insert(p.to_string(), offset);
+        if let Some(h) = hosts.get(&p) {
+            let o = by_host.entry(h.clone()).or_insert(offset);
+            *o = o.min(offset);
+        }
+    }
+    (by_peer, by_host)
 }
 
 /// A killed peer wrote no report, but its events log holds what it raised before the kill (a

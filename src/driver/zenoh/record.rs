@@ -124,7 +124,7 @@ pub fn record(s: &Scenario, o: &RecordOptions, mut progress: impl FnMut(f64)) ->
     let no_kills = Kills(Vec::new());
     collect::record_obs_logs(&mut metrics, &observed, &no_kills, &PeerFiles(&o.log_dir))?;
     let sup = collect::Supervisor { metrics, events: Vec::new(), rejected: recorder.rejects(), command_start };
-    let result = collect::result(s, (&o.log_dir, &o.netem_report), sup, &observed, &no_kills)?;
+    let result = collect::result(s, (&o.log_dir, &o.netem_report), sup, &observed, &no_kills, &hosts)?;
     Ok(Recorded { result, hosts, shas, recorder, keys, patience: o.patience, rt })
 }
 
