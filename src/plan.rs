@@ -257,7 +257,8 @@ pub fn render(p: &Plan, o: &PlanOptions, source: &str, scenario_cmd: &str) -> St
     if let Some(dir) = &o.secure {
         let _ = writeln!(
             w,
-            "# The run is mtls: an observer connects with tls/ and {0}/ca.pem, observer.pem, observer.key;\n\
+            "# The run is mtls: the recorder's credentials/ beside its scenario.toml holds {0}/ca.pem,\n\
+             # recorder.pem and recorder.key; an observer connects with tls/ and {0}/ca.pem, observer.pem, observer.key;\n\
              # keep {0}/ca.key (it signs certificates) off the run's hosts.",
             dir.display()
         );

@@ -228,3 +228,39 @@ fn in_wall_time_record_states_the_start_offsets_of_every_peer_and_host() {
     }
     assert!(!hosts.contains_key("host1"), "netem's own host hears nothing: {clock}");
 }
+
+/// `plan --secure`: the run is mutual TLS with access control, and `record` joins it as
+/// `recorder`, collects every peer's files (the grants of docs/wire.md) and flies the in-process
+/// trace.
+#[test]
+fn a_secure_plan_is_recorded_as_recorder_with_the_in_process_trace() {
+    let tmp = tempfile::tempdir().unwrap();
+    let creds = tmp.path().join("creds");
+    let creds_arg = creds.display().to_string();
+    let (hosts, record) =
+        plan_with(tmp.path(), 1, common::free_loopback_port(), &["--set", DURATION, "--secure", &creds_arg]);
+    let scenario = tmp.path().join("scenario.toml");
+    // Each side keeps `credentials/` beside its scenario.toml, without the CA's key.
+    for dir in [tmp.path().to_path_buf(), tmp.path().join("host1")] {
+        std::fs::create_dir_all(dir.join("credentials")).unwrap();
+        for f in std::fs::read_dir(&creds).unwrap() {
+            let f = f.unwrap().path();
+            if f.file_name().unwrap() != "ca.key" {
+                std::fs::copy(&f, dir.join("credentials").join(f.file_name().unwrap())).unwrap();
+            }
+        }
+    }
+    let _peers = start_host(&tmp.path().join("host1"), &scenario, &hosts[0]);
+    let recorded = tmp.path().join("recorded");
+    let out = record_command(tmp.path(), &record, &recorded).output().unwrap();
+    assert!(out.status.success(), "record failed: {}", String::from_utf8_lossy(&out.stderr));
+    let status = common::teleswarm()
+        .args(["run", "scenario.toml", "--no-views", "--transport", "inproc", "--out", "inproc"])
+        .current_dir(tmp.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert_eq!(summary(&recorded)["trace_sha256"], summary(&tmp.path().join("inproc"))["trace_sha256"]);
+}
