@@ -43,10 +43,12 @@ fn planned(dir: &Path, args: &[&str]) -> Vec<Vec<Vec<String>>> {
 }
 
 /// A stub program in `dir`: bash, `body` after a line that appends its argv to $LOG, one call a
-/// line, the words separated by \x1f.
+/// line, the words separated by \x1f. Each line is one write: the steps a script starts in the
+/// background log at once, and two writes of one call could interleave with another's.
 fn stub(dir: &Path, name: &str, body: &str) {
     let path = dir.join(name);
-    let text = format!("#!/bin/bash\n{{ printf '%s\\037' {name} \"$@\"; echo; }} >> \"$LOG\"\n{body}\n");
+    let text =
+        format!("#!/bin/bash\nline=$(printf '%s\\037' {name} \"$@\")\nprintf '%s\\n' \"$line\" >> \"$LOG\"\n{body}\n");
     std::fs::write(&path, text).unwrap();
     std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
 }
@@ -226,7 +228,11 @@ fn the_ssh_script_copies_each_hosts_files_and_starts_its_peers_there() {
          for src in \"${@:1:$#-1}\"; do cp \"$src\" \"$ROOT/$host/$path\" || exit 1; done",
     );
     let (log, peer_log) = (tmp.path().join("calls.log"), tmp.path().join("peers.log"));
-    stub(&stubs, "teleswarm", "{ printf '%s\\037' \"$PWD\" teleswarm \"$@\"; echo; } >> \"$PEER_LOG\"");
+    stub(
+        &stubs,
+        "teleswarm",
+        "line=$(printf '%s\\037' \"$PWD\" teleswarm \"$@\")\nprintf '%s\\n' \"$line\" >> \"$PEER_LOG\"",
+    );
     let out = Command::new("bash")
         .arg(&script)
         .current_dir(tmp.path())
