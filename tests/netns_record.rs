@@ -48,7 +48,10 @@ fn launch(tmp: &Path, ns: &str, n: usize) -> (PathBuf, Child) {
     }
     let bin = tmp.join("bin");
     let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default());
+    use std::os::unix::process::CommandExt;
+    // Its own process group: `ip netns exec` execs bash, whose peers stay in its group.
     let child = Command::new("ip")
+        .process_group(0)
         .args(["netns", "exec", ns, "bash", "launch.sh", &n.to_string()])
         .current_dir(&dir)
         .env("PATH", path)
@@ -138,10 +141,11 @@ fn a_host_killed_mid_run_makes_record_fail_naming_its_peers() {
         assert!(rec.try_wait().unwrap().is_none(), "record ended early");
         std::thread::sleep(Duration::from_millis(50));
     }
-    // Host C goes: every process in it, by one `kill`, so that none outlives another by more
-    // than a system call (a follower that outlived its neighbours would see netem stop first).
-    let pids: Vec<String> = Namespaces::pids(&hosts[2]).iter().map(u32::to_string).collect();
-    let _ = Command::new("kill").arg("-9").args(&pids).status();
+    // Host C goes: every process of its launch, by one kill of their process group (a follower
+    // that outlived its neighbours would see netem stop first, and be reported as stopped).
+    assert!(!Namespaces::pids(&hosts[2]).is_empty(), "host C runs its peers");
+    // SAFETY: a signal to a process group this test made.
+    assert_eq!(unsafe { libc::kill(-(launched[2].1.id() as i32), libc::SIGKILL) }, 0);
     let status = rec.wait().unwrap();
     let err = std::fs::read_to_string(tmp.path().join("record.err")).unwrap_or_default();
     assert!(!status.success(), "record succeeded without host C: {err}");

@@ -55,14 +55,24 @@ fn plan_with(dir: &Path, hosts: usize, port: u16, extra: &[&str]) -> (Vec<Vec<Ve
     (per_host, record)
 }
 
-/// Starts one host's peers in `dir` (a copy of the scenario there), stderr to `dir/<n>.err`.
+/// Starts one host's peers in `dir` (a copy of the scenario there), stderr to `dir/<n>.err`, all
+/// in one process group (the first peer's), so that one signal takes the whole host at once.
 fn start_host(dir: &Path, scenario: &Path, commands: &[Vec<String>]) -> Vec<Reaped> {
+    use std::os::unix::process::CommandExt;
     std::fs::create_dir_all(dir).unwrap();
     std::fs::copy(scenario, dir.join("scenario.toml")).unwrap();
-    let mut peers = Vec::new();
+    let mut peers: Vec<Reaped> = Vec::new();
     for (i, argv) in commands.iter().enumerate() {
         let err = std::fs::File::create(dir.join(format!("{i}.err"))).unwrap();
-        let child = common::teleswarm().args(argv).current_dir(dir).stdin(Stdio::null()).stderr(err).spawn().unwrap();
+        let group = peers.first().map_or(0, |p| p.0.id() as i32);
+        let child = common::teleswarm()
+            .args(argv)
+            .current_dir(dir)
+            .stdin(Stdio::null())
+            .stderr(err)
+            .process_group(group)
+            .spawn()
+            .unwrap();
         peers.push(Reaped(child));
     }
     peers
@@ -160,9 +170,10 @@ fn a_host_killed_mid_run_fails_the_record_naming_its_peers_and_host() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    for p in &mut started[2] {
-        p.0.kill().unwrap();
-    }
+    // The whole host at once (one kill of its process group): a follower that outlived the others
+    // would see netem stop first, and rightly be reported as stopped, not lost.
+    // SAFETY: a signal to a process group this test made.
+    assert_eq!(unsafe { libc::kill(-(started[2][0].0.id() as i32), libc::SIGKILL) }, 0);
     let status = rec.0.wait().unwrap();
     let mut err = std::fs::read_to_string(&stderr).unwrap();
     for (h, dir) in dirs.iter().enumerate() {
