@@ -83,6 +83,13 @@ fn setup(tmp: &Path) -> Vec<String> {
     plan(tmp)
 }
 
+/// The plan, each of hosts A-C running `bash launch.sh N`, and the recorder on D.
+fn start(tmp: &Path, hosts: &[String]) -> (Vec<(PathBuf, Child)>, Child) {
+    let words = setup(tmp);
+    let launched = (0..3).map(|i| launch(tmp, &hosts[i], i + 1)).collect();
+    (launched, record(tmp, &hosts[3], &words))
+}
+
 fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
@@ -93,9 +100,7 @@ fn plan_launch_and_record_across_four_hosts_give_the_in_process_run() {
     let test = "plan_launch_and_record_across_four_hosts_give_the_in_process_run";
     let Some((ns, hosts)) = n_hosts_or_skip(test, "tr", 4) else { return };
     let tmp = tempfile::tempdir().unwrap();
-    let words = setup(tmp.path());
-    let mut launched: Vec<(PathBuf, Child)> = (0..3).map(|i| launch(tmp.path(), &hosts[i], i + 1)).collect();
-    let mut rec = record(tmp.path(), &hosts[3], &words);
+    let (mut launched, mut rec) = start(tmp.path(), &hosts);
     let status = rec.wait().unwrap();
     let err = std::fs::read_to_string(tmp.path().join("record.err")).unwrap_or_default();
     assert!(status.success(), "record failed: {err}");
@@ -131,9 +136,7 @@ fn a_host_killed_mid_run_makes_record_fail_naming_its_peers() {
     let test = "a_host_killed_mid_run_makes_record_fail_naming_its_peers";
     let Some((ns, hosts)) = n_hosts_or_skip(test, "tk", 4) else { return };
     let tmp = tempfile::tempdir().unwrap();
-    let words = setup(tmp.path());
-    let mut launched: Vec<(PathBuf, Child)> = (0..3).map(|i| launch(tmp.path(), &hosts[i], i + 1)).collect();
-    let mut rec = record(tmp.path(), &hosts[3], &words);
+    let (mut launched, mut rec) = start(tmp.path(), &hosts);
     let trace = launched[1].0.join("trace/operator.csv");
     let guard = Instant::now();
     while std::fs::metadata(&trace).map_or(0, |m| m.len()) < 20_000 {
