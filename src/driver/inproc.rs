@@ -7,6 +7,7 @@
 use crate::metrics::MetricsRecorder;
 pub use crate::run_result::RunResult;
 use anyhow::{Context, Result};
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
 use teleswarm_agents::AgentPeer;
@@ -34,7 +35,7 @@ pub fn no_rejects(s: &Scenario) -> BTreeMap<String, Rejects> {
 
 /// One peer as the in-process loop runs it.
 struct Running {
-    peer: Box<dyn Peer>,
+    peer: Box<dyn Peer + Send>,
     trace: TraceWriter,
     trace_sched: RateSchedule,
     metric_sched: RateSchedule,
@@ -45,7 +46,7 @@ struct Running {
 
 pub struct InProcessDriver {
     scenario: Scenario,
-    peers: Vec<Box<dyn Peer>>,
+    peers: Vec<Box<dyn Peer + Send>>,
     relay: Relay,
     run_id: u64,
     window: Window,
@@ -70,7 +71,7 @@ impl InProcessDriver {
                 _ => {}
             }
         }
-        let mut peers: Vec<Box<dyn Peer>> =
+        let mut peers: Vec<Box<dyn Peer + Send>> =
             vec![Box::new(OperatorPeer::new(scenario).context("cannot build the operator peer")?)];
         for id in scenario.uav_ids() {
             peers.push(Box::new(AgentPeer::new(scenario, id).with_context(|| format!("cannot build uav{id}"))?));
@@ -136,19 +137,24 @@ impl InProcessDriver {
                 Next::Wait => anyhow::bail!("the conductor waits for nothing in process: a driver bug"),
             };
             for kill in round.kills {
-                let i = ids.iter().position(|&p| p == kill.peer).expect("a peer of the run");
+                let i = index_of(&ids, kill.peer);
                 running[i].dead = true;
                 killed.push((kill.peer, kill.at));
                 metrics.lose(kill.peer, kill.at);
                 driver_events.push(PeerEvent { time: kill.at, kind: "fault_start".into(), detail: kill.what });
                 conductor.peer_gone(kill.peer)?;
             }
-            for grant in round.grants {
-                let i = ids.iter().position(|&p| p == grant.peer).expect("a peer of the run");
-                let sent =
-                    run_grant(&mut running[i], i, ids.len(), grant, self.run_id, h, &mut conductor, &mut pending)?;
-                let next_send = running[i].peer.next_send();
-                conductor.done(ids[i], sent, next_send)?;
+            let order: Vec<usize> = round.grants.iter().map(|g| index_of(&ids, g.peer)).collect();
+            for (i, outcome) in order.into_iter().zip(run_grants(&mut running, round.grants, self.run_id, h)) {
+                let outcome = outcome?;
+                // The conductor hears each peer's window in grant order, as if stepped one by one.
+                for key in outcome.unanswered {
+                    conductor.forward_ended(key, false);
+                }
+                for (t, obs) in outcome.samples {
+                    pending.entry(t).or_insert_with(|| vec![None; ids.len()])[i] = Some(obs);
+                }
+                conductor.done(ids[i], outcome.sent, outcome.next_send)?;
             }
             let low = conductor.low_water();
             while pending.first_key_value().is_some_and(|(&t, _)| t < low) {
@@ -216,27 +222,46 @@ fn show_live(live: Option<&LiveSink>, t: SimTime, samples: &[Option<Observation>
     }
 }
 
+/// What one peer did in its window, for the conductor and the metrics.
+struct Outcome {
+    sent: Vec<Sent<()>>,
+    /// Requests the peer was handed and did not answer: their queries end without a reply.
+    unanswered: Vec<MessageKey>,
+    /// Its observations at the metric instants of the window.
+    samples: Vec<(SimTime, Observation)>,
+    next_send: SimTime,
+}
+
+fn index_of(ids: &[PeerId], peer: PeerId) -> usize {
+    ids.iter().position(|&p| p == peer).expect("a peer of the run")
+}
+
+/// Steps every granted peer through its window, on as many threads as rayon's pool has: a
+/// window depends only on its own grant, so the peers of a round are independent. The outcomes
+/// come back in grant order, and the caller hands them to the conductor in that order, so the
+/// run is the same on any number of threads.
+fn run_grants(running: &mut [Running], grants: Vec<Grant<()>>, run_id: u64, h: SimTime) -> Vec<Result<Outcome>> {
+    let mut granted: Vec<(&mut Running, Grant<()>)> = Vec::with_capacity(grants.len());
+    let mut slots: Vec<Option<&mut Running>> = running.iter_mut().map(Some).collect();
+    for grant in grants {
+        let i = slots.iter().position(|r| r.as_ref().is_some_and(|r| r.peer.id() == grant.peer));
+        let r = slots[i.expect("one grant per peer and round")].take().expect("checked");
+        granted.push((r, grant));
+    }
+    granted.into_par_iter().with_max_len(1).map(|(r, grant)| run_grant(r, grant, run_id, h)).collect()
+}
+
 /// Steps one peer through its grant: deliveries at their instants, what it sends stamped and
 /// routed (a reply to a request it was handed that instant goes back as that request's reply),
-/// its trace rows, and its observations at the metric instants into `pending`.
-#[allow(clippy::too_many_arguments)]
-fn run_grant(
-    r: &mut Running,
-    index: usize,
-    peers: usize,
-    grant: Grant<()>,
-    run_id: u64,
-    h: SimTime,
-    conductor: &mut Conductor<()>,
-    pending: &mut PendingSamples,
-) -> Result<Vec<Sent<()>>> {
+/// its trace rows, and its observations at the metric instants.
+fn run_grant(r: &mut Running, grant: Grant<()>, run_id: u64, h: SimTime) -> Result<Outcome> {
     let src = r.peer.id();
     let mut deliveries = grant.deliveries.into_iter().peekable();
     let mut inbox: Vec<Envelope> = Vec::new();
     // The requests handed at this instant: (sender, request, its key).
     let mut held: Vec<(PeerId, Body, MessageKey)> = Vec::new();
     let mut out: Vec<Outgoing> = Vec::new();
-    let mut sent = Vec::new();
+    let (mut sent, mut unanswered, mut samples) = (Vec::new(), Vec::new(), Vec::new());
     let mut now = grant.from;
     while now <= grant.to {
         inbox.clear();
@@ -260,13 +285,10 @@ fn run_grant(
             };
             sent.push(Sent { dst: o.dst, env, route });
         }
-        // Requests the peer did not answer: their queries end here, without a reply.
-        for (_, _, key) in held.drain(..) {
-            conductor.forward_ended(key, false);
-        }
+        unanswered.extend(held.drain(..).map(|(_, _, key)| key));
         r.peer.drain_events(&mut r.events);
         if r.metric_sched.fire(now) {
-            pending.entry(now).or_insert_with(|| vec![None; peers])[index] = Some(r.peer.observe());
+            samples.push((now, r.peer.observe()));
         }
         if r.trace_sched.fire(now) {
             r.trace.write(now, r.peer.as_ref())?;
@@ -274,5 +296,5 @@ fn run_grant(
         now = now + h;
     }
     debug_assert!(deliveries.next().is_none(), "a delivery outside the grant");
-    Ok(sent)
+    Ok(Outcome { sent, unanswered, samples, next_send: r.peer.next_send() })
 }

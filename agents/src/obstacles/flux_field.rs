@@ -23,6 +23,7 @@
 //! thus resolved to a quarter of the panel size, not exactly.
 
 use crate::obstacles::ObstacleError;
+use crate::obstacles::charge_sum::ChargeColumns;
 use crate::obstacles::world::{ObstacleWorld, Part};
 use nalgebra::{Matrix3, Vector3};
 use std::f64::consts::PI;
@@ -39,7 +40,7 @@ const SEAM_PROBE_M: f64 = 1e-6;
 #[derive(Clone, Debug)]
 pub struct FluxField {
     /// x, y, z (m) and charge w (units of flux) of every surface charge, obstacle after obstacle.
-    charges: Vec<[f64; 4]>,
+    charges: ChargeColumns,
     /// The charges of each obstacle.
     ranges: Vec<Range<usize>>,
     /// Sampled surface area of each obstacle after dropping a compound's inner seams (m^2).
@@ -77,7 +78,7 @@ impl FluxField {
             return Err(ObstacleError::TooManyCharges { needed });
         }
 
-        let mut charges = Vec::with_capacity(needed);
+        let mut charges = ChargeColumns::with_capacity(needed);
         let mut ranges = Vec::with_capacity(world.len());
         let mut areas = Vec::with_capacity(world.len());
         for o in 0..world.len() {
@@ -103,7 +104,9 @@ impl FluxField {
             }
             let w_per_area = world.flux(o) / area;
             let start = charges.len();
-            charges.extend(kept.iter().map(|p| [p.x.x, p.x.y, p.x.z, p.area * w_per_area]));
+            for p in &kept {
+                charges.push([p.x.x, p.x.y, p.x.z], p.area * w_per_area);
+            }
             ranges.push(start..charges.len());
             areas.push(area);
         }
@@ -134,7 +137,7 @@ impl FluxField {
 
     /// The surface charges of one obstacle: position (m) and charge (units of flux; they add up to W_o).
     pub fn charges(&self, obstacle: usize) -> impl Iterator<Item = (Vector3<f64>, f64)> + '_ {
-        self.charges[self.ranges[obstacle].clone()].iter().map(|c| (Vector3::new(c[0], c[1], c[2]), c[3]))
+        self.ranges[obstacle].clone().map(|j| self.charges.get(j)).map(|(x, w)| (Vector3::from(x), w))
     }
 
     /// The centre of charge of one obstacle: about this point the field has no dipole term.
@@ -150,43 +153,25 @@ impl FluxField {
 
     /// The force on a UAV at `q` (N), the sum over all obstacles.
     pub fn force(&self, q: &Vector3<f64>) -> Vector3<f64> {
-        self.force_of(&self.charges, q)
+        self.force_of(0..self.charges.len(), q)
     }
 
     /// The force on a UAV at `q` due to one obstacle.
     pub fn force_from(&self, obstacle: usize, q: &Vector3<f64>) -> Vector3<f64> {
-        self.force_of(&self.charges[self.ranges[obstacle].clone()], q)
+        self.force_of(self.ranges[obstacle].clone(), q)
     }
 
-    fn force_of(&self, charges: &[[f64; 4]], q: &Vector3<f64>) -> Vector3<f64> {
-        // Each block's terms are independent, so the compiler may compute them several at a time
-        // (the square roots and divisions dominate); they are then added one by one in charge
-        // order, so the sum is bit for bit the plain loop's.
-        const BLOCK: usize = 32;
-        let (mut fx, mut fy, mut fz) = (0.0, 0.0, 0.0);
-        let (mut tx, mut ty, mut tz) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
-        for block in charges.chunks(BLOCK) {
-            for (k, c) in block.iter().enumerate() {
-                let (dx, dy, dz) = (q.x - c[0], q.y - c[1], q.z - c[2]);
-                let r2 = dx * dx + dy * dy + dz * dz + self.softening_sq;
-                let a = c[3] / (r2 * r2.sqrt());
-                (tx[k], ty[k], tz[k]) = (a * dx, a * dy, a * dz);
-            }
-            for k in 0..block.len() {
-                fx += tx[k];
-                fy += ty[k];
-                fz += tz[k];
-            }
-        }
-        Vector3::new(fx, fy, fz) * self.scale
+    fn force_of(&self, charges: Range<usize>, q: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::from(self.charges.force_sum(charges, [q.x, q.y, q.z], self.softening_sq)) * self.scale
     }
 
     /// The potential phi (J), `k_obs / (4 pi) * sum_j w_j / sqrt(|q - x_j|^2 + s^2)`, with force = -grad phi.
     pub fn potential(&self, q: &Vector3<f64>) -> f64 {
         let mut phi = 0.0;
-        for c in &self.charges {
+        for j in 0..self.charges.len() {
+            let (c, w) = self.charges.get(j);
             let (dx, dy, dz) = (q.x - c[0], q.y - c[1], q.z - c[2]);
-            phi += c[3] / (dx * dx + dy * dy + dz * dz + self.softening_sq).sqrt();
+            phi += w / (dx * dx + dy * dy + dz * dz + self.softening_sq).sqrt();
         }
         phi * self.scale
     }
@@ -195,10 +180,11 @@ impl FluxField {
     /// charge density, >= 0 everywhere and ~0 far from the surfaces.
     pub fn jacobian(&self, q: &Vector3<f64>) -> Matrix3<f64> {
         let mut j = Matrix3::zeros();
-        for c in &self.charges {
+        for k in 0..self.charges.len() {
+            let (c, w) = self.charges.get(k);
             let d = Vector3::new(q.x - c[0], q.y - c[1], q.z - c[2]);
             let r2 = d.norm_squared() + self.softening_sq;
-            let inv3 = c[3] / (r2 * r2.sqrt());
+            let inv3 = w / (r2 * r2.sqrt());
             j += Matrix3::identity() * inv3 - d * d.transpose() * (3.0 * inv3 / r2);
         }
         j * self.scale

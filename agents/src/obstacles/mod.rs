@@ -9,6 +9,7 @@
 //!
 //! Our math is nalgebra; parry 0.31 speaks glam. The two conversions below are the only boundary.
 
+mod charge_sum;
 pub mod flux_field;
 pub mod potential_field;
 pub mod world;
