@@ -18,6 +18,7 @@ pub mod plan;
 pub mod run;
 pub mod run_dir;
 pub mod run_result;
+pub mod scale_bench;
 pub mod summary;
 pub mod sweep;
 pub mod topology_cmd;

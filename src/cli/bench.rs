@@ -1,13 +1,27 @@
-//! `teleswarm bench virtual` (alias `lockstep`): the figures of docs/performance.md (src/bench.rs).
+//! `teleswarm bench virtual` (alias `lockstep`, src/bench.rs) and `teleswarm bench scale`
+//! (src/scale_bench.rs): the figures of docs/performance.md.
 
-use super::flags::{BenchArgs, BenchVirtualArgs};
+use super::flags::{BenchArgs, BenchScaleArgs, BenchVirtualArgs};
 use anyhow::{Result, bail};
 use teleswarm::bench::{LockstepOptions, lockstep, table};
+use teleswarm::scale_bench::{ScaleOptions, scale, scale_table};
 
 pub fn run(args: &BenchArgs) -> Result<()> {
     match &args.what {
         super::flags::Bench::Virtual(args) => virtual_time(args),
+        super::flags::Bench::Scale(args) => swarm_scale(args),
     }
+}
+
+fn swarm_scale(args: &BenchScaleArgs) -> Result<()> {
+    let opts = ScaleOptions { agents: args.agents.clone(), sim_s: args.sim_s, exe: std::env::current_exe()? };
+    let report = scale(&opts, |what| eprintln!("bench: {what}"))?;
+    print!("{}", scale_table(&report));
+    if let Some(path) = &args.out {
+        super::write(path, serde_json::to_string_pretty(&report)? + "\n")?;
+        println!("figures in {}", path.display());
+    }
+    Ok(())
 }
 
 fn virtual_time(args: &BenchVirtualArgs) -> Result<()> {

@@ -297,6 +297,22 @@ pub enum Bench {
     /// and in lockstep, and the default scenario in process (docs/performance.md).
     #[command(alias = "lockstep")]
     Virtual(BenchVirtualArgs),
+    /// What an in-process run costs as the swarm grows: a generated lattice of N UAVs per run,
+    /// wall time, envelopes and peak memory, and the growth exponent (docs/performance.md).
+    Scale(BenchScaleArgs),
+}
+
+#[derive(clap::Args)]
+pub struct BenchScaleArgs {
+    /// Agent counts (a generated lattice formation each).
+    #[arg(long, value_delimiter = ',', default_value = "5,20,50,200,1000")]
+    pub agents: Vec<usize>,
+    /// Simulated seconds of every run [default: 200 / N, in 1..=10].
+    #[arg(long)]
+    pub sim_s: Option<f64>,
+    /// Write the figures as JSON here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
