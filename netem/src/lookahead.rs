@@ -18,7 +18,8 @@
 
 use crate::Relay;
 use crate::delay::DrawCache;
-use std::collections::BTreeMap;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 use teleswarm_proto::{PeerId, SimTime};
 
 /// One peer as the lookahead sees it.
@@ -29,15 +30,19 @@ pub struct Sender {
     pub next_send: SimTime,
 }
 
-/// The per-link draw caches of the arrival functions.
+/// The per-link draw caches of the arrival functions, by source then destination
+/// ([`PeerId::order_key`]), grown as links are first asked.
 #[derive(Debug, Default)]
 pub struct Lookahead {
-    caches: BTreeMap<(PeerId, PeerId), DrawCache>,
+    caches: Vec<Vec<DrawCache>>,
 }
 
 impl Lookahead {
     /// H_p for every sender, in the order given, each at most `cap`: the earliest delivery
     /// instant at p of a message that is not in `relay` yet. `relay` must be on a grid.
+    ///
+    /// Each settled sender walks its own links once, so a round costs one arrival per link
+    /// between live peers, and no map search per pair.
     pub fn bounds(&mut self, relay: &Relay, senders: &[Sender], cap: SimTime) -> Vec<SimTime> {
         let h = relay.grid().expect("the lookahead needs a relay on the physics grid");
         let n = senders.len();
@@ -46,25 +51,63 @@ impl Lookahead {
             .iter()
             .map(|s| relay.next_due_for(s.peer).map_or(s.next_send, |d| d.min(s.next_send)).min(cap))
             .collect();
+        let slot = SenderSlots::new(senders);
         let mut bound = vec![cap; n];
         let mut settled = vec![false; n];
-        for _ in 0..n {
-            let Some(q) = (0..n).filter(|&i| !settled[i]).min_by_key(|&i| (earliest[i], i)) else { break };
+        // Dijkstra with lazy deletion: an entry whose E has since improved is skipped.
+        let mut heap: BinaryHeap<Reverse<(SimTime, usize)>> = (0..n).map(|i| Reverse((earliest[i], i))).collect();
+        while let Some(Reverse((e, q))) = heap.pop() {
+            if settled[q] || e != earliest[q] {
+                continue;
+            }
             settled[q] = true;
             let from = senders[q].peer;
-            for r in (0..n).filter(|&r| r != q) {
-                let to = senders[r].peer;
-                let Some(link) = relay.link(from, to) else { continue };
+            for link in relay.links_from(from) {
+                let Some(r) = slot.of(link.to()).filter(|&r| r != q) else { continue };
                 // Only what improves the receiver's bound (or, unsettled, its E) is worth asking.
                 let limit = if settled[r] { bound[r] } else { bound[r].max(earliest[r]) };
-                let cache = self.caches.entry((from, to)).or_default();
+                let cache = self.cache(from, link.to());
                 let arrival = link.delay_model().earliest_delivery(earliest[q], h, limit, cache);
                 bound[r] = bound[r].min(arrival);
-                if !settled[r] {
-                    earliest[r] = earliest[r].min(arrival);
+                if !settled[r] && arrival < earliest[r] {
+                    earliest[r] = arrival;
+                    heap.push(Reverse((arrival, r)));
                 }
             }
         }
         bound
+    }
+
+    fn cache(&mut self, from: PeerId, to: PeerId) -> &mut DrawCache {
+        let (f, t) = (from.order_key() as usize, to.order_key() as usize);
+        if self.caches.len() <= f {
+            self.caches.resize_with(f + 1, Vec::new);
+        }
+        let row = &mut self.caches[f];
+        if row.len() <= t {
+            row.resize_with(t + 1, DrawCache::default);
+        }
+        &mut row[t]
+    }
+}
+
+/// Which sender a peer is, by [`PeerId::order_key`] (netem itself sends nothing here).
+struct SenderSlots(Vec<Option<usize>>);
+
+impl SenderSlots {
+    fn new(senders: &[Sender]) -> Self {
+        let key = |p: PeerId| (p != PeerId::Netem).then(|| p.order_key() as usize);
+        let len = senders.iter().filter_map(|s| key(s.peer)).max().map_or(0, |k| k + 1);
+        let mut slots = vec![None; len];
+        for (i, s) in senders.iter().enumerate() {
+            if let Some(k) = key(s.peer) {
+                slots[k] = Some(i);
+            }
+        }
+        SenderSlots(slots)
+    }
+
+    fn of(&self, peer: PeerId) -> Option<usize> {
+        (peer != PeerId::Netem).then(|| self.0.get(peer.order_key() as usize).copied().flatten()).flatten()
     }
 }

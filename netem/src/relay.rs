@@ -172,6 +172,11 @@ impl Relay {
         self.links.get(&(from, to))
     }
 
+    /// The links out of `from`, in destination order (one walk, no search per destination).
+    pub fn links_from(&self, from: PeerId) -> impl Iterator<Item = &LinkModel> + '_ {
+        self.links.range((from, PeerId::Operator)..).take_while(move |((f, _), _)| *f == from).map(|(_, l)| l)
+    }
+
     /// The directed links, in (source, destination) order.
     pub fn links(&self) -> impl Iterator<Item = (PeerId, PeerId)> + '_ {
         self.links.keys().copied()
