@@ -28,6 +28,10 @@ pub struct MetricsRecorder {
     /// The end of the operator's script (its last waypoint), or of the run if that comes first.
     script_end: SimTime,
     positions: Vec<Vector3<f64>>,
+    /// The obstacle clearance at each of `positions`, computed once per sample.
+    clearances: Vec<f64>,
+    /// The index in `ids` of each UAV id (`usize::MAX`: no such UAV), so a sample finds its UAV at once.
+    index_of_id: Vec<usize>,
     sq_err_sum: f64,
     sq_err_n: u64,
     min_pair: f64,
@@ -81,6 +85,7 @@ impl MetricsRecorder {
         let obstacle_extent = (0..world.len()).map(|o| world.farthest_extent_along(o, &pass_axis)).collect::<Vec<_>>();
         let obstacle_names = s.obstacles.list.iter().map(|o| o.name.clone()).collect();
         let n_obs = obstacle_extent.len();
+        let unreported = if world.is_empty() { f64::INFINITY } else { world.clearance(&Vector3::zeros()) };
         Ok(MetricsRecorder {
             pairs,
             world,
@@ -93,6 +98,8 @@ impl MetricsRecorder {
                 s.operator.script.waypoints.last().map_or(0.0, |w| w.t_s).clamp(0.0, s.duration_s),
             ),
             positions: vec![Vector3::zeros(); n],
+            clearances: vec![unreported; n],
+            index_of_id: index_of_id(&ids),
             sq_err_sum: 0.0,
             sq_err_n: 0,
             min_pair: f64::INFINITY,
@@ -133,7 +140,7 @@ impl MetricsRecorder {
             let peer = o.peer();
             match o {
                 Observation::Uav { id, position_m, velocity_m_s, commanded_velocity_m_s, energy } => {
-                    let Some(i) = self.ids.iter().position(|&x| x == id) else { continue };
+                    let Some(&i) = self.index_of_id.get(id as usize).filter(|&&i| i != usize::MAX) else { continue };
                     if !self.alive(i, now) {
                         continue;
                     }
@@ -145,7 +152,8 @@ impl MetricsRecorder {
                         self.commanded_velocity.push(Vector3::from(c));
                     }
                     if !self.world.is_empty() {
-                        self.min_clearance = self.min_clearance.min(self.world.clearance(&p));
+                        self.clearances[i] = self.world.clearance(&p);
+                        self.min_clearance = self.min_clearance.min(self.clearances[i]);
                     }
                     let along = p.dot(&self.pass_axis);
                     for (k, extent) in self.obstacle_extent.iter().enumerate() {
@@ -184,7 +192,7 @@ impl MetricsRecorder {
         } else {
             (0..self.ids.len())
                 .filter(|&i| self.alive(i, now))
-                .map(|i| self.world.clearance(&self.positions[i]))
+                .map(|i| self.clearances[i])
                 .fold(f64::INFINITY, f64::min)
         };
         self.series.push(Sample {
@@ -345,4 +353,13 @@ impl MetricsRecorder {
             .flat_map(|(p, _)| p)
             .try_fold(SimTime::ZERO, |acc, t| t.map(|t| acc.max(t)))
     }
+}
+
+/// `index[id]` = the position of `id` in `ids`, `usize::MAX` for an id not in the run.
+fn index_of_id(ids: &[u16]) -> Vec<usize> {
+    let mut index = vec![usize::MAX; ids.iter().max().map_or(0, |&m| m as usize + 1)];
+    for (i, &id) in ids.iter().enumerate() {
+        index[id as usize] = i;
+    }
+    index
 }
