@@ -16,4 +16,4 @@ pub mod peer;
 pub mod quadrotor;
 pub mod topology;
 
-pub use peer::{AgentError, AgentPeer};
+pub use peer::{AgentError, AgentPeer, SwarmSetup};

@@ -34,7 +34,7 @@ pub struct AgentPeer {
     attitude: AttitudeController,
     yaw_reference: f64,
     controller: FormationController,
-    field: AvoidanceField,
+    field: std::sync::Arc<AvoidanceField>,
     h_s: f64,
     k_n: f64,
     /// Who hears this UAV (its state goes to each of them).
@@ -91,29 +91,51 @@ struct Handover {
     accepted: bool,
 }
 
-impl AgentPeer {
-    pub fn new(scenario: &Scenario, id: u16) -> Result<Self, AgentError> {
-        let spec = scenario.uavs.iter().find(|u| u.id == id).ok_or(AgentError::UnknownUav(id))?;
+/// What every UAV of a run builds alike from the scenario: built once and shared by the UAVs of
+/// one process (in process, a swarm of N would otherwise sample the obstacles' surfaces and
+/// compute the bootstrap graph N times).
+pub struct SwarmSetup {
+    field: std::sync::Arc<AvoidanceField>,
+    /// Epoch 0's arcs, flown until the first commit (config's bootstrap.rs); with topology
+    /// `full`, every UAV hears every other for the whole run.
+    bootstrap: BTreeSet<Arc>,
+}
+
+impl SwarmSetup {
+    pub fn new(scenario: &Scenario) -> Result<Self, AgentError> {
         let field =
             AvoidanceField::from_config(&scenario.obstacles).map_err(|e| AgentError::Obstacles(e.to_string()))?;
-        let h = teleswarm_proto::SimTime::from_millis(scenario.time.physics_step_ms as u64);
         let ids = scenario.uav_ids();
-        let leader = scenario.formation.leader;
-        let negotiated = scenario.formation.topology != TopologyMode::Full;
-        // Epoch 0, flown until the first commit (config's bootstrap.rs); with topology `full`,
-        // every UAV hears every other for the whole run.
-        let bootstrap: BTreeSet<Arc> = if negotiated {
+        let bootstrap = if scenario.formation.topology != TopologyMode::Full {
             teleswarm_config::bootstrap_arcs(scenario)
         } else {
             ids.iter()
                 .flat_map(|&l| ids.iter().filter(move |&&s| s != l).map(move |&s| Arc { listener: l, source: s }))
                 .collect()
         };
+        Ok(SwarmSetup { field: std::sync::Arc::new(field), bootstrap })
+    }
+}
+
+impl AgentPeer {
+    pub fn new(scenario: &Scenario, id: u16) -> Result<Self, AgentError> {
+        Self::with_setup(scenario, id, &SwarmSetup::new(scenario)?)
+    }
+
+    /// UAV `id` of `scenario`, with the parts every UAV shares built once in `setup`.
+    pub fn with_setup(scenario: &Scenario, id: u16, setup: &SwarmSetup) -> Result<Self, AgentError> {
+        let spec = scenario.uavs.iter().find(|u| u.id == id).ok_or(AgentError::UnknownUav(id))?;
+        let field = setup.field.clone();
+        let h = teleswarm_proto::SimTime::from_millis(scenario.time.physics_step_ms as u64);
+        let leader = scenario.formation.leader;
+        let negotiated = scenario.formation.topology != TopologyMode::Full;
+        let bootstrap = &setup.bootstrap;
         let hears: Vec<u16> = bootstrap.iter().filter(|a| a.listener == id).map(|a| a.source).collect();
         let listeners: Vec<PeerId> =
             bootstrap.iter().filter(|a| a.source == id).map(|a| PeerId::Uav(a.listener)).collect();
         let n = &scenario.negotiation;
-        let member = negotiated.then(|| Member::new(id, bootstrap, SimTime::from_secs_f64(n.silent_link_timeout_s)));
+        let member =
+            negotiated.then(|| Member::new(id, bootstrap.clone(), SimTime::from_secs_f64(n.silent_link_timeout_s)));
         let coordinator = if negotiated && id == leader {
             let world = ObstacleWorld::new(&scenario.obstacles).map_err(|e| AgentError::Obstacles(e.to_string()))?;
             let planned: Vec<_> = scenario.uavs.iter().map(|u| (u.id, Vector3::from(u.initial_position_m))).collect();
@@ -151,7 +173,7 @@ impl AgentPeer {
             energy: EnergyMeter::new(scenario.radio.radio()),
             ground_station: Vector3::from(scenario.radio.ground_station_m),
             lost: BTreeSet::new(),
-            uav_ids: ids.clone(),
+            uav_ids: scenario.uav_ids(),
             mode: scenario.formation.topology,
             obstacles: scenario.obstacles.clone(),
             range_m: scenario.radio.range_m,

@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
-use teleswarm_agents::AgentPeer;
+use teleswarm_agents::{AgentPeer, SwarmSetup};
 use teleswarm_config::Scenario;
 use teleswarm_live::LiveSink;
 use teleswarm_netem::Relay;
@@ -73,8 +73,10 @@ impl InProcessDriver {
         }
         let mut peers: Vec<Box<dyn Peer + Send>> =
             vec![Box::new(OperatorPeer::new(scenario).context("cannot build the operator peer")?)];
+        let setup = SwarmSetup::new(scenario).context("cannot build the UAVs' obstacle field and bootstrap graph")?;
         for id in scenario.uav_ids() {
-            peers.push(Box::new(AgentPeer::new(scenario, id).with_context(|| format!("cannot build uav{id}"))?));
+            let uav = AgentPeer::with_setup(scenario, id, &setup).with_context(|| format!("cannot build uav{id}"))?;
+            peers.push(Box::new(uav));
         }
         let relay = Relay::new(scenario).context("cannot build the network emulator")?;
         Ok(InProcessDriver {
