@@ -8,8 +8,9 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use teleswarm_agents::topology::{
-    Degeneracy, IncrementalRank, PersistentGraph, RigidGraph, RigidityRow, Topology, TopologyError, hakimi_orientation,
-    min_weight_rigid_graph, min_weight_rigid_graph_reporting, orient, required_rank,
+    Degeneracy, IncrementalRank, LargeSwarmGraph, PersistentGraph, RigidGraph, RigidityRow, Topology, TopologyError,
+    hakimi_orientation, min_weight_rigid_graph, min_weight_rigid_graph_large, min_weight_rigid_graph_reporting, orient,
+    required_rank, sparse_rank::SparseRank,
 };
 
 type V = Vector3<f64>;
@@ -1197,4 +1198,132 @@ fn near_planar_swarms_count_the_rows_the_tolerance_refused() {
             assert_eq!(pairs(&g), exact, "seed {seed}");
         }
     }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Large swarms: near candidates and the exact sparse rank (large_swarm.rs, sparse_rank.rs)
+
+fn large(q: &[(u16, V)], usable: impl FnMut(u16, u16) -> bool) -> Result<LargeSwarmGraph, TopologyError> {
+    min_weight_rigid_graph_large(q, None, usable, |_, _| {})
+}
+
+/// The sparse rank's decisions against the dense exact oracle (another elimination, dense, in id
+/// order) and the SVD, on random edge sets of random swarms, including repeated and dependent edges.
+#[test]
+fn sparse_rank_agrees_with_the_exact_oracle_on_random_edge_sets() {
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    for seed in 0..40 {
+        let n = 4 + seed as usize % 20;
+        let q = random_uavs(n, 500 + seed, 30.0);
+        let p: Vec<V> = q.iter().map(|u| u.1).collect();
+        let (mut sparse, mut exact) = (SparseRank::new(&p), ExactRank::new(&p));
+        let mut accepted = Vec::new();
+        for _ in 0..4 * n {
+            let i = rng.random_range(0..n);
+            let j = (i + rng.random_range(1..n)) % n;
+            let row = RigidityRow::new(i, j, &p[i], &p[j]);
+            let tested = sparse.test(&row);
+            let inserted = sparse.insert(&row);
+            assert_eq!(tested, inserted);
+            assert_eq!(inserted, exact.insert(i, j), "seed {seed}: edge ({i}, {j})");
+            if inserted {
+                accepted.push((q[i].0, q[j].0));
+            }
+            assert_eq!(sparse.rank(), exact.rank());
+        }
+        assert_eq!(dense_rank(&q, &accepted), sparse.rank(), "seed {seed}");
+    }
+}
+
+/// The large-swarm graph is today's (the dense greedy over every pair) and is certified, on random
+/// swarms from 5 to 300 UAVs, on the proptest-like swarms, and on the paper's positions.
+#[test]
+fn large_swarm_graph_is_todays_dense_graph_on_random_swarms() {
+    let mut swarms: Vec<Vec<(u16, V)>> = vec![paper()];
+    swarms.extend((0..30).map(|s| random_uavs(5 + s as usize, 900 + s, 40.0)));
+    swarms.extend((0..8).map(proptest_like_swarm));
+    swarms.extend((0..3).map(|s| random_uavs(150, 950 + s, 5.0 * 150f64.cbrt())));
+    swarms.extend((0..2).map(|s| random_uavs(300, 960 + s, 5.0 * 300f64.cbrt())));
+    for (k, q) in swarms.iter().enumerate() {
+        let dense = min_weight_rigid_graph(q, all_usable).unwrap();
+        let g = large(q, all_usable).unwrap();
+        assert_eq!(g.graph.edges, dense.edges, "swarm {k} ({} UAVs)", q.len());
+        assert_eq!(g.graph.rank, dense.rank);
+        assert!(g.certified, "swarm {k}");
+        assert!(g.candidates <= q.len() * (q.len() - 1) / 2);
+    }
+    // The exact greedy agrees too, on the smaller ones.
+    for q in &swarms[..20] {
+        assert_eq!(pairs(&large(q, all_usable).unwrap().graph), exact_greedy(q));
+    }
+}
+
+/// Near candidates are fewer than all pairs; a far outlier makes round 1's longest edge exceed its
+/// radius (not certified), and round 2 (every pair within that edge) certifies the same graph as the
+/// dense greedy. The predicate sees candidate pairs only, once each per round, in id order.
+#[test]
+fn an_outlier_needs_the_second_round_and_gets_todays_graph() {
+    let mut q = random_uavs(200, 31, 30.0);
+    q.push((201, V::new(400.0, 15.0, 15.0)));
+    let dense = min_weight_rigid_graph(&q, all_usable).unwrap();
+    let mut calls = Vec::new();
+    let g = large(&q, |a, b| {
+        calls.push((a, b));
+        true
+    })
+    .unwrap();
+    assert_eq!(g.graph.edges, dense.edges);
+    assert!(g.certified);
+    let longest = g.graph.edges.iter().map(|e| e.2).fold(0.0, f64::max);
+    assert_eq!(g.rule.radius_m, longest, "round 2's radius is round 1's longest edge");
+    assert!(g.candidates < 201 * 200 / 2);
+    assert!(calls.iter().all(|&(a, b)| a < b));
+    assert!(calls.len() < 201 * 200, "candidates only: {}", calls.len());
+}
+
+/// A screening predicate the dense greedy also gets: the same graph, where certified.
+#[test]
+fn screened_edges_give_todays_graph_on_large_swarms() {
+    for seed in 0..4 {
+        let q = random_uavs(120, 70 + seed, 25.0);
+        let drop = |a: u16, b: u16| (a as u32 * 7919 + b as u32 * 104_729 + seed as u32) % 5 != 0;
+        let dense = min_weight_rigid_graph(&q, drop).unwrap();
+        let g = large(&q, drop).unwrap();
+        assert!(g.certified);
+        assert_eq!(g.graph.edges, dense.edges, "seed {seed}");
+    }
+    // A radio range: candidates never exceed it, and every pair within it was a candidate.
+    let q = random_uavs(150, 5, 27.0);
+    let range = 9.0;
+    let within = |a: u16, b: u16| (position(&q, a) - position(&q, b)).norm() <= range;
+    let dense = min_weight_rigid_graph(&q, within).unwrap();
+    let g = min_weight_rigid_graph_large(&q, Some(range), all_usable, |_, _| {}).unwrap();
+    assert_eq!(g.graph.edges, dense.edges);
+    assert!(g.certified && g.graph.edges.iter().all(|e| e.2 <= range));
+}
+
+/// Two clusters far apart: every UAV's 12 nearest and the median radius stay inside its cluster, so
+/// round 1 is flexible; the grown candidates bridge the gap and give today's graph.
+#[test]
+fn flexible_near_candidates_fall_back_to_more_neighbours() {
+    let mut q = random_uavs(20, 1, 5.0);
+    q.extend(random_uavs(20, 2, 5.0).into_iter().map(|(id, p)| (id + 20, p + V::new(100.0, 0.0, 0.0))));
+    let dense = min_weight_rigid_graph(&q, all_usable).unwrap();
+    let g = large(&q, all_usable).unwrap();
+    assert!(g.rule.nearest > 12, "{:?}", g.rule);
+    assert_eq!(g.graph.edges, dense.edges);
+    assert!(g.certified);
+}
+
+/// The errors of the fallback over every pair are the dense greedy's.
+#[test]
+fn large_swarm_errors_are_todays() {
+    let q = random_uavs(6, 11, 10.0);
+    let loose = |a: u16, b: u16| b != 6 || a <= 2;
+    assert_eq!(large(&q, loose).unwrap_err(), min_weight_rigid_graph(&q, loose).unwrap_err());
+    let flat = uavs(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [2.0, 0.5, 0.0]]);
+    assert_eq!(large(&flat, all_usable).unwrap_err(), TopologyError::Degenerate(Degeneracy::Coplanar));
+    let q = random_uavs(150, 12, 26.0);
+    let no_uav3 = |a: u16, b: u16| a != 3 && b != 3;
+    assert_eq!(large(&q, no_uav3).unwrap_err(), min_weight_rigid_graph(&q, no_uav3).unwrap_err());
 }

@@ -57,6 +57,13 @@ pub enum TopologyError {
         under_constrained_note(.under_constrained)
     )]
     Flexible { rank: usize, required: usize, under_constrained: Vec<u16> },
+    /// [`super::min_weight_rigid_graph_large`]: its candidate edges leave the framework flexible, and
+    /// every usable pair is too many to try ([`super::large_swarm::ALL_PAIRS_BUDGET`]).
+    #[error(
+        "the candidate edges (the {nearest} nearest of every UAV) leave the framework flexible: rank {rank} of \
+         required {required}; the {pairs} pairs within the range are more than the {budget} a large swarm tries"
+    )]
+    FlexibleAmongCandidates { rank: usize, required: usize, nearest: usize, pairs: usize, budget: usize },
     #[error("the leader uav{0} is not a vertex of the graph")]
     UnknownLeader(u16),
     #[error("edge uav{0}-uav{1} is not between two distinct vertices of the graph")]

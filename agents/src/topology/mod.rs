@@ -13,13 +13,19 @@
 //!
 //! [`Topology::compute`] chains the two for the coordinator and the CLI.
 
+pub mod candidates;
 pub mod error;
+pub mod large_swarm;
+pub mod neighbours;
 pub mod persistence;
 pub mod rigid_graph;
 pub mod rigidity;
 pub mod screening;
+pub mod sparse_rank;
 
 pub use error::{Degeneracy, TopologyError};
+pub use candidates::pairs_farther_than;
+pub use large_swarm::{LargeSwarmGraph, min_weight_rigid_graph_large};
 pub use persistence::{PersistentGraph, hakimi_orientation, orient};
 pub use rigid_graph::{
     GEOMETRY_TOLERANCE, MAX_COORDINATE_M, MIN_SPREAD_M, RigidGraph, ToleranceRefusals, degeneracy,

@@ -134,11 +134,20 @@ pub fn degeneracy(positions: &[(u16, Vector3<f64>)]) -> Option<Degeneracy> {
         }
         x
     }
-    for i in 0..n {
-        for j in i + 1..n {
-            if (positions[i].1 - positions[j].1).norm() <= tol {
-                let (a, b) = (root(&mut parent, i), root(&mut parent, j));
-                parent[a.max(b)] = a.min(b);
+    // Pairs within `tol` are in neighbouring cells of side 2 tol (even after rounding the division).
+    let cell = |q: &Vector3<f64>| ((q - centroid) / (2.0 * tol)).map(|x| x.floor() as i64);
+    let mut cells: std::collections::HashMap<Vector3<i64>, Vec<usize>> = Default::default();
+    for (i, (_, q)) in positions.iter().enumerate() {
+        cells.entry(cell(q)).or_default().push(i);
+    }
+    for (i, (_, q)) in positions.iter().enumerate() {
+        let c = cell(q);
+        for d in (0..27).map(|k| Vector3::new(k % 3 - 1, k / 3 % 3 - 1, k / 9 - 1)) {
+            for &j in cells.get(&(c + d)).map_or(&[][..], |v| &v[..]) {
+                if j > i && (q - positions[j].1).norm() <= tol {
+                    let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                    parent[a.max(b)] = a.min(b);
+                }
             }
         }
     }
