@@ -3,8 +3,9 @@
 //! process (`topology_cmd::read_positions` + `topology_cmd::topology`), which leaves out process start.
 //!
 //! `cargo build --release && cargo run --release --example topology_cli_timing [n ...]` (default:
-//! 10 100 300). UAVs are uniform in a cube of side 5 n^(1/3) m, as in the agents crate's
-//! `topology_timing` example. The binary is `target/release/teleswarm` (or `$TELESWARM_BIN`).
+//! 300 1000 2000 10000). UAVs are uniform in a cube of side 5 n^(1/3) m, as in the agents crate's
+//! `topology_timing` example. The binary is `target/release/teleswarm` (or `$TELESWARM_BIN`); each
+//! process runs under `/usr/bin/time -f "%e %M"`, which gives its peak memory (maximum resident set).
 //! This prints figures; nothing asserts them (DESIGN: speed is measured, not tested).
 
 use rand::{RngExt, SeedableRng};
@@ -15,7 +16,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use teleswarm::topology_cmd::{read_positions, topology};
 
-const RUNS: u64 = 9;
+const RUNS: u64 = 5;
 
 fn median(mut v: Vec<Duration>) -> Duration {
     v.sort();
@@ -24,7 +25,7 @@ fn median(mut v: Vec<Duration>) -> Duration {
 
 fn main() {
     let sizes: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
-    let sizes = if sizes.is_empty() { vec![10, 100, 300] } else { sizes };
+    let sizes = if sizes.is_empty() { vec![300, 1000, 2000, 10000] } else { sizes };
     let bin = std::env::var_os("TELESWARM_BIN")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/target/release/teleswarm")));
@@ -32,10 +33,10 @@ fn main() {
     let dir = std::env::temp_dir().join(format!("teleswarm-topology-timing-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     println!("`{} topology FILE`, median of {RUNS} random swarms (seeds 0..{RUNS})", bin.display());
-    println!("{:>6} {:>8} {:>16} {:>16}", "n", "edges", "process", "in process");
+    println!("{:>6} {:>8} {:>16} {:>16} {:>16}", "n", "edges", "process", "in process", "peak memory");
     for n in sizes {
         let side = 5.0 * (n as f64).cbrt();
-        let (mut process, mut inproc) = (Vec::new(), Vec::new());
+        let (mut process, mut inproc, mut peak_kib) = (Vec::new(), Vec::new(), Vec::new());
         let mut edges = 0;
         for seed in 0..RUNS {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -48,9 +49,18 @@ fn main() {
             std::fs::write(&file, csv).unwrap();
 
             let t0 = Instant::now();
-            let status = Command::new(&bin).arg("topology").arg(&file).stdout(Stdio::null()).status().unwrap();
+            let out = Command::new("/usr/bin/time")
+                .args(["-f", "%e %M"])
+                .arg(&bin)
+                .arg("topology")
+                .arg(&file)
+                .stdout(Stdio::null())
+                .output()
+                .unwrap();
             process.push(t0.elapsed());
-            assert!(status.success(), "teleswarm topology {} failed", file.display());
+            assert!(out.status.success(), "teleswarm topology {} failed", file.display());
+            let time_line = String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("").to_string();
+            peak_kib.push(time_line.split_whitespace().nth(1).and_then(|k| k.parse::<u64>().ok()).unwrap_or(0));
 
             let t0 = Instant::now();
             let uavs = read_positions(&file).unwrap();
@@ -59,7 +69,9 @@ fn main() {
             assert_eq!(out.exit_code, 0);
             edges = out.text.lines().filter(|l| l.contains(" hears ")).count();
         }
-        println!("{n:>6} {edges:>8} {:>16.3?} {:>16.3?}", median(process), median(inproc));
+        peak_kib.sort_unstable();
+        let peak = format!("{:.1} MiB", peak_kib[peak_kib.len() / 2] as f64 / 1024.0);
+        println!("{n:>6} {edges:>8} {:>16.3?} {:>16.3?} {peak:>16}", median(process), median(inproc));
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

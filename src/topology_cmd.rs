@@ -19,7 +19,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 use teleswarm_agents::obstacles::ObstacleWorld;
-use teleswarm_agents::topology::{Topology, TopologyError, min_weight_rigid_graph_reporting, orient};
+use teleswarm_agents::topology::{
+    Topology, TopologyError, min_weight_rigid_graph_large, min_weight_rigid_graph_reporting, orient, pairs_farther_than,
+};
 use teleswarm_config::Scenario;
 
 /// What the command prints and the process's exit status.
@@ -149,8 +151,38 @@ pub struct TopologyJson {
     pub acyclic: bool,
     pub screened: Screened,
     /// Candidate edges the rank tolerance refused although rounding does not explain it
-    /// (docs/topology.md).
-    pub refused_by_tolerance: RefusedByTolerance,
+    /// (docs/topology.md); `null` above [`DENSE_MAX_UAVS`], where the rank is exact and has no tolerance.
+    pub refused_by_tolerance: Option<RefusedByTolerance>,
+    pub candidates: Candidates,
+}
+
+/// The candidate edges the greedy chose from.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Candidates {
+    pub count: usize,
+    /// Every UAV's this many nearest neighbours were candidates; `null`: every pair was.
+    pub nearest: Option<usize>,
+    /// Every pair at most this far apart (m) was a candidate; `null`: every pair was.
+    pub radius_m: Option<f64>,
+    /// Whether the graph is certified to be the greedy's over every usable pair.
+    pub certified: bool,
+}
+
+impl Candidates {
+    /// The text line of a large swarm's candidates (empty when every pair was a candidate).
+    fn line(&self, n: usize) -> String {
+        let (Some(nearest), radius) = (self.nearest, self.radius_m) else { return String::new() };
+        let within = radius.map_or("every pair".to_string(), |r| format!("every pair within {r:.3} m"));
+        let verdict = if self.certified {
+            "the same graph as the greedy over every usable pair (its longest edge is within that radius)"
+        } else {
+            "rigid, but not certified minimal: the pairs needed to certify it are more than the budget"
+        };
+        format!(
+            "  {n} UAVs: exact sparse rank (modulo 2^61 - 1) over {} candidate edges ({nearest} nearest of every UAV, {within}): {verdict}\n",
+            self.count
+        )
+    }
 }
 
 /// [`teleswarm_agents::topology::ToleranceRefusals`] as JSON.
@@ -181,10 +213,16 @@ pub struct Screened {
     pub beyond_range: usize,
 }
 
-/// The most UAVs `topology` takes. Its rank test is dense: the time grows about as n^3 and the
-/// memory as n^2 (docs/topology.md, "Cost": 0.6 s at 300, 50 s at 1000 on the project's 2-core
-/// machine; more than 10 minutes at 2000), so past this an answer is more than a minute away.
-pub const MAX_TOPOLOGY_UAVS: usize = 1000;
+/// The most UAVs `topology` takes: a third of what 16-bit ids can number, where the large-swarm
+/// computation still answers within a minute on the project's 2-core machine (docs/topology.md, "The
+/// rigid graph at scale").
+pub const MAX_TOPOLOGY_UAVS: usize = 20_000;
+
+/// Up to this many UAVs the graph is today's dense greedy over every pair ([`min_weight_rigid_graph_reporting`],
+/// with its rank tolerance and the count of rows it refused); above, the large-swarm computation
+/// ([`min_weight_rigid_graph_large`]: near candidates, exact sparse rank), which gives the same graph
+/// on generic swarms (docs/topology.md).
+pub const DENSE_MAX_UAVS: usize = 100;
 
 /// Computes and formats the topology of `positions` (see the module documentation).
 pub fn topology(positions: &[(u16, Vector3<f64>)], scenario: Option<&Scenario>, json: bool) -> Result<Outcome> {
@@ -201,9 +239,9 @@ pub fn topology_with_progress(
 ) -> Result<Outcome> {
     if positions.len() > MAX_TOPOLOGY_UAVS {
         bail!(
-            "{} UAVs: `teleswarm topology` takes at most {MAX_TOPOLOGY_UAVS}, because its dense rank test grows \
-             as n^3 in time and n^2 in memory (about 50 s and 130 MiB at 1000 UAVs on a 2-core machine, over \
-             10 minutes at 2000; docs/topology.md, \"Cost\")",
+            "{} UAVs: `teleswarm topology` takes at most {MAX_TOPOLOGY_UAVS}, because its time grows about as \
+             n^1.6 plus n^2 for the orientation (17 s at 20,000 UAVs on a 2-core machine; \
+             docs/topology.md, \"The rigid graph at scale\")",
             positions.len()
         );
     }
@@ -236,12 +274,35 @@ pub fn topology_with_progress(
             true
         }
     };
-    let computed = min_weight_rigid_graph_reporting(positions, usable, progress)
-        .and_then(|rigid| Ok(Topology::from_parts(&rigid, &orient(&rigid, leader)?)));
+    let (computed, candidates) = if positions.len() <= DENSE_MAX_UAVS {
+        let n = positions.len();
+        let candidates = Candidates { count: n * n.saturating_sub(1) / 2, nearest: None, radius_m: None, certified: true };
+        (min_weight_rigid_graph_reporting(positions, usable, progress), candidates)
+    } else {
+        let large = min_weight_rigid_graph_large(positions, range, usable, progress);
+        // Never candidates, so the predicate did not count them.
+        screened.beyond_range = range.map_or(0, |r| pairs_farther_than(positions, r));
+        let candidates = match &large {
+            Ok(g) => {
+                Candidates {
+                    count: g.candidates,
+                    nearest: Some(g.rule.nearest),
+                    radius_m: g.rule.radius_m.is_finite().then_some(g.rule.radius_m),
+                    certified: g.certified,
+                }
+            }
+            Err(_) => Candidates { count: 0, nearest: None, radius_m: None, certified: false },
+        };
+        (large.map(|g| g.graph), candidates)
+    };
+    let computed = computed.and_then(|rigid| Ok(Topology::from_parts(&rigid, &orient(&rigid, leader)?)));
     let t = match computed {
         Ok(t) => t,
         Err(
-            e @ (TopologyError::Degenerate(_) | TopologyError::Flexible { .. } | TopologyError::NoOrientation { .. }),
+            e @ (TopologyError::Degenerate(_)
+            | TopologyError::Flexible { .. }
+            | TopologyError::FlexibleAmongCandidates { .. }
+            | TopologyError::NoOrientation { .. }),
         ) => {
             let text = format!(
                 "no rigid graph: {e} ({} edges through obstacles, {} beyond the range screened out)\n",
@@ -266,16 +327,18 @@ pub fn topology_with_progress(
             total_weight: t.total_weight_m,
             acyclic: t.acyclic,
             screened,
-            refused_by_tolerance: {
-                let r = t.refused_by_tolerance.expect("counted by min_weight_rigid_graph_reporting");
-                RefusedByTolerance { count: r.count, smallest_sine: r.smallest_sine }
-            },
+            refused_by_tolerance: t
+                .refused_by_tolerance
+                .map(|r| RefusedByTolerance { count: r.count, smallest_sine: r.smallest_sine }),
+            candidates,
         };
         serde_json::to_string_pretty(&j)? + "\n"
     } else {
         format!(
-            "{t}\n  screened out: {} edges through obstacles, {} beyond the range\n",
-            screened.through_obstacle, screened.beyond_range
+            "{t}\n  screened out: {} edges through obstacles, {} beyond the range\n{}",
+            screened.through_obstacle,
+            screened.beyond_range,
+            candidates.line(positions.len())
         )
     };
     Ok(Outcome { text, exit_code: 0 })

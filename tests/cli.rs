@@ -157,12 +157,40 @@ fn topology_says_how_many_edges_the_rank_tolerance_refused() {
 #[test]
 fn topology_refuses_more_uavs_than_its_limit_naming_it() {
     let csv: String = std::iter::once("id,x,y,z\n".to_string())
-        .chain((1..=1001).map(|id| format!("{id},{},{},{}\n", id % 10, (id / 10) % 10, id / 100)))
+        .chain((1..=20_001).map(|id| format!("{id},{},{},{}\n", id % 30, (id / 30) % 30, id / 900)))
         .collect();
     let (code, text, err) = topology_of("big.csv", &csv, &[]);
     assert_eq!((code, text.as_str()), (Some(2), ""), "{err}");
-    assert!(err.contains("1001 UAVs") && err.contains("takes at most 1000") && err.contains("n^3"), "{err}");
+    assert!(err.contains("20001 UAVs") && err.contains("takes at most 20000") && err.contains("n^1.6"), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
+}
+
+/// Above 100 UAVs the large-swarm computation runs: it says so, and its graph is the dense greedy's.
+#[test]
+fn topology_of_a_large_swarm_names_its_candidates_and_is_todays_graph() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let side = 5.0 * 160f64.cbrt();
+    let q: Vec<(u16, nalgebra::Vector3<f64>)> = (1..=160)
+        .map(|id| (id, nalgebra::Vector3::from([(); 3].map(|_| rng.random_range(0.0..side)))))
+        .collect();
+    let csv: String = std::iter::once("id,x,y,z\n".to_string())
+        .chain(q.iter().map(|(id, p)| format!("{id},{:?},{:?},{:?}\n", p.x, p.y, p.z)))
+        .collect();
+    let (code, text, err) = topology_of("swarm.csv", &csv, &["--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    let j = json(&text);
+    assert_eq!(j["candidates"]["certified"], true, "{}", j["candidates"]);
+    assert_eq!(j["candidates"]["nearest"], 12);
+    assert_eq!(j["refused_by_tolerance"], serde_json::Value::Null);
+    let dense = teleswarm_agents::topology::min_weight_rigid_graph(&q, |_, _| true).unwrap();
+    let got: Vec<(u64, u64)> =
+        j["edges"].as_array().unwrap().iter().map(|e| (e["a"].as_u64().unwrap(), e["b"].as_u64().unwrap())).collect();
+    let want: Vec<(u64, u64)> = dense.edges.iter().map(|e| (e.0 as u64, e.1 as u64)).collect();
+    assert_eq!(got, want);
+    let (_, text, _) = topology_of("swarm.csv", &csv, &[]);
+    assert!(text.contains("160 UAVs: exact sparse rank (modulo 2^61 - 1) over ") && text.contains("12 nearest"), "{text}");
+    assert!(text.contains("the same graph as the greedy over every usable pair"), "{text}");
 }
 
 #[test]
