@@ -276,21 +276,20 @@ pub fn topology_with_progress(
     };
     let (computed, candidates) = if positions.len() <= DENSE_MAX_UAVS {
         let n = positions.len();
-        let candidates = Candidates { count: n * n.saturating_sub(1) / 2, nearest: None, radius_m: None, certified: true };
+        let candidates =
+            Candidates { count: n * n.saturating_sub(1) / 2, nearest: None, radius_m: None, certified: true };
         (min_weight_rigid_graph_reporting(positions, usable, progress), candidates)
     } else {
         let large = min_weight_rigid_graph_large(positions, range, usable, progress);
         // Never candidates, so the predicate did not count them.
         screened.beyond_range = range.map_or(0, |r| pairs_farther_than(positions, r));
         let candidates = match &large {
-            Ok(g) => {
-                Candidates {
-                    count: g.candidates,
-                    nearest: Some(g.rule.nearest),
-                    radius_m: g.rule.radius_m.is_finite().then_some(g.rule.radius_m),
-                    certified: g.certified,
-                }
-            }
+            Ok(g) => Candidates {
+                count: g.candidates,
+                nearest: Some(g.rule.nearest),
+                radius_m: g.rule.radius_m.is_finite().then_some(g.rule.radius_m),
+                certified: g.certified,
+            },
             Err(_) => Candidates { count: 0, nearest: None, radius_m: None, certified: false },
         };
         (large.map(|g| g.graph), candidates)

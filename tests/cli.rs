@@ -171,9 +171,8 @@ fn topology_of_a_large_swarm_names_its_candidates_and_is_todays_graph() {
     use rand::{RngExt, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     let side = 5.0 * 160f64.cbrt();
-    let q: Vec<(u16, nalgebra::Vector3<f64>)> = (1..=160)
-        .map(|id| (id, nalgebra::Vector3::from([(); 3].map(|_| rng.random_range(0.0..side)))))
-        .collect();
+    let q: Vec<(u16, nalgebra::Vector3<f64>)> =
+        (1..=160).map(|id| (id, nalgebra::Vector3::from([(); 3].map(|_| rng.random_range(0.0..side))))).collect();
     let csv: String = std::iter::once("id,x,y,z\n".to_string())
         .chain(q.iter().map(|(id, p)| format!("{id},{:?},{:?},{:?}\n", p.x, p.y, p.z)))
         .collect();
@@ -189,7 +188,10 @@ fn topology_of_a_large_swarm_names_its_candidates_and_is_todays_graph() {
     let want: Vec<(u64, u64)> = dense.edges.iter().map(|e| (e.0 as u64, e.1 as u64)).collect();
     assert_eq!(got, want);
     let (_, text, _) = topology_of("swarm.csv", &csv, &[]);
-    assert!(text.contains("160 UAVs: exact sparse rank (modulo 2^61 - 1) over ") && text.contains("12 nearest"), "{text}");
+    assert!(
+        text.contains("160 UAVs: exact sparse rank (modulo 2^61 - 1) over ") && text.contains("12 nearest"),
+        "{text}"
+    );
     assert!(text.contains("the same graph as the greedy over every usable pair"), "{text}");
 }
 

@@ -1286,7 +1286,7 @@ fn an_outlier_needs_the_second_round_and_gets_todays_graph() {
 fn screened_edges_give_todays_graph_on_large_swarms() {
     for seed in 0..4 {
         let q = random_uavs(120, 70 + seed, 25.0);
-        let drop = |a: u16, b: u16| (a as u32 * 7919 + b as u32 * 104_729 + seed as u32) % 5 != 0;
+        let drop = |a: u16, b: u16| !(a as u32 * 7919 + b as u32 * 104_729 + seed as u32).is_multiple_of(5);
         let dense = min_weight_rigid_graph(&q, drop).unwrap();
         let g = large(&q, drop).unwrap();
         assert!(g.certified);

@@ -88,7 +88,8 @@ pub fn min_weight_rigid_graph_large(
     let tree = KdTree::new(&points);
     let range = range_m.unwrap_or(f64::INFINITY);
     let total_pairs = n * (n - 1) / 2;
-    let within_range = if range.is_finite() { count_within(&tree, n, range, usize::MAX).unwrap_or(0) } else { total_pairs };
+    let within_range =
+        if range.is_finite() { count_within(&tree, n, range, usize::MAX).unwrap_or(0) } else { total_pairs };
     let (mut nearest, mut reached) = (NEAREST, 0);
     for round in 0..=GROWTH_ROUNDS + 1 {
         let rule = if round > GROWTH_ROUNDS || nearest >= n - 1 {
@@ -117,7 +118,11 @@ pub fn min_weight_rigid_graph_large(
                     candidates: candidates.len(),
                     nonzeros,
                 };
-                return Ok(if first.certified { first } else { second_round(first, &points, &ids, &tree, usable, progress) });
+                return Ok(if first.certified {
+                    first
+                } else {
+                    second_round(first, &points, &ids, &tree, usable, progress)
+                });
             }
             Round::Flexible { rank, degree } if rule.radius_m.is_infinite() => {
                 return Err(flexible(&points, &ids, &tree, rank, &degree));
@@ -153,13 +158,9 @@ fn second_round(
     let rule = CandidateRule { radius_m: longest, ..first.rule };
     let candidates = candidate_edges(points, tree, &rule);
     match greedy(points, ids, &candidates, &mut usable, &mut progress) {
-        Round::Rigid(graph, nonzeros) => LargeSwarmGraph {
-            certified: certified(&graph, &rule),
-            graph,
-            rule,
-            candidates: candidates.len(),
-            nonzeros,
-        },
+        Round::Rigid(graph, nonzeros) => {
+            LargeSwarmGraph { certified: certified(&graph, &rule), graph, rule, candidates: candidates.len(), nonzeros }
+        }
         // A superset of round 1's candidates: cannot happen unless `usable` changed its mind.
         Round::Flexible { .. } => first,
     }
@@ -205,8 +206,7 @@ fn greedy(
         return Round::Flexible { rank: rank.rank(), degree };
     }
     let total_weight = edges.iter().map(|e| e.2).sum();
-    let graph =
-        RigidGraph { vertices: ids.to_vec(), edges, rank: required, total_weight, refused_by_tolerance: None };
+    let graph = RigidGraph { vertices: ids.to_vec(), edges, rank: required, total_weight, refused_by_tolerance: None };
     Round::Rigid(graph, rank.nonzeros())
 }
 

@@ -23,8 +23,8 @@ pub mod rigidity;
 pub mod screening;
 pub mod sparse_rank;
 
-pub use error::{Degeneracy, TopologyError};
 pub use candidates::pairs_farther_than;
+pub use error::{Degeneracy, TopologyError};
 pub use large_swarm::{LargeSwarmGraph, min_weight_rigid_graph_large};
 pub use persistence::{PersistentGraph, hakimi_orientation, orient};
 pub use rigid_graph::{

@@ -47,7 +47,8 @@ impl<'a> KdTree<'a> {
             let axis = (hi - lo).imax();
             let mid = start + (end - start) / 2;
             let points = self.points;
-            self.order[start..end].select_nth_unstable_by(mid - start, |&a, &b| points[a][axis].total_cmp(&points[b][axis]));
+            self.order[start..end]
+                .select_nth_unstable_by(mid - start, |&a, &b| points[a][axis].total_cmp(&points[b][axis]));
             let left = self.build(start, mid);
             let right = self.build(mid, end);
             self.nodes[id].children = Some((left, right));
@@ -57,9 +58,9 @@ impl<'a> KdTree<'a> {
 
     fn bounds(&self, start: usize, end: usize) -> (Vector3<f64>, Vector3<f64>) {
         let first = self.points[self.order[start]];
-        self.order[start..end].iter().fold((first, first), |(lo, hi), &k| {
-            (lo.inf(&self.points[k]), hi.sup(&self.points[k]))
-        })
+        self.order[start..end]
+            .iter()
+            .fold((first, first), |(lo, hi), &k| (lo.inf(&self.points[k]), hi.sup(&self.points[k])))
     }
 
     /// A lower bound of the distance from `p` to the box of `node`, a little below the exact one so

@@ -143,7 +143,9 @@ pub fn degeneracy(positions: &[(u16, Vector3<f64>)]) -> Option<Degeneracy> {
     for (i, (_, q)) in positions.iter().enumerate() {
         let c = cell(q);
         for d in (0..27).map(|k| Vector3::new(k % 3 - 1, k / 3 % 3 - 1, k / 9 - 1)) {
-            for &j in cells.get(&(c + d)).map_or(&[][..], |v| &v[..]) {
+            // Wrapping: a saturated cell (a spread too small for the division) only adds pairs to test.
+            let near = c.zip_map(&d, i64::wrapping_add);
+            for &j in cells.get(&near).map_or(&[][..], |v| &v[..]) {
                 if j > i && (q - positions[j].1).norm() <= tol {
                     let (a, b) = (root(&mut parent, i), root(&mut parent, j));
                     parent[a.max(b)] = a.min(b);

@@ -4,9 +4,9 @@
 //!
 //! Every f64 coordinate is a rational `m 2^e`; multiplying all of them by one power of two makes them
 //! integers, which changes no rank. The rows are then reduced modulo the prime `P = 2^61 - 1`: a row
-//! is independent iff it is independent over the rationals, except when P divides one of the minors
-//! that decide it, for integers of this size a chance of the order of `rank / P` (below 1e-14 at
-//! n = 10,000). The decision has no tolerance, so it is scale-free exactly for scalings by powers of
+//! is independent iff it is independent over the rationals, except when P divides one of the non-zero
+//! integer minors that decide it: for inputs not built against this prime, a chance of the order of
+//! `rank / P` per graph (about 1e-14 at n = 10,000). The decision has no tolerance, so it is scale-free exactly for scalings by powers of
 //! two and for any scaling up to the rounding of the scaled coordinates themselves. It is the oracle
 //! `agents/tests/topology.rs` checks the dense test against: on generic swarms the two agree
 //! (docs/topology.md). Unlike the dense test it accepts a row at any non-zero angle to the accepted
@@ -22,7 +22,8 @@
 //! stored rows contain, and eliminates that column from those rows. For a rigid cluster of UAVs the
 //! rows have non-zeros only on the pivot and the cluster's free columns (6 once it is rigid), so the
 //! rows stay short; a UAV joining a cluster pivots on its own columns, which no stored row contains.
-//! Memory is the stored non-zeros plus one index entry per non-zero.
+//! Memory is the stored non-zeros plus their column index (one entry or more per non-zero: stale
+//! entries are skipped, not removed).
 
 use super::rigidity::RigidityRow;
 use nalgebra::Vector3;
@@ -185,8 +186,7 @@ impl SparseRank {
             .min_by_key(|e| (self.holders[e.0 as usize].len(), e.0))
             .expect("an independent residual has a non-zero entry");
         let scale = inverse(value);
-        let new: Vec<(u32, u64)> =
-            entries.iter().filter(|e| e.0 != pivot).map(|&(c, v)| (c, mul(v, scale))).collect();
+        let new: Vec<(u32, u64)> = entries.iter().filter(|e| e.0 != pivot).map(|&(c, v)| (c, mul(v, scale))).collect();
         let k = self.rows.len() as u32;
         // Eliminate the pivot column from every row that holds it.
         let holders = std::mem::take(&mut self.holders[pivot as usize]);
