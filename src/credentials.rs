@@ -1,6 +1,6 @@
 //! `teleswarm plan --secure DIR`: a run's credentials for `[security] mode = "mtls"`
 //! (docs/scenario.md, "Security"). One CA, and for each participant (netem, the operator, every
-//! UAV, the recorder of `teleswarm run` and one observer) a certificate signed by it whose common
+//! UAV, the recorder of `teleswarm run`, one observer and one live input device) a certificate signed by it whose common
 //! name is the participant's id, the name the access control grants by, with its private key.
 //!
 //! Everything goes flat into DIR (`ca.pem`, `ca.key`, `<id>.pem`, `<id>.key`), which
@@ -15,11 +15,11 @@ use rcgen::{
 };
 use std::path::{Path, PathBuf};
 use teleswarm_config::{Scenario, ca_file, identity_files};
-use teleswarm_runner::acl::{OBSERVER, RECORDER};
+use teleswarm_runner::acl::{INPUT, OBSERVER, RECORDER};
 
 /// The participants that get a certificate, in the order they are written.
 pub fn participants(s: &Scenario) -> Vec<String> {
-    s.participant_ids().into_iter().chain([RECORDER.to_string(), OBSERVER.to_string()]).collect()
+    s.participant_ids().into_iter().chain([RECORDER, OBSERVER, INPUT].map(String::from)).collect()
 }
 
 /// One file to write: its path, its text, and whether it is a secret (mode 0600).

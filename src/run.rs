@@ -76,6 +76,7 @@ pub fn run_scenario(
     if mode.transport == Transport::Inproc && mode.clock == ClockMode::Wall {
         bail!("--clock wall needs --transport zenoh (the in-process driver runs in virtual time)");
     }
+    scenario.operator.input.check_clock(mode.clock == ClockMode::Wall).map_err(anyhow::Error::msg)?;
     let existing = if mode.force { Existing::Replace } else { Existing::Refuse };
     let staged = StagedRunDir::create_with(out, existing)?;
     std::fs::write(staged.path().join("scenario.toml"), scenario.to_toml()).context("cannot write scenario.toml")?;

@@ -84,7 +84,7 @@ fn plan_secure_writes_every_participants_credentials_once_and_never_overwrites()
         std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     names.sort();
     let mut expected = vec!["ca.key".to_string(), "ca.pem".to_string()];
-    for p in ["netem", "observer", "operator", "recorder", "uav1", "uav2", "uav3", "uav4", "uav5"] {
+    for p in ["input", "netem", "observer", "operator", "recorder", "uav1", "uav2", "uav3", "uav4", "uav5"] {
         expected.extend([format!("{p}.key"), format!("{p}.pem")]);
     }
     expected.sort();

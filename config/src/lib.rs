@@ -45,7 +45,9 @@ pub use load::{
 pub use negotiation::Negotiation;
 pub use network::{DelayProcess, LinkOverride, LinkSpec, LossModel, Network};
 pub use obstacles::{FieldKind, FluxField, ObstacleSpec, Obstacles, PotentialField, ShapeSpec};
-pub use operator::{HandParams, Interpolation, OmniParams, OperatorConfig, StylusScript, Waypoint};
+pub use operator::{
+    HandParams, Interpolation, LiveInput, OmniParams, OperatorConfig, OperatorInput, StylusScript, Waypoint,
+};
 pub use radio::RadioConfig;
 pub use scenario::{MetricsConfig, Rates, Scenario, UavSpec};
 pub use security::{Security, SecurityMode, TlsIdentity, ca_file, identity_files};

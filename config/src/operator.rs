@@ -113,7 +113,58 @@ pub struct OperatorConfig {
     /// z up), m. Section 5.1 quotes 160 x 120 x 70 mm; here 160 mm is the forward range.
     #[serde(default = "default_workspace")]
     pub workspace_half_m: [f64; 3],
+    /// Where the hand's target comes from: the script, or a live device over Zenoh (wall time only).
+    #[serde(default)]
+    pub input: OperatorInput,
+    /// The live input's timeout and the feedback's rate (used with `input = "zenoh"`).
+    #[serde(default)]
+    pub live: LiveInput,
     pub script: StylusScript,
+}
+
+/// The source of the hand's target (`operator.input`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OperatorInput {
+    /// `operator.script`: the same run every time.
+    #[default]
+    Script,
+    /// Samples on `teleswarm/<run>/input/operator` (docs/wire.md, "Live operator input"); wall
+    /// time only, since a live device cannot be replayed in virtual time.
+    Zenoh,
+}
+
+impl OperatorInput {
+    /// The clocks this input runs in: `zenoh` needs the wall clock. `wall` is whether the run's
+    /// clock is the wall clock; the error says why and what is allowed.
+    pub fn check_clock(self, wall: bool) -> Result<(), String> {
+        match (self, wall) {
+            (OperatorInput::Zenoh, false) => Err("operator.input = \"zenoh\" needs `--clock wall`: a live \
+                 device's samples arrive in wall time and cannot be replayed in virtual time; use \
+                 operator.input = \"script\" in virtual time (and in-process runs)"
+                .to_string()),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// The live input's timing (`[operator.live]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveInput {
+    /// With no valid sample for longer than this the target goes home (q_m = 0), s. Must be
+    /// below `failsafe.command_timeout_s`, so that the operator holds the leader still before the
+    /// leader's own failsafe would.
+    pub timeout_s: f64,
+    /// How often the force to feel is published on `teleswarm/<run>/feedback/operator`, Hz; at
+    /// most `time.haptic_rate_hz` (f_m changes no faster).
+    pub feedback_rate_hz: u32,
+}
+
+impl Default for LiveInput {
+    fn default() -> Self {
+        LiveInput { timeout_s: 0.25, feedback_rate_hz: 100 }
+    }
 }
 
 fn default_workspace() -> [f64; 3] {

@@ -47,6 +47,7 @@ pub fn validate(s: &Scenario) -> Check {
     network(s)?;
     negotiation(s)?;
     failsafe(s)?;
+    live_input(s)?;
     crate::endpoints::validate(s)?;
     crate::security::validate(s)?;
     s.radio.validate()?;
@@ -430,6 +431,30 @@ fn network(s: &Scenario) -> Check {
             return fail(key, format!("`{}` -> `{}` is overridden twice", l.from, l.to));
         }
         link(&key, &LinkSpec { delay: l.delay.clone(), delay_bound_s: l.delay_bound_s, loss: l.loss.clone() })?;
+    }
+    Ok(())
+}
+
+/// The live input's timeout below the leader's command timeout, and its feedback rate within the
+/// haptic rate (used or not, so that switching `operator.input` never uncovers an error).
+fn live_input(s: &Scenario) -> Check {
+    let l = &s.operator.live;
+    let limit = s.failsafe.command_timeout_s;
+    if !(l.timeout_s > 0.0 && l.timeout_s < limit) {
+        return fail(
+            "operator.live.timeout_s",
+            format!(
+                "must be > 0 and below failsafe.command_timeout_s = {limit} s, so that the target goes home before the leader's own failsafe trips (got {})",
+                l.timeout_s
+            ),
+        );
+    }
+    let haptic = s.time.haptic_rate_hz;
+    if l.feedback_rate_hz == 0 || l.feedback_rate_hz > haptic {
+        return fail(
+            "operator.live.feedback_rate_hz",
+            format!("must be 1 ..= time.haptic_rate_hz = {haptic} Hz (got {})", l.feedback_rate_hz),
+        );
     }
     Ok(())
 }

@@ -38,6 +38,17 @@ impl ScriptedHand {
     /// The hand's force on the stylus at `t` seconds, world axes, N.
     pub fn force(&self, t: f64, q_m: &Vector3<f64>, q_m_dot: &Vector3<f64>) -> Vector3<f64> {
         let (p, v) = self.reference.sample(t);
+        self.force_toward(&p, &v, q_m, q_m_dot)
+    }
+
+    /// The same spring-damper toward another reference (p, pdot): a live target (`live.rs`).
+    pub fn force_toward(
+        &self,
+        p: &Vector3<f64>,
+        v: &Vector3<f64>,
+        q_m: &Vector3<f64>,
+        q_m_dot: &Vector3<f64>,
+    ) -> Vector3<f64> {
         saturate(self.stiffness * (p - q_m) + self.damping * (v - q_m_dot), self.max_force)
     }
 }

@@ -14,6 +14,7 @@
 //! | `mapping.rs` | q_m and the device-to-world axis convention ([`stylus_to_world`]) |
 //! | `controller.rs` | eq. 18 and its saturation |
 //! | `script.rs`, `hand.rs` | the scripted reference and the hand that follows it |
+//! | `live.rs` | the live target (`operator.input = "zenoh"`) and its hold at home |
 //! | `peer.rs` | [`OperatorPeer`], the `teleswarm_proto::Peer` |
 
 pub mod controller;
@@ -23,6 +24,7 @@ mod error;
 pub mod hand;
 pub mod kinematics;
 pub mod limits;
+pub mod live;
 pub mod mapping;
 pub mod peer;
 pub mod script;
@@ -32,6 +34,7 @@ pub use device::Omni;
 pub use error::OperatorError;
 pub use hand::ScriptedHand;
 pub use limits::JointLimits;
+pub use live::LiveTarget;
 pub use mapping::{StylusFrame, WorkspaceSurvey, stylus_to_world, survey_workspace, world_to_stylus};
 pub use peer::{OperatorPeer, TRACE_COLUMNS};
 pub use script::StylusReference;

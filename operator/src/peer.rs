@@ -7,10 +7,11 @@
 
 use crate::error::positive;
 use crate::mapping::{stylus_to_world, survey_workspace, world_to_stylus};
-use crate::{MasterController, Omni, OperatorError, ScriptedHand, StylusFrame};
+use crate::{LiveTarget, MasterController, Omni, OperatorError, ScriptedHand, StylusFrame};
 use nalgebra::Vector3;
-use teleswarm_config::Scenario;
+use teleswarm_config::{OperatorInput, Scenario};
 use teleswarm_proto::energy::{EnergyMeter, distance_m};
+use teleswarm_proto::live_input::{LIVE_SAMPLE_LEN, LiveInput, LiveTally};
 use teleswarm_proto::{
     Body, Envelope, Handover, InformationAge, MasterCommand, Observation, Outgoing, PROTOCOL_VERSION, Peer, PeerEvent,
     PeerId, RateSchedule, SimTime,
@@ -23,7 +24,7 @@ const SURVEY_POINTS_PER_AXIS: usize = 9;
 pub const TRACE_COLUMNS: [&str; 18] = [
     "qm_x", "qm_y", "qm_z", // stylus position q_m, m
     "qmdot_x", "qmdot_y", "qmdot_z", // stylus velocity, m/s
-    "ref_x", "ref_y", "ref_z", // scripted reference p_ref, m
+    "ref_x", "ref_y", "ref_z", // the hand's reference p_ref (script or live target), m
     "fm_x", "fm_y", "fm_z", // saturated feedback force f_m (eq. 18), N
     "fh_x", "fh_y", "fh_z", // hand force f_h, N
     "theta_1", "theta_2", "theta_3", // joint angles, rad
@@ -36,6 +37,8 @@ pub struct OperatorPeer {
     omni: Omni,
     frame: StylusFrame,
     hand: ScriptedHand,
+    /// With `operator.input = "zenoh"`: the target the hand pulls to instead of the script.
+    live: Option<LiveTarget>,
     controller: MasterController,
     haptic: RateSchedule,
     command: RateSchedule,
@@ -90,6 +93,10 @@ impl OperatorPeer {
             frame: StylusFrame::new(&op.device),
             omni,
             hand,
+            live: match op.input {
+                OperatorInput::Script => None,
+                OperatorInput::Zenoh => Some(LiveTarget::new(scenario)?),
+            },
             controller: MasterController::new(&scenario.gains)?,
             haptic: RateSchedule::new(rates.haptic_rate_hz, step),
             command: RateSchedule::new(rates.command_rate_hz, step),
@@ -142,7 +149,7 @@ impl OperatorPeer {
     pub fn stylus_velocity(&self) -> Vector3<f64> {
         self.q_m_dot
     }
-    /// The script's p_ref at the last tick, world axes, m.
+    /// The hand's reference p_ref at the last tick (the script's, or the live target), world axes, m.
     pub fn reference(&self) -> Vector3<f64> {
         self.p_ref
     }
@@ -160,13 +167,19 @@ impl OperatorPeer {
     fn integrate(&mut self, from: SimTime, to: SimTime) {
         // f_m is a sampled-data output: held constant (zero-order hold) over the interval.
         let f_m_device = world_to_stylus(&self.controller.force());
+        // A live target is held over the interval too; it changes only at steps.
+        let live_target = self.live.as_ref().map(LiveTarget::target);
         let mut t = from.as_nanos();
         while t < to.as_nanos() {
             let dt = self.step_ns.min(to.as_nanos() - t);
             let t0 = SimTime::from_nanos(t).as_secs_f64();
             let (frame, hand) = (&self.frame, &self.hand);
             let force = |s: f64, hip: &Vector3<f64>, hip_vel: &Vector3<f64>| {
-                let f_h = hand.force(t0 + s, &frame.q_m(hip), &stylus_to_world(hip_vel));
+                let (q, qd) = (frame.q_m(hip), stylus_to_world(hip_vel));
+                let f_h = match &live_target {
+                    Some(p) => hand.force_toward(p, &Vector3::zeros(), &q, &qd),
+                    None => hand.force(t0 + s, &q, &qd),
+                };
                 world_to_stylus(&f_h) + f_m_device
             };
             if let Err(e) = self.omni.step(dt as f64 * 1e-9, force) {
@@ -259,8 +272,17 @@ impl Peer for OperatorPeer {
         let t = now.as_secs_f64();
         self.q_m = q;
         self.q_m_dot = qd;
-        self.p_ref = self.hand.reference(t).0;
-        self.hand_force = self.hand.force(t, &q, &qd);
+        match self.live.as_mut() {
+            Some(live) => {
+                live.step(now, &mut self.events);
+                self.p_ref = live.target();
+                self.hand_force = self.hand.force_toward(&self.p_ref, &Vector3::zeros(), &q, &qd);
+            }
+            None => {
+                self.p_ref = self.hand.reference(t).0;
+                self.hand_force = self.hand.force(t, &q, &qd);
+            }
+        }
         for env in inbox {
             self.take_in(env, out);
         }
@@ -306,5 +328,26 @@ impl Peer for OperatorPeer {
 
     fn information_age(&self) -> InformationAge {
         self.ages.clone()
+    }
+
+    fn live_input(&mut self) -> Option<&mut dyn LiveInput> {
+        self.live.is_some().then_some(self as &mut dyn LiveInput)
+    }
+}
+
+impl LiveInput for OperatorPeer {
+    fn offer_input(&mut self, payload: &[u8]) {
+        if let Some(live) = self.live.as_mut() {
+            live.offer(payload);
+        }
+    }
+
+    fn feedback_due(&mut self, now_unix_ns: u64) -> Option<[u8; LIVE_SAMPLE_LEN]> {
+        let f_m = self.controller.force();
+        self.live.as_mut()?.feedback(&f_m, now_unix_ns)
+    }
+
+    fn tally(&self) -> LiveTally {
+        self.live.as_ref().map(|l| l.tally().clone()).unwrap_or_default()
     }
 }

@@ -92,6 +92,14 @@ impl Keys {
     pub fn obs_all(&self) -> String {
         format!("{}/obs/*", self.prefix)
     }
+    /// A live device -> the operator, wall time: the stylus target (`live_input.rs`).
+    pub fn input_operator(&self) -> String {
+        format!("{}/input/operator", self.prefix)
+    }
+    /// The operator -> a live device, wall time: the force f_m to feel (`live_input.rs`).
+    pub fn feedback_operator(&self) -> String {
+        format!("{}/feedback/operator", self.prefix)
+    }
 
     /// Liveliness token of a peer that hands its files over to a recorder (`--hand-over`), from
     /// its start until the recorder has confirmed it holds them: `handover/alive/<host>/<peer>`.
@@ -163,6 +171,8 @@ mod tests {
         assert_eq!(net, "teleswarm/r1/net/uav1/uav4");
         assert_eq!((Keys::second_last_peer(&net), Keys::last_peer(&net)), (Some(PeerId::Uav(1)), Some(PeerId::Uav(4))));
         assert_eq!(k.ctl_topology(PeerId::Uav(2)), "teleswarm/r1/ctl/uav2/topology");
+        assert_eq!(k.input_operator(), "teleswarm/r1/input/operator");
+        assert_eq!(k.feedback_operator(), "teleswarm/r1/feedback/operator");
         let alive = k.handover_alive(PeerId::Uav(4), &Keys::host_chunk("h3.lab/x*y"));
         assert_eq!(alive, "teleswarm/r1/handover/alive/h3.lab_x_y/uav4");
         assert_eq!((Keys::last_peer(&alive), Keys::handover_host(&alive)), (Some(PeerId::Uav(4)), Some("h3.lab_x_y")));

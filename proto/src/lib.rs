@@ -17,6 +17,7 @@ pub mod ids;
 pub mod information_age;
 pub mod keys;
 pub mod layout;
+pub mod live_input;
 pub mod message;
 pub mod peer;
 pub mod reject;
@@ -30,6 +31,7 @@ pub use ids::PeerId;
 pub use information_age::InformationAge;
 pub use keys::Keys;
 pub use layout::WireError;
+pub use live_input::{LiveInput, LiveSample, LiveTally};
 pub use message::{
     Arc, Body, Envelope, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerLost,
     TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote, UavState,

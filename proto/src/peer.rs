@@ -1,6 +1,6 @@
 //! The one behaviour that every driver runs.
 
-use crate::{Body, Envelope, InformationAge, Observation, PeerId, SimTime};
+use crate::{Body, Envelope, InformationAge, LiveInput, Observation, PeerId, SimTime};
 
 /// A message a peer sends at the current tick; the driver stamps it into an [`Envelope`].
 #[derive(Clone, Debug, PartialEq)]
@@ -46,5 +46,10 @@ pub trait Peer {
     /// (`summary.json` `links.*.information_age`). The default: the peer uses none.
     fn information_age(&self) -> InformationAge {
         InformationAge::default()
+    }
+    /// The peer's live input, when a device steers it (`operator.input = "zenoh"`, wall time);
+    /// the default: none, and the runner subscribes to nothing for it.
+    fn live_input(&mut self) -> Option<&mut dyn LiveInput> {
+        None
     }
 }

@@ -30,6 +30,9 @@ const RUN: &str = "teleswarm/*";
 /// any observer (a viewer, `docs/examples/decode.py`).
 pub const RECORDER: &str = "recorder";
 pub const OBSERVER: &str = "observer";
+/// The certificate name of a live input device (`teleswarm input keyboard`, a bridge to a real
+/// device): it may publish the operator's stylus target and nothing else.
+pub const INPUT: &str = "input";
 
 fn keys(forms: &[String]) -> Vec<String> {
     forms.iter().map(|f| format!("{RUN}/{f}")).collect()
@@ -42,17 +45,14 @@ fn rule(id: &str, messages: &[&str], key_exprs: Vec<String>) -> Value {
 /// What `peer` (the operator or a UAV) may send: its own `tx`, Done, observations and their copy,
 /// its liveliness token, its queryable and the replies from it, its queries to netem.
 fn peer_rules(peer: &str) -> Vec<Value> {
+    let mut publications =
+        vec![format!("tx/{peer}/*"), format!("clock/done/{peer}"), format!("obs/{peer}"), format!("view/done/{peer}")];
+    if peer == "operator" {
+        // The force to feel, for a live input device.
+        publications.push("feedback/operator".into());
+    }
     vec![
-        rule(
-            &format!("publish-{peer}"),
-            &["put"],
-            keys(&[
-                format!("tx/{peer}/*"),
-                format!("clock/done/{peer}"),
-                format!("obs/{peer}"),
-                format!("view/done/{peer}"),
-            ]),
-        ),
+        rule(&format!("publish-{peer}"), &["put"], keys(&publications)),
         rule(&format!("alive-{peer}"), &["liveliness_token"], keys(&[format!("alive/*/{peer}")])),
         rule(&format!("answer-{peer}"), &["declare_queryable", "reply"], keys(&[format!("ctl/{peer}/topology")])),
         rule(&format!("ask-{peer}"), &["query"], keys(&[format!("net/{peer}/*")])),
@@ -106,7 +106,8 @@ fn netem_rules() -> Vec<Value> {
 /// keys itself and nobody else may, so it hears every forgery there and reports it (netem-peer's
 /// `forgery.rs`); nobody else receives them from a forger.
 pub fn access_control(me: &str, peers: &[String]) -> Value {
-    let everyone: Vec<String> = peers.iter().cloned().chain([RECORDER.to_string(), OBSERVER.to_string()]).collect();
+    let everyone: Vec<String> =
+        peers.iter().cloned().chain([RECORDER, OBSERVER, INPUT].map(String::from)).collect();
     let subjects: Vec<Value> = everyone.iter().map(|id| json!({ "id": id, "cert_common_names": [id] })).collect();
     let mut rules = Vec::new();
     let mut policies = Vec::new();
@@ -126,6 +127,7 @@ pub fn access_control(me: &str, peers: &[String]) -> Value {
         ],
         vec![RECORDER.into()],
     );
+    grant(vec![rule("steer-input", &["put"], keys(&["input/operator".into()]))], vec![INPUT.into()]);
     grant(
         vec![rule(
             "subscribe",
@@ -192,6 +194,13 @@ mod tests {
             );
         }
         assert!(granted(&acl, OBSERVER, "put").is_empty());
+        // The live input: the device publishes the target, the operator alone the force to feel.
+        assert_eq!(granted(&acl, INPUT, "put"), ["teleswarm/*/input/operator"]);
+        for who in ["netem", "uav2", RECORDER, OBSERVER] {
+            let put = granted(&acl, who, "put");
+            assert!(put.iter().all(|k| !k.contains("/input/") && !k.contains("/feedback/")), "{who}: {put:?}");
+        }
+        assert!(granted(&acl, "operator", "put").contains(&"teleswarm/*/feedback/operator".to_string()));
         assert!(granted(&acl, OBSERVER, "query").is_empty());
         // Only the recorder collects a peer's files, and only the peer serves them.
         assert_eq!(granted(&acl, RECORDER, "query"), ["teleswarm/*/handover/files/*"]);

@@ -65,6 +65,9 @@ enum Event {
     Start(u64),
     End,
     NetemLost,
+    /// Wall time, a live-steered peer: a payload from `input/operator` (at most one byte longer
+    /// than a valid sample, enough for the peer to refuse a wrong length).
+    Input(Vec<u8>),
 }
 
 /// What a finished run reports.
@@ -89,6 +92,8 @@ pub struct PeerReport {
     /// Wall time only: when the peer heard netem's `clock/start`, by its own clock (ns since the
     /// UNIX epoch), for the recorder's clock offsets.
     pub start_heard_unix_ns: Option<u64>,
+    /// A live-steered peer: what became of the samples on `input/operator`.
+    pub live_input: Option<teleswarm_proto::LiveTally>,
 }
 
 struct Wiring {
@@ -104,6 +109,8 @@ struct Wiring {
     /// Virtual time: the observers' copy of each Done.
     view: Option<Publisher<'static>>,
     obs: Publisher<'static>,
+    /// A live-steered peer in wall time: the publisher of `feedback/operator`.
+    feedback: Option<Publisher<'static>>,
     /// The `--obs-log` file: each sample is written before it is published, unbuffered, so that
     /// what a killed peer published before its kill is on disk.
     obs_log: Option<std::fs::File>,
@@ -142,6 +149,7 @@ async fn wire_up(
     me: PeerId,
     clock: ClockMode,
     run_id: u64,
+    live: bool,
 ) -> Result<Wiring, DriverError> {
     let (send, events) = unbounded_channel();
     let rejects = Arc::new(RejectCounter::default());
@@ -155,7 +163,7 @@ async fn wire_up(
         Err(cause) => Err(cause),
     };
     let wire = |e: teleswarm_proto::WireError| Cause::of(&e);
-    let subs = vec![
+    let mut subs = vec![
         subscribe(session, keys.rx(me), &send, r, KeyFamily::Rx, rx).await?,
         subscribe(session, keys.tick(me), &send, r, KeyFamily::Tick, move |p| {
             decode_grant(p).map(Event::Grant).map_err(wire)
@@ -171,6 +179,11 @@ async fn wire_up(
         })
         .await?,
     ];
+    let mut feedback = None;
+    if live {
+        subs.push(subscribe_live_input(session, keys, &send).await?);
+        feedback = Some(observer_publisher(session, keys.feedback_operator()).await?);
+    }
     let s = send.clone();
     let ctl = queries::declare_ctl_queryable(session, keys, me, run_id, r, move |env, query| {
         let _ = s.send(Event::Request(env, query));
@@ -217,10 +230,30 @@ async fn wire_up(
         done,
         view,
         obs,
+        feedback,
         obs_log: None,
         events_log: None,
         rejects,
     })
+}
+
+/// The live input's subscription: every payload goes into the channel as it is (cut to one byte
+/// past a valid sample's length), for the peer to check; nothing is decoded or refused here.
+async fn subscribe_live_input(
+    session: &Session,
+    keys: &Keys,
+    send: &UnboundedSender<Event>,
+) -> Result<zenoh::pubsub::Subscriber<()>, DriverError> {
+    let s = send.clone();
+    session
+        .declare_subscriber(keys.input_operator())
+        .callback(move |sample| {
+            let bytes = sample.payload().to_bytes();
+            let kept = bytes.len().min(teleswarm_proto::live_input::LIVE_SAMPLE_LEN + 1);
+            let _ = s.send(Event::Input(bytes[..kept].to_vec()));
+        })
+        .await
+        .map_err(DriverError::zenoh)
 }
 
 /// A publisher for observers only: what it sends is dropped rather than waited for when an
@@ -266,7 +299,13 @@ pub async fn run_peer(
     opts: &PeerRunOptions,
 ) -> Result<PeerReport, DriverError> {
     let me = peer.id();
-    let mut w = wire_up(session, keys, me, opts.clock, opts.run_id).await?;
+    let live = peer.live_input().is_some();
+    if live && opts.clock == ClockMode::Virtual {
+        return Err(DriverError::Protocol(format!(
+            "{me}: a live input (operator.input = \"zenoh\") runs in wall time only, not in virtual time"
+        )));
+    }
+    let mut w = wire_up(session, keys, me, opts.clock, opts.run_id, live).await?;
     w.obs_log = opts.obs_log.as_ref().map(std::fs::File::create).transpose()?;
     w.events_log = opts.events_log.as_ref().map(std::fs::File::create).transpose()?;
     let mut trace = TraceWriter::create(&opts.trace_dir, peer.as_ref())?;
@@ -277,7 +316,8 @@ pub async fn run_peer(
     trace.flush()?;
     let rejected = w.rejects.snapshot();
     let information_age = peer.information_age();
-    result.map(|report| PeerReport { rejected, information_age, ..report })
+    let live_input = peer.live_input().map(|l| l.tally());
+    result.map(|report| PeerReport { rejected, information_age, live_input, ..report })
 }
 
 struct Stamper {
@@ -321,6 +361,11 @@ async fn step_and_publish(
 ) -> Result<u32, DriverError> {
     out.clear();
     peer.step(now, inbox, out);
+    if let Some(feedback) = &w.feedback
+        && let Some(sample) = peer.live_input().and_then(|l| l.feedback_due(unix_now_ns()))
+    {
+        feedback.put(sample.to_vec()).await.map_err(DriverError::zenoh)?;
+    }
     let raised = report.events.len();
     peer.drain_events(&mut report.events);
     if let Some(f) = w.events_log.as_mut() {
@@ -408,7 +453,7 @@ async fn run_virtual(
             Some(Event::NetemLost) => {
                 return Err(DriverError::LostNetem(format!("{me} lost netem's liveliness token")));
             }
-            Some(Event::Start(_)) | Some(Event::Rx(_)) | Some(Event::Request(..)) => {}
+            Some(Event::Start(_)) | Some(Event::Rx(_)) | Some(Event::Request(..)) | Some(Event::Input(_)) => {}
             Some(Event::Grant(grant)) => {
                 let mut batch = Vec::new();
                 let sent = step_window(session, keys, peer, opts, w, trace, &mut state, grant, &mut batch).await?;
@@ -565,7 +610,7 @@ async fn run_wall(
             Err(_) => return Err(DriverError::Timeout(format!("{me}: netem never announced the start"))),
         }
     };
-    let now_unix = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as i128).unwrap_or(0);
+    let now_unix = unix_now_ns() as i128;
     report.start_heard_unix_ns = u64::try_from(now_unix).ok();
     let offset = start_unix as i128 - now_unix;
     let start = if offset >= 0 {
@@ -597,6 +642,11 @@ async fn run_wall(
                 Event::Request(env, query) => {
                     held.push(HeldRequest { src: env.src, request: env.body.clone(), query });
                     inbox.push(env);
+                }
+                Event::Input(payload) => {
+                    if let Some(live) = peer.live_input() {
+                        live.offer_input(&payload);
+                    }
                 }
                 Event::NetemLost => return Err(DriverError::LostNetem(format!("{me} lost netem at tick {k}"))),
                 Event::End => return Ok(report),
@@ -633,4 +683,9 @@ async fn run_wall(
         }
     }
     Ok(report)
+}
+
+/// Now, in ns since the UNIX epoch (0 before it).
+fn unix_now_ns() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
 }

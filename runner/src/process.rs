@@ -256,6 +256,7 @@ fn write_report(path: &std::path::Path, me: PeerId, report: &super::PeerReport) 
         "events": report.events,
         "information_age": report.information_age,
         "start_heard_unix_ns": report.start_heard_unix_ns,
+        "live_input": report.live_input,
     })
     .to_string();
     std::fs::write(path, json).map_err(|e| format!("{}: {e}", path.display()))

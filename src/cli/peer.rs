@@ -23,6 +23,8 @@ pub fn operator(args: &PeerArgs) -> ExitCode {
     let peer = &args.peer;
     let run = run_peer_process(peer, || {
         let scenario = teleswarm_config::load_file(&peer.scenario).map_err(|e| e.to_string())?;
+        let wall = peer.clock == teleswarm_runner::ClockArg::Wall;
+        scenario.operator.input.check_clock(wall)?;
         let op = OperatorPeer::new(&scenario).map_err(|e| e.to_string())?;
         Ok((Box::new(op), scenario.timing(), scenario.zenoh_endpoints("operator")))
     });

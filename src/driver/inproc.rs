@@ -70,6 +70,8 @@ impl InProcessDriver {
                 _ => {}
             }
         }
+        // In process is virtual time: no live input.
+        scenario.operator.input.check_clock(false).map_err(anyhow::Error::msg)?;
         let mut peers: Vec<Box<dyn Peer>> =
             vec![Box::new(OperatorPeer::new(scenario).context("cannot build the operator peer")?)];
         for id in scenario.uav_ids() {

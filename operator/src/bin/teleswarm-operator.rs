@@ -30,6 +30,8 @@ fn main() -> ExitCode {
 fn run(args: &PeerProcessArgs) -> Result<PeerReport, String> {
     run_peer_process(args, || {
         let scenario = teleswarm_config::load_file(&args.scenario).map_err(|e| e.to_string())?;
+        let wall = args.clock == teleswarm_runner::ClockArg::Wall;
+        scenario.operator.input.check_clock(wall)?;
         let peer = OperatorPeer::new(&scenario).map_err(|e| e.to_string())?;
         Ok((Box::new(peer), scenario.timing(), scenario.zenoh_endpoints("operator")))
     })
