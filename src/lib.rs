@@ -10,6 +10,7 @@ pub mod evaluation;
 pub mod fault_report;
 pub mod information_age;
 pub mod interrupt;
+pub mod keyboard;
 pub mod launcher;
 pub mod link_usage;
 pub mod metrics;

@@ -20,6 +20,7 @@ fn main() -> ExitCode {
         Command::Plan(args) => cli::plan::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Record(args) => cli::record::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Report(args) => cli::report::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Input(args) => cli::input::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Bench(args) => cli::bench::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Check(args) => cli::check::run(&args),
         Command::Topology(args) => cli::topology::run(&args),

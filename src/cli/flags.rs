@@ -44,6 +44,9 @@ pub enum Command {
     /// Write the report (report.html: the summary's figures, then the paper's plots, one
     /// self-contained file) of a run directory, or of several overlaid in one plot per quantity.
     Report(ReportArgs),
+    /// Steer a wall-time run whose scenario has `operator.input = "zenoh"` from a device on this
+    /// host: it joins the run through one of its endpoints and publishes the stylus target.
+    Input(InputArgs),
     /// Benchmarks.
     Bench(BenchArgs),
     /// Validate a scenario and check the conditions of Theorem 1 for its gains and delay bounds.
@@ -283,6 +286,41 @@ pub struct RecordArgs {
     /// Write no report.html and run.mcap.
     #[arg(long)]
     pub no_views: bool,
+}
+
+#[derive(clap::Args)]
+pub struct InputArgs {
+    #[command(subcommand)]
+    pub device: InputDevice,
+}
+
+#[derive(Subcommand)]
+pub enum InputDevice {
+    /// The terminal: arrow keys or WASD move the target forward/back/left/right, R/F up/down,
+    /// space recentres it, Q or Esc quits (docs/viewing.md, "Steering a live run").
+    Keyboard(KeyboardArgs),
+}
+
+#[derive(clap::Args)]
+pub struct KeyboardArgs {
+    /// A Zenoh endpoint of the run, e.g. netem's as `teleswarm run` prints it (tcp/127.0.0.1:PORT,
+    /// also in the run directory's endpoints.json).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: String,
+    /// The run to steer, by name (teleswarm/<run>/...), as `teleswarm run` prints it.
+    #[arg(long, value_name = "NAME")]
+    pub run: String,
+    /// How far one key press moves the target, mm.
+    #[arg(long, value_name = "MM", default_value_t = 5.0)]
+    pub step_mm: f64,
+    /// How often the target is published, Hz: faster than 1 / operator.live.timeout_s, or the
+    /// operator counts the input as lost between samples.
+    #[arg(long, value_name = "HZ", default_value_t = 50, value_parser = clap::value_parser!(u32).range(10..=1000))]
+    pub rate_hz: u32,
+    /// The run's scenario file, for its workspace box (operator.workspace_half_m) [default: the
+    /// default scenario's].
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]

@@ -6,6 +6,7 @@ pub mod bench;
 pub mod check;
 pub mod compare;
 pub mod flags;
+pub mod input;
 pub mod peer;
 pub mod plan;
 pub mod progress;
