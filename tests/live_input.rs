@@ -55,8 +55,7 @@ fn steered_run(test: &str) -> Option<&'static SteeredRun> {
 fn start_steered_run() -> SteeredRun {
     let tmp = tempfile::tempdir().unwrap();
     let endpoint = format!("tcp/127.0.0.1:{}", free_loopback_port());
-    let phases: Vec<String> =
-        PHASES.iter().map(|(a, b, p)| format!("{a}:{b}:{},{},{}", p[0], p[1], p[2])).collect();
+    let phases: Vec<String> = PHASES.iter().map(|(a, b, p)| format!("{a}:{b}:{},{},{}", p[0], p[1], p[2])).collect();
     let stderr = tmp.path().join("steer.stderr");
     let mut py = Command::new("python3");
     py.args([STEER, "--listen", &endpoint, "--rate-hz", "50", "--seconds", "600"]);
@@ -263,7 +262,8 @@ fn virtual_time_refuses_a_live_input() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{transport}: {err}");
         assert!(
-            err.contains("operator.input = \"zenoh\" needs `--clock wall`") && err.contains("operator.input = \"script\""),
+            err.contains("operator.input = \"zenoh\" needs `--clock wall`")
+                && err.contains("operator.input = \"script\""),
             "{transport}: {err}"
         );
         assert!(!dir.exists(), "{transport}: a refused run writes nothing");

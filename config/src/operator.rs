@@ -170,3 +170,41 @@ impl Default for LiveInput {
 fn default_workspace() -> [f64; 3] {
     [0.08, 0.06, 0.035]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{DEFAULT_SCENARIO_TOML, load_str_with};
+    use std::path::Path;
+
+    fn load(set: &[&str]) -> Result<crate::Scenario, String> {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        load_str_with(DEFAULT_SCENARIO_TOML, "default", Path::new("."), &set).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn a_live_input_runs_in_wall_time_only() {
+        assert!(OperatorInput::Script.check_clock(false).is_ok() && OperatorInput::Script.check_clock(true).is_ok());
+        assert!(OperatorInput::Zenoh.check_clock(true).is_ok());
+        let e = OperatorInput::Zenoh.check_clock(false).unwrap_err();
+        assert!(e.contains("needs `--clock wall`") && e.contains("operator.input = \"script\""), "{e}");
+        assert_eq!(load(&[]).unwrap().operator.input, OperatorInput::Script, "the default is the script");
+        assert_eq!(load(&["operator.input=\"zenoh\""]).unwrap().operator.input, OperatorInput::Zenoh);
+    }
+
+    #[test]
+    fn the_live_timeout_and_feedback_rate_are_checked() {
+        for (set, allowed) in [
+            ("operator.live.timeout_s=1.0", "below failsafe.command_timeout_s = 1 s"),
+            ("operator.live.timeout_s=0", "must be > 0"),
+            ("operator.live.feedback_rate_hz=0", "1 ..= time.haptic_rate_hz = 1000 Hz"),
+            ("operator.live.feedback_rate_hz=1001", "1 ..= time.haptic_rate_hz = 1000 Hz"),
+            ("operator.input=\"joystick\"", "operator.input"),
+        ] {
+            let e = load(&[set]).unwrap_err();
+            let key = set.split('=').next().unwrap();
+            assert!(e.contains(key) && e.contains(allowed), "{set}: {e}");
+        }
+        assert!(load(&["operator.live.timeout_s=0.99", "operator.live.feedback_rate_hz=1000"]).is_ok());
+    }
+}

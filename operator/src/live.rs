@@ -113,7 +113,8 @@ impl LiveTarget {
                 let detail = format!("target=[{:.4},{:.4},{:.4}] m", p.x, p.y, p.z);
                 events.push(PeerEvent { time: now, kind: "input_live".into(), detail });
             }
-        } else if self.live && self.last_taken.is_some_and(|t| now.as_nanos() - t.as_nanos() > self.timeout.as_nanos()) {
+        } else if self.live && self.last_taken.is_some_and(|t| now.as_nanos() - t.as_nanos() > self.timeout.as_nanos())
+        {
             self.live = false;
             self.target = Vector3::zeros();
             self.tally.losses += 1;

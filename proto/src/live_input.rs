@@ -141,6 +141,10 @@ mod tests {
         assert_eq!(b[0], 1);
         assert_eq!(&b[1..9], &7u64.to_le_bytes());
         assert_eq!(&b[33..41], &0.005f64.to_le_bytes());
+        // docs/wire.md's example, byte for byte.
+        let hex: String = b.iter().map(|x| format!("{x:02x}")).collect();
+        let page = "01 0700000000000000 00002a36fe9c9717 7b14ae47e17a843f 7b14ae47e17a94bf 7b14ae47e17a743f";
+        assert_eq!(hex, page.replace(' ', ""));
     }
 
     #[test]

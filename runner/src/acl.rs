@@ -106,8 +106,7 @@ fn netem_rules() -> Vec<Value> {
 /// keys itself and nobody else may, so it hears every forgery there and reports it (netem-peer's
 /// `forgery.rs`); nobody else receives them from a forger.
 pub fn access_control(me: &str, peers: &[String]) -> Value {
-    let everyone: Vec<String> =
-        peers.iter().cloned().chain([RECORDER, OBSERVER, INPUT].map(String::from)).collect();
+    let everyone: Vec<String> = peers.iter().cloned().chain([RECORDER, OBSERVER, INPUT].map(String::from)).collect();
     let subjects: Vec<Value> = everyone.iter().map(|id| json!({ "id": id, "cert_common_names": [id] })).collect();
     let mut rules = Vec::new();
     let mut policies = Vec::new();
