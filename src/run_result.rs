@@ -53,6 +53,10 @@ pub struct WallClock {
     /// `start_offset_s`, the tightest bound on that host's offset.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub host_offset_s: BTreeMap<String, f64>,
+    /// `operator.input = "zenoh"` only: what became of the live input's samples (the operator's
+    /// report's `live_input`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live_input: Option<teleswarm_proto::LiveTally>,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]

@@ -185,6 +185,8 @@ fn a_python_publisher_steers_the_leader() {
         assert_eq!(live[format!("refused_{cause}")], py["bad_sent"][cause], "{cause}: {live}");
     }
     assert_eq!(live["refused_stale"], 0, "{live}");
+    let summary = json(&run.dir.join("summary.json"));
+    assert_eq!(&summary["wall_clock"]["live_input"], live, "summary.json has the operator's tally");
     // Every valid sample sent was handed to the operator (loopback loses nothing), taken or
     // superseded by a newer one at the same step.
     let handed = live["accepted"].as_u64().unwrap() + live["superseded"].as_u64().unwrap();

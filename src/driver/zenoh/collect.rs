@@ -36,6 +36,9 @@ struct PeerProcessReport {
     /// Wall time: when it heard netem's `clock/start`, by its clock.
     #[serde(default)]
     start_heard_unix_ns: Option<u64>,
+    /// A live-steered operator: its input's tally.
+    #[serde(default)]
+    live_input: Option<teleswarm_proto::LiveTally>,
 }
 
 /// Records every peer's observation log into `recorder`, then removes the logs. Samples of one
@@ -104,6 +107,7 @@ pub(super) fn result(
     let mut clocks = BTreeMap::new();
     let mut heard = BTreeMap::new();
     let mut information_age = BTreeMap::new();
+    let mut live_input = None;
     let mut rejected =
         BTreeMap::from([("netem".to_string(), netem_report.rejects.clone()), ("recorder".to_string(), sup.rejected)]);
     for &p in peers {
@@ -119,13 +123,14 @@ pub(super) fn result(
             heard.insert(p, at);
         }
         information_age.insert(p, report.information_age);
+        live_input = live_input.or(report.live_input);
     }
     let wall_clock = netem_report.clock_start_unix_ns.map(|start| {
         let since_epoch = sup.command_start.duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
         let start_after_s = (start as f64 - since_epoch.as_nanos() as f64) / 1e9;
         let published = netem_report.clock_start_published_unix_ns.unwrap_or(start);
         let (start_offset_s, host_offset_s) = start_offsets(&heard, published, hosts);
-        crate::run_result::WallClock { start_after_s, peers: clocks, start_offset_s, host_offset_s }
+        crate::run_result::WallClock { start_after_s, peers: clocks, start_offset_s, host_offset_s, live_input }
     });
     events.extend(netem_report.events.into_iter().map(|e| ("netem".to_string(), e)));
     events.extend(sup.metrics.take_events().into_iter().map(|e| ("recorder".to_string(), e)));
