@@ -113,9 +113,98 @@ pub struct OperatorConfig {
     /// z up), m. Section 5.1 quotes 160 x 120 x 70 mm; here 160 mm is the forward range.
     #[serde(default = "default_workspace")]
     pub workspace_half_m: [f64; 3],
+    /// Where the hand's target comes from: the script, or a live device over Zenoh (wall time only).
+    #[serde(default)]
+    pub input: OperatorInput,
+    /// The live input's timeout and the feedback's rate (used with `input = "zenoh"`).
+    #[serde(default)]
+    pub live: LiveInput,
     pub script: StylusScript,
+}
+
+/// The source of the hand's target (`operator.input`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OperatorInput {
+    /// `operator.script`: the same run every time.
+    #[default]
+    Script,
+    /// Samples on `teleswarm/<run>/input/operator` (docs/wire.md, "Live operator input"); wall
+    /// time only, since a live device cannot be replayed in virtual time.
+    Zenoh,
+}
+
+impl OperatorInput {
+    /// The clocks this input runs in: `zenoh` needs the wall clock. `wall` is whether the run's
+    /// clock is the wall clock; the error says why and what is allowed.
+    pub fn check_clock(self, wall: bool) -> Result<(), String> {
+        match (self, wall) {
+            (OperatorInput::Zenoh, false) => Err("operator.input = \"zenoh\" needs `--clock wall`: a live \
+                 device's samples arrive in wall time and cannot be replayed in virtual time; use \
+                 operator.input = \"script\" in virtual time (and in-process runs)"
+                .to_string()),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// The live input's timing (`[operator.live]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveInput {
+    /// With no valid sample for longer than this the target goes home (q_m = 0), s. Must be
+    /// below `failsafe.command_timeout_s`, so that the operator holds the leader still before the
+    /// leader's own failsafe would.
+    pub timeout_s: f64,
+    /// How often the force to feel is published on `teleswarm/<run>/feedback/operator`, Hz; at
+    /// most `time.haptic_rate_hz` (f_m changes no faster).
+    pub feedback_rate_hz: u32,
+}
+
+impl Default for LiveInput {
+    fn default() -> Self {
+        LiveInput { timeout_s: 0.25, feedback_rate_hz: 100 }
+    }
 }
 
 fn default_workspace() -> [f64; 3] {
     [0.08, 0.06, 0.035]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{DEFAULT_SCENARIO_TOML, load_str_with};
+    use std::path::Path;
+
+    fn load(set: &[&str]) -> Result<crate::Scenario, String> {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        load_str_with(DEFAULT_SCENARIO_TOML, "default", Path::new("."), &set).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn a_live_input_runs_in_wall_time_only() {
+        assert!(OperatorInput::Script.check_clock(false).is_ok() && OperatorInput::Script.check_clock(true).is_ok());
+        assert!(OperatorInput::Zenoh.check_clock(true).is_ok());
+        let e = OperatorInput::Zenoh.check_clock(false).unwrap_err();
+        assert!(e.contains("needs `--clock wall`") && e.contains("operator.input = \"script\""), "{e}");
+        assert_eq!(load(&[]).unwrap().operator.input, OperatorInput::Script, "the default is the script");
+        assert_eq!(load(&["operator.input=\"zenoh\""]).unwrap().operator.input, OperatorInput::Zenoh);
+    }
+
+    #[test]
+    fn the_live_timeout_and_feedback_rate_are_checked() {
+        for (set, allowed) in [
+            ("operator.live.timeout_s=1.0", "below failsafe.command_timeout_s = 1 s"),
+            ("operator.live.timeout_s=0", "must be > 0"),
+            ("operator.live.feedback_rate_hz=0", "1 ..= time.haptic_rate_hz = 1000 Hz"),
+            ("operator.live.feedback_rate_hz=1001", "1 ..= time.haptic_rate_hz = 1000 Hz"),
+            ("operator.input=\"joystick\"", "operator.input"),
+        ] {
+            let e = load(&[set]).unwrap_err();
+            let key = set.split('=').next().unwrap();
+            assert!(e.contains(key) && e.contains(allowed), "{set}: {e}");
+        }
+        assert!(load(&["operator.live.timeout_s=0.99", "operator.live.feedback_rate_hz=1000"]).is_ok());
+    }
 }

@@ -71,6 +71,8 @@ impl InProcessDriver {
                 _ => {}
             }
         }
+        // In process is virtual time: no live input.
+        scenario.operator.input.check_clock(false).map_err(anyhow::Error::msg)?;
         let mut peers: Vec<Box<dyn Peer + Send>> =
             vec![Box::new(OperatorPeer::new(scenario).context("cannot build the operator peer")?)];
         let setup = SwarmSetup::new(scenario).context("cannot build the UAVs' obstacle field and bootstrap graph")?;
