@@ -3,9 +3,9 @@
 
 use std::collections::BTreeSet;
 use std::fmt::Write;
-use teleswarm_agents::AgentPeer;
 use teleswarm_agents::obstacles::{AvoidanceField, FluxField, ObstacleError, ObstacleWorld};
 use teleswarm_agents::topology::{Screen, Topology};
+use teleswarm_agents::{AgentPeer, SwarmSetup};
 use teleswarm_config::coverage::Graph;
 use teleswarm_config::stability::{StabilityReport, full_graph, master_feasibility, theorem1};
 use teleswarm_config::{ConfigError, Scenario, TopologyMode};
@@ -364,9 +364,14 @@ pub fn preflight(s: &Scenario, file: &str) -> Result<(), ConfigError> {
     AvoidanceField::new(&world, &s.obstacles).map_err(|e| err(obstacle_key(s, &e)))?;
     operator_reach(s).map_err(err)?;
     OperatorPeer::new(s).map_err(|e| err(operator_key(&e)))?;
+    // What every UAV shares is built once, as the in-process driver does (N times would cost
+    // N surface samplings of the obstacles: seconds at a few hundred UAVs).
+    let uav = |i: usize, e: &dyn std::fmt::Display| {
+        err((format!("uavs[{i}]"), format!("uav{} cannot be built: {e}", s.uavs.get(i).map_or(0, |u| u.id))))
+    };
+    let setup = SwarmSetup::new(s).map_err(|e| uav(0, &e))?;
     for (i, u) in s.uavs.iter().enumerate() {
-        AgentPeer::new(s, u.id)
-            .map_err(|e| err((format!("uavs[{i}]"), format!("uav{} cannot be built: {e}", u.id))))?;
+        AgentPeer::with_setup(s, u.id, &setup).map_err(|e| uav(i, &e))?;
     }
     Relay::new(s).map_err(|e| err(link_key(s, &e)))?;
     crate::metrics::MetricsRecorder::new(s).map_err(|e| err(("metrics".into(), format!("{e:#}"))))?;

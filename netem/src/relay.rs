@@ -98,12 +98,9 @@ impl Relay {
         let mut traces = TraceCache::default();
         let links = pairs
             .into_iter()
-            .map(|(from, to)| {
-                LinkModel::build(from, to, &scenario.link_spec(from, to), scenario.seed, &mut traces)
-                    .map(|l| ((from, to), l))
-            })
-            .collect::<Result<BTreeMap<_, _>, _>>()?;
-        Relay::from_links(links.into_values()).with_faults(&scenario.faults, scenario.seed)
+            .map(|(from, to)| LinkModel::build(from, to, &scenario.link_spec(from, to), scenario.seed, &mut traces))
+            .collect::<Result<Vec<_>, _>>()?;
+        Relay::from_links(links).with_faults(&scenario.faults, scenario.seed)
     }
 
     /// A relay over the given links only (each keyed by its own endpoints).
