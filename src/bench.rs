@@ -177,15 +177,21 @@ pub fn default_grid_sim_s(n: usize) -> f64 {
 /// The default scenario with `n` UAVs on a grid 2 m apart (rows of up to 8, from the origin, away
 /// from the obstacles), the formation template the same grid, `sim_s` simulated seconds.
 pub fn grid_scenario(n: usize, sim_s: f64) -> Scenario {
-    let mut s = default_scenario();
     let cols = n.clamp(1, 8);
-    let at = |k: usize| [2.0 * (k % cols) as f64, 2.0 * (k / cols) as f64, 0.0];
-    s.name = format!("grid{n}");
+    let points = (0..n).map(|k| [2.0 * (k % cols) as f64, 2.0 * (k / cols) as f64, 0.0]).collect();
+    formation_scenario(&format!("grid{n}"), points, sim_s)
+}
+
+/// The default scenario with one UAV at each of `points` (ids from 1, the first the leader), the
+/// formation template the same points, hovering for all of its `sim_s` simulated seconds.
+pub fn formation_scenario(name: &str, points: Vec<[f64; 3]>, sim_s: f64) -> Scenario {
+    let mut s = default_scenario();
+    s.name = name.to_string();
     s.duration_s = sim_s;
     s.metrics.final_hover_s = sim_s;
-    s.uavs = (0..n).map(|k| UavSpec { id: k as u16 + 1, initial_position_m: at(k) }).collect();
+    s.uavs = points.iter().enumerate().map(|(k, &p)| UavSpec { id: k as u16 + 1, initial_position_m: p }).collect();
     s.formation.leader = 1;
-    s.formation.template_m = (0..n).map(at).collect();
+    s.formation.template_m = points;
     s
 }
 

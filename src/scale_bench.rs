@@ -10,7 +10,7 @@
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use teleswarm_config::{Scenario, UavSpec, default_scenario};
+use teleswarm_config::Scenario;
 
 /// What to measure.
 #[derive(Clone, Debug)]
@@ -64,14 +64,7 @@ pub fn lattice_scenario(n: usize, sim_s: f64) -> Scenario {
         let cell = [k % 8, (k / 8) % 8, k / 64];
         [0, 1, 2].map(|a| 2.0 * cell[a] as f64 + jitter(a as u64))
     };
-    let mut s = default_scenario();
-    s.name = format!("lattice{n}");
-    s.duration_s = sim_s;
-    s.metrics.final_hover_s = sim_s;
-    s.uavs = (0..n).map(|k| UavSpec { id: k as u16 + 1, initial_position_m: at(k) }).collect();
-    s.formation.leader = 1;
-    s.formation.template_m = (0..n).map(at).collect();
-    s
+    crate::bench::formation_scenario(&format!("lattice{n}"), (0..n).map(at).collect(), sim_s)
 }
 
 /// A number in [0, 1) from `x` (splitmix64's finaliser).

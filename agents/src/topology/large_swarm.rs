@@ -29,7 +29,7 @@
 use super::candidates::{Candidate, CandidateRule, candidate_edges, count_within, kth_neighbour_distances};
 use super::error::{Degeneracy, TopologyError};
 use super::neighbours::KdTree;
-use super::rigid_graph::{RigidGraph, degeneracy, sorted_vertices};
+use super::rigid_graph::{RigidGraph, graphable_vertices};
 use super::rigidity::{RigidityRow, required_rank};
 use super::sparse_rank::SparseRank;
 use nalgebra::Vector3;
@@ -75,14 +75,8 @@ pub fn min_weight_rigid_graph_large(
     mut usable: impl FnMut(u16, u16) -> bool,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<LargeSwarmGraph, TopologyError> {
-    let verts = sorted_vertices(positions)?;
+    let verts = graphable_vertices(positions)?;
     let n = verts.len();
-    if n < 2 {
-        return Err(TopologyError::TooFewUavs(n));
-    }
-    if let Some(cause) = degeneracy(&verts) {
-        return Err(TopologyError::Degenerate(cause));
-    }
     let points: Vec<Vector3<f64>> = verts.iter().map(|v| v.1).collect();
     let ids: Vec<u16> = verts.iter().map(|v| v.0).collect();
     let tree = KdTree::new(&points);

@@ -83,6 +83,19 @@ impl RigidGraph {
     }
 }
 
+/// The vertices sorted by id, refused when fewer than two or degenerate: what every rigid-graph
+/// computation starts from.
+pub(crate) fn graphable_vertices(positions: &[(u16, Vector3<f64>)]) -> Result<Vec<(u16, Vector3<f64>)>, TopologyError> {
+    let verts = sorted_vertices(positions)?;
+    if verts.len() < 2 {
+        return Err(TopologyError::TooFewUavs(verts.len()));
+    }
+    if let Some(cause) = degeneracy(&verts) {
+        return Err(TopologyError::Degenerate(cause));
+    }
+    Ok(verts)
+}
+
 /// Sorted by id, checked for duplicates and non-finite positions.
 pub(crate) fn sorted_vertices(positions: &[(u16, Vector3<f64>)]) -> Result<Vec<(u16, Vector3<f64>)>, TopologyError> {
     let mut v = positions.to_vec();
@@ -238,14 +251,8 @@ fn greedy(
     count_refusals: bool,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<RigidGraph, TopologyError> {
-    let verts = sorted_vertices(positions)?;
+    let verts = graphable_vertices(positions)?;
     let n = verts.len();
-    if n < 2 {
-        return Err(TopologyError::TooFewUavs(n));
-    }
-    if let Some(cause) = degeneracy(&verts) {
-        return Err(TopologyError::Degenerate(cause));
-    }
     let required = required_rank(n);
 
     struct Candidate {
