@@ -7,7 +7,7 @@
 //! which CI installs (`.ci/run`), where the skip is a failure.
 
 mod common;
-use common::{Reaped, free_loopback_port, skip};
+use common::{Reaped, free_loopback_port, python_has_zenoh, skip};
 
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
@@ -31,15 +31,6 @@ struct SteeredRun {
     _tmp: tempfile::TempDir,
     dir: PathBuf,
     python: Value,
-}
-
-fn python_has_zenoh() -> bool {
-    Command::new("python3")
-        .args(["-c", "import zenoh"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
 }
 
 /// The one steered run, or None (and a skip) without Python's zenoh.

@@ -10,7 +10,7 @@
 //! skip a failure (`tests/common/skip.rs`).
 
 mod common;
-use common::{Reaped, free_loopback_port, skip};
+use common::{Reaped, free_loopback_port, python_has_zenoh, skip};
 
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
@@ -70,15 +70,6 @@ fn the_examples_own_example_prints_what_the_page_says() {
     let said: Vec<&str> = body.lines().filter_map(|l| l.trim().strip_prefix("# ")).collect();
     assert_eq!(said.len(), 2, "{body}");
     assert_eq!(String::from_utf8_lossy(&out.stdout).lines().collect::<Vec<_>>(), said);
-}
-
-fn python_has_zenoh() -> bool {
-    Command::new("python3")
-        .args(["-c", "import zenoh"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
 }
 
 /// `3.020000000` -> 3_020_000_000: the trace's time column is exact decimal seconds.

@@ -30,3 +30,13 @@ impl Drop for Reaped {
         let _ = self.0.wait();
     }
 }
+
+/// Whether `python3` here can `import zenoh` (the eclipse-zenoh package `.ci/run` installs).
+pub fn python_has_zenoh() -> bool {
+    Command::new("python3")
+        .args(["-c", "import zenoh"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
