@@ -112,6 +112,7 @@ impl InProcessDriver {
         let h = s.physics_step();
         let end = s.end_time();
         let ids: Vec<PeerId> = self.peers.iter().map(|p| p.id()).collect();
+        let index: BTreeMap<PeerId, usize> = ids.iter().enumerate().map(|(i, &p)| (p, i)).collect();
         let mut running = Vec::new();
         for peer in self.peers {
             let trace = TraceWriter::create(trace_dir, peer.as_ref())
@@ -141,15 +142,16 @@ impl InProcessDriver {
                 Next::Wait => anyhow::bail!("the conductor waits for nothing in process: a driver bug"),
             };
             for kill in round.kills {
-                let i = index_of(&ids, kill.peer);
+                let i = index[&kill.peer];
                 running[i].dead = true;
                 killed.push((kill.peer, kill.at));
                 metrics.lose(kill.peer, kill.at);
                 driver_events.push(PeerEvent { time: kill.at, kind: "fault_start".into(), detail: kill.what });
                 conductor.peer_gone(kill.peer)?;
             }
-            let order: Vec<usize> = round.grants.iter().map(|g| index_of(&ids, g.peer)).collect();
-            for (i, outcome) in order.into_iter().zip(run_grants(&mut running, round.grants, self.run_id, h)) {
+            let order: Vec<usize> = round.grants.iter().map(|g| index[&g.peer]).collect();
+            let outcomes = run_grants(&mut running, &order, round.grants, self.run_id, h);
+            for (i, outcome) in order.into_iter().zip(outcomes) {
                 let outcome = outcome?;
                 // The conductor hears each peer's window in grant order, as if stepped one by one.
                 for key in outcome.unanswered {
@@ -236,22 +238,24 @@ struct Outcome {
     next_send: SimTime,
 }
 
-fn index_of(ids: &[PeerId], peer: PeerId) -> usize {
-    ids.iter().position(|&p| p == peer).expect("a peer of the run")
-}
-
 /// Steps every granted peer through its window, on as many threads as rayon's pool has: a
 /// window depends only on its own grant, so the peers of a round are independent. The outcomes
 /// come back in grant order, and the caller hands them to the conductor in that order, so the
 /// run is the same on any number of threads.
-fn run_grants(running: &mut [Running], grants: Vec<Grant<()>>, run_id: u64, h: SimTime) -> Vec<Result<Outcome>> {
-    let mut granted: Vec<(&mut Running, Grant<()>)> = Vec::with_capacity(grants.len());
+/// `order[k]` is the index in `running` of the peer of `grants[k]`.
+fn run_grants(
+    running: &mut [Running],
+    order: &[usize],
+    grants: Vec<Grant<()>>,
+    run_id: u64,
+    h: SimTime,
+) -> Vec<Result<Outcome>> {
     let mut slots: Vec<Option<&mut Running>> = running.iter_mut().map(Some).collect();
-    for grant in grants {
-        let i = slots.iter().position(|r| r.as_ref().is_some_and(|r| r.peer.id() == grant.peer));
-        let r = slots[i.expect("one grant per peer and round")].take().expect("checked");
-        granted.push((r, grant));
-    }
+    let granted: Vec<(&mut Running, Grant<()>)> = order
+        .iter()
+        .zip(grants)
+        .map(|(&i, grant)| (slots[i].take().expect("one grant per peer and round"), grant))
+        .collect();
     granted.into_par_iter().with_max_len(1).map(|(r, grant)| run_grant(r, grant, run_id, h)).collect()
 }
 
