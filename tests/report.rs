@@ -33,13 +33,19 @@ fn run_dir() -> &'static Path {
     .1
 }
 
-/// Every message of a recording: (topic, log time, JSON body), in file order.
+/// Every message of a recording: (topic, log time, JSON body), in file order. Each channel's
+/// messages are numbered 1, 2, 3, ... in that order (they are formatted in batches on several
+/// threads and must come out whole and in order).
 fn messages(path: &Path) -> Vec<(String, u64, serde_json::Value)> {
     let bytes = std::fs::read(path).unwrap();
+    let mut sequence: BTreeMap<String, u32> = BTreeMap::new();
     mcap::MessageStream::new(&bytes)
         .unwrap()
         .map(|m| {
             let m = m.unwrap();
+            let n = sequence.entry(m.channel.topic.clone()).or_default();
+            *n += 1;
+            assert_eq!(m.sequence, *n, "{}: message {n} is numbered {}", m.channel.topic, m.sequence);
             (m.channel.topic.clone(), m.log_time, serde_json::from_slice(&m.data).unwrap())
         })
         .collect()

@@ -61,6 +61,15 @@ pub fn write_run_outputs(dir: &Path, final_dir: &Path) -> Result<()> {
     run.label =
         final_dir.file_name().map_or_else(|| final_dir.display().to_string(), |n| n.to_string_lossy().into_owned());
     run.dir = final_dir.to_path_buf();
-    write_whole(&dir.join(REPORT_HTML), &report_html(std::slice::from_ref(&run))?)?;
-    write_mcap(&run, &dir.join(RUN_MCAP))
+    write_views(&run, &dir.join(REPORT_HTML), &dir.join(RUN_MCAP))
+}
+
+/// Writes the report of `run` to `html` and its recording to `mcap`, side by side on the pool's
+/// threads (the recording is most of the work: docs/performance.md).
+pub fn write_views(run: &RunData, html: &Path, mcap: &Path) -> Result<()> {
+    let (page, recording) =
+        rayon::join(|| report_html(std::slice::from_ref(run)).and_then(|text| write_whole(html, &text)), || {
+            write_mcap(run, mcap)
+        });
+    page.and(recording)
 }

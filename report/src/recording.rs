@@ -18,6 +18,7 @@ use crate::scene::SceneWriter;
 use crate::topics;
 use anyhow::{Context, Result};
 use mcap::records::MessageHeader;
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -43,7 +44,7 @@ pub fn write_mcap(run: &RunData, out: &Path) -> Result<()> {
     let tmp = out.with_extension("mcap.partial");
     let file = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
     let opts = mcap::WriteOptions::new().compression(None).library("teleswarm");
-    let mut w = opts.create(std::io::BufWriter::new(file)).context("cannot start the MCAP file")?;
+    let mut w = opts.create(std::io::BufWriter::with_capacity(1 << 20, file)).context("cannot start the MCAP file")?;
     let result = write_all(run, &mut w).and_then(|()| w.finish().map(|_| ()).context("cannot finish the MCAP file"));
     drop(w);
     if let Err(e) = result {
@@ -61,7 +62,7 @@ struct Channels {
     traces: BTreeMap<String, (Option<u16>, u16)>,
 }
 
-fn channels<W: std::io::Write + std::io::Seek>(run: &RunData, w: &mut mcap::Writer<W>) -> Result<Channels> {
+fn channels<W: std::io::Write + std::io::Seek + Send>(run: &RunData, w: &mut mcap::Writer<W>) -> Result<Channels> {
     let none = BTreeMap::new();
     let scene = w.add_schema(topics::SCENE_UPDATE, "jsonschema", scene_update_schema().as_bytes())?;
     let tf = w.add_schema(topics::FRAME_TRANSFORM, "jsonschema", frame_transform_schema().as_bytes())?;
@@ -95,7 +96,7 @@ fn channels<W: std::io::Write + std::io::Seek>(run: &RunData, w: &mut mcap::Writ
     Ok(c)
 }
 
-fn write_all<W: std::io::Write + std::io::Seek>(run: &RunData, w: &mut mcap::Writer<W>) -> Result<()> {
+fn write_all<W: std::io::Write + std::io::Seek + Send>(run: &RunData, w: &mut mcap::Writer<W>) -> Result<()> {
     let c = channels(run, w)?;
     let pos = Positions::of(run)?;
     let links = LinkTimeline::of(run);
@@ -119,38 +120,93 @@ fn write_all<W: std::io::Write + std::io::Seek>(run: &RunData, w: &mut mcap::Wri
     }
     plan.extend(run.events.iter().enumerate().map(|(k, e)| (ns(e.t), Source::Event(k))));
     plan.sort_by_key(|(t, _)| *t);
+    let fmt = Formatter { run, c: &c, scene };
+    // Batch k + 1 is formatted (on the pool's threads) while batch k is written.
+    let mut batches = plan.chunks(TASK_MESSAGES * BATCH_TASKS);
     let mut seq: BTreeMap<u16, u32> = BTreeMap::new();
-    let mut buf = String::with_capacity(4096);
-    for (t, src) in plan {
-        buf.clear();
-        let channel = match src {
+    let mut pending = fmt.batch(batches.next().unwrap_or_default())?;
+    for next in batches {
+        let (written, formatted) = rayon::join(|| write_batch(w, &pending, &mut seq), || fmt.batch(next));
+        written?;
+        pending = formatted?;
+    }
+    write_batch(w, &pending, &mut seq)
+}
+
+/// Messages per formatting task, and tasks per batch: a batch is a few MB of text in memory.
+const TASK_MESSAGES: usize = 2048;
+const BATCH_TASKS: usize = 8;
+
+/// Consecutive messages formatted into one text: (log time, channel, end of its bytes in `text`).
+struct Formatted {
+    text: String,
+    messages: Vec<(u64, u16, usize)>,
+}
+
+/// What formats a message from its source.
+struct Formatter<'a> {
+    run: &'a RunData,
+    c: &'a Channels,
+    scene: SceneWriter<'a>,
+}
+
+impl Formatter<'_> {
+    /// The messages of `plan`, in its order, formatted on the pool's threads.
+    fn batch(&self, plan: &[(u64, Source)]) -> Result<Vec<Formatted>> {
+        plan.par_chunks(TASK_MESSAGES).map(|task| self.task(task)).collect()
+    }
+
+    fn task(&self, plan: &[(u64, Source)]) -> Result<Formatted> {
+        let mut f = Formatted { text: String::with_capacity(plan.len() * 512), messages: Vec::with_capacity(plan.len()) };
+        for &(t, src) in plan {
+            let channel = self.message(src, &mut f.text)?;
+            f.messages.push((t, channel, f.text.len()));
+        }
+        Ok(f)
+    }
+
+    /// Appends the message of `src` to `out`; returns its channel.
+    fn message(&self, src: Source, out: &mut String) -> Result<u16> {
+        Ok(match src {
             Source::Obstacles => {
-                obstacles(run, &mut buf);
-                c.obstacles
+                obstacles(self.run, out);
+                self.c.obstacles
             }
             Source::Scene(k) => {
-                scene.write(k, &mut buf);
-                c.scene
+                self.scene.write(k, out);
+                self.c.scene
             }
             Source::Tf(k, trace, id, channel) => {
-                transform(trace, k, id, &mut buf)?;
+                transform(trace, k, id, out)?;
                 channel
             }
             Source::State(k, trace, keys, channel) => {
-                state(trace, keys, k, &mut buf);
+                state(trace, keys, k, out);
                 channel
             }
             Source::Event(k) => {
-                event(run, k, &mut buf);
-                c.events
+                event(self.run, k, out);
+                self.c.events
             }
-        };
-        let n = seq.entry(channel).or_default();
-        *n += 1;
-        w.write_to_known_channel(
-            &MessageHeader { channel_id: channel, sequence: *n, log_time: t, publish_time: t },
-            buf.as_bytes(),
-        )?;
+        })
+    }
+}
+
+/// Writes formatted messages in order, numbering each channel's from 1.
+fn write_batch<W: std::io::Write + std::io::Seek + Send>(
+    w: &mut mcap::Writer<W>,
+    batch: &[Formatted],
+    seq: &mut BTreeMap<u16, u32>,
+) -> Result<()> {
+    for f in batch {
+        let mut start = 0;
+        for &(t, channel, end) in &f.messages {
+            let n = seq.entry(channel).or_default();
+            *n += 1;
+            let header = MessageHeader { channel_id: channel, sequence: *n, log_time: t, publish_time: t };
+            w.write_to_known_channel(&header, &f.text.as_bytes()[start..end])?;
+            start = end;
+        }
     }
     Ok(())
 }

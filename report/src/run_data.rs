@@ -5,6 +5,7 @@
 use anyhow::{Context, Result, bail};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use rayon::prelude::*;
 use teleswarm_config::Scenario;
 
 /// One `trace/<peer>.csv`, by column: `t[k]` is row k's simulated time, `col(name)[k]` its value.
@@ -160,21 +161,33 @@ impl RunData {
             .with_context(|| format!("{}: not valid JSON", summary_path.display()))?;
         let events_path = dir.join("events.csv");
         let events = parse_events(&read(&events_path)?, &events_path.display().to_string())?;
-        let mut traces = BTreeMap::new();
         let trace_dir = dir.join("trace");
         let entries = std::fs::read_dir(&trace_dir).with_context(|| format!("cannot read {}", trace_dir.display()))?;
+        let mut files: Vec<(Option<String>, PathBuf)> = Vec::new();
         for entry in entries {
             let path = entry?.path();
             if path.extension().is_some_and(|e| e == "csv") {
                 let peer = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
-                traces.insert(peer, Trace::parse(&read(&path)?, &path.display().to_string())?);
+                files.push((Some(peer), path));
             }
         }
         let energy_path = dir.join("energy.csv");
-        let energy = match energy_path.is_file() {
-            true => Some(Trace::parse(&read(&energy_path)?, &energy_path.display().to_string())?),
-            false => None,
-        };
+        if energy_path.is_file() {
+            files.push((None, energy_path));
+        }
+        // One file per task: the parsing is most of the reading, and the files are alike in size.
+        let parsed: Vec<(Option<String>, Trace)> = files
+            .into_par_iter()
+            .map(|(peer, path)| Ok((peer, Trace::parse(&read(&path)?, &path.display().to_string())?)))
+            .collect::<Result<_>>()?;
+        let mut traces = BTreeMap::new();
+        let mut energy = None;
+        for (peer, trace) in parsed {
+            match peer {
+                Some(peer) => traces.insert(peer, trace),
+                None => energy.replace(trace),
+            };
+        }
         let label = dir
             .canonicalize()
             .ok()

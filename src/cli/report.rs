@@ -16,8 +16,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             bail!("--mcap writes one run directory's run.mcap: give one RUN_DIR, not {}", args.dirs.len());
         };
         let run = teleswarm_report::RunData::load(dir)?;
-        teleswarm_report::write_mcap(&run, &dir.join(teleswarm_report::RUN_MCAP))?;
-        teleswarm_report::write_whole(&out, &teleswarm_report::report_html(std::slice::from_ref(&run))?)?;
+        teleswarm_report::write_views(&run, &out, &dir.join(teleswarm_report::RUN_MCAP))?;
         println!("report in {}, recording in {}", out.display(), dir.join(teleswarm_report::RUN_MCAP).display());
         return Ok(());
     }
