@@ -12,6 +12,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use teleswarm_proto::{Keys, LiveSample};
+use teleswarm_runner::TlsIdentity;
 
 /// What a key does.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -112,15 +113,23 @@ impl LatestForce {
     }
 }
 
-/// Publishes the keyboard's target to run `run` through `connect` at `rate_hz` until a quit key.
-pub fn steer(connect: &str, run: &str, mut target: KeyboardTarget, rate_hz: u32) -> Result<()> {
+/// Publishes the keyboard's target to run `run` through `connect` at `rate_hz` until a quit key;
+/// in an `mtls` run as `tls` (the `input` identity: the access control lets it publish the
+/// stylus target and nothing else).
+pub fn steer(
+    connect: &str,
+    tls: Option<TlsIdentity>,
+    run: &str,
+    mut target: KeyboardTarget,
+    rate_hz: u32,
+) -> Result<()> {
     if !std::io::stdin().is_terminal() {
         bail!("teleswarm input keyboard reads keys from a terminal, and standard input is not one");
     }
     let keys = Keys::new(run).map_err(anyhow::Error::msg)?;
     let rt = teleswarm_runner::runtime().context("cannot start the runtime")?;
     rt.block_on(async {
-        let session = teleswarm_runner::open_client_session(connect, None).await?;
+        let session = teleswarm_runner::open_client_session(connect, tls).await?;
         let publisher = session.declare_publisher(keys.input_operator()).await.map_err(anyhow::Error::msg)?;
         let force = Arc::new(LatestForce::default());
         let f = Arc::clone(&force);

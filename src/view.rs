@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use std::sync::{Arc, Mutex};
 use teleswarm_live::{LiveSink, LiveStats};
 use teleswarm_proto::{Keys, PeerId};
-use teleswarm_runner::{open_client_session, runtime};
+use teleswarm_runner::{TlsIdentity, open_client_session, runtime};
 use teleswarm_wire::clock::decode_obs_sample;
 use tokio::sync::Notify;
 
@@ -49,11 +49,12 @@ fn split_key(key: &str) -> Option<(&str, &str)> {
 const JOIN_TRIES: u32 = 100;
 const JOIN_PAUSE: std::time::Duration = std::time::Duration::from_millis(100);
 
-/// A client session to the run at `connect`, retried for about ten seconds.
-async fn join(connect: &str) -> Result<zenoh::Session> {
+/// A client session to the run at `connect` (as `tls` in an `mtls` run), retried for about ten
+/// seconds.
+async fn join(connect: &str, tls: Option<&TlsIdentity>) -> Result<zenoh::Session> {
     let mut last = String::new();
     for _ in 0..JOIN_TRIES {
-        match open_client_session(connect, None).await {
+        match open_client_session(connect, tls.cloned()).await {
             Ok(s) => return Ok(s),
             Err(e) => last = e.to_string(),
         }
@@ -63,9 +64,11 @@ async fn join(connect: &str) -> Result<zenoh::Session> {
 }
 
 /// Feeds `sink` from the run at `connect` until that run ends (`clock/end`) or the process is
-/// interrupted; `on_run` is told the run's name once it is heard. Returns the run's name.
+/// interrupted; `on_run` is told the run's name once it is heard. Returns the run's name. In an
+/// `mtls` run `tls` is the view's identity (`observer`: the access control lets it listen only).
 pub fn watch(
     connect: &str,
+    tls: Option<TlsIdentity>,
     run: Option<String>,
     sink: LiveSink,
     on_run: impl Fn(&str) + Send + Sync + 'static,
@@ -75,7 +78,7 @@ pub fn watch(
     let pick = Arc::new(Pick { wanted: run, chosen: Mutex::new(None) });
     let ended = Arc::new(Notify::new());
     rt.block_on(async {
-        let session = join(connect).await?;
+        let session = join(connect, tls.as_ref()).await?;
         let (p, on_run) = (Arc::clone(&pick), Arc::new(on_run));
         let obs = session
             .declare_subscriber("teleswarm/*/obs/*")

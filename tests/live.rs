@@ -30,6 +30,11 @@ fn connect(addr: &str) -> Ws {
         match tungstenite::connect(req) {
             Ok((ws, resp)) => {
                 assert_eq!(resp.headers()["Sec-WebSocket-Protocol"], "foxglove.websocket.v1");
+                // A hang guard: a view that is sent nothing for 5 minutes ends the listening
+                // (and the test fails on what was heard) instead of blocking it for ever.
+                if let MaybeTlsStream::Plain(tcp) = ws.get_ref() {
+                    tcp.set_read_timeout(Some(std::time::Duration::from_secs(300))).unwrap();
+                }
                 return ws;
             }
             Err(_) => std::thread::sleep(std::time::Duration::from_millis(20)),
@@ -187,9 +192,22 @@ fn spawn_reading_stderr(cmd: &mut Command) -> (common::Reaped, mpsc::Receiver<St
     (child, rx, reader)
 }
 
-/// Waits for the child; its exit status and stderr.
+/// Waits for the child; its exit status and stderr. A hang guard, far from any real outcome: a
+/// view that hears nothing would wait for its run's end for ever, so after 5 minutes it is
+/// killed and the test fails with what it printed.
 fn finish(mut child: common::Reaped, reader: JoinHandle<String>) -> (ExitStatus, String) {
-    let status = child.0.wait().unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    let status = loop {
+        if let Some(status) = child.0.try_wait().unwrap() {
+            break status;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.0.kill();
+            let _ = child.0.wait();
+            panic!("still running after 5 minutes; its stderr:\n{}", reader.join().unwrap());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
     (status, reader.join().unwrap())
 }
 
@@ -260,10 +278,41 @@ fn run_live_over_zenoh_serves_the_traces_poses() {
 #[test]
 fn view_connect_serves_a_zenoh_run_from_its_obs_stream() {
     let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("run");
+    view_a_zenoh_run(tmp.path(), None);
+}
+
+/// In an `mtls` run the view authenticates as `observer` from the run's scenario file and serves
+/// the run as in an open one; a view without the scenario (so without a certificate) is refused.
+#[test]
+fn view_connect_authenticates_as_observer_in_an_mtls_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let creds = tmp.path().join("credentials");
+    let plan = common::teleswarm().args(["plan", "--hosts", "1", "--secure"]).arg(&creds).output().unwrap();
+    assert!(plan.status.success(), "plan --secure failed: {}", String::from_utf8_lossy(&plan.stderr));
+    let scenario = tmp.path().join("secure.toml");
+    let security = format!("\n[security]\nmode = \"mtls\"\ncredentials = {:?}\n", creds.display().to_string());
+    std::fs::write(&scenario, format!("{}{security}", teleswarm_config::DEFAULT_SCENARIO_TOML)).unwrap();
+    let stranger = view_a_zenoh_run(tmp.path(), Some(&scenario));
+    assert!(!stranger.0.success(), "a view without a certificate joined the mtls run:\n{}", stranger.1);
+    assert!(stranger.1.contains("cannot join the run"), "{}", stranger.1);
+}
+
+/// Runs the default scenario (30 s) over Zenoh, `scenario` if given, with a `view --connect` of
+/// it (given the same scenario) and a client of the view; checks what the client heard against
+/// the traces and the hash against the in-process run. With a scenario it also starts a view
+/// without one, and returns how that view ended.
+fn view_a_zenoh_run(tmp: &Path, scenario: Option<&Path>) -> (ExitStatus, String) {
+    let dir = tmp.join("run");
     let short = ["--set", "duration_s=30", "--set", "metrics.final_hover_s=2"];
+    let with_scenario = |cmd: &mut Command| {
+        if let Some(file) = scenario {
+            cmd.arg("--scenario").arg(file);
+        }
+    };
     let mut cmd = common::teleswarm();
-    cmd.args([&["run"][..], &short].concat()).arg("--out").arg(&dir);
+    cmd.arg("run");
+    cmd.args(scenario);
+    cmd.args(short).arg("--out").arg(&dir);
     let (run, lines, run_reader) = spawn_reading_stderr(&mut cmd);
     // netem's endpoint, as the run prints it.
     let netem = loop {
@@ -273,8 +322,14 @@ fn view_connect_serves_a_zenoh_run_from_its_obs_stream() {
         }
     };
     let addr = format!("127.0.0.1:{}", common::free_loopback_port());
-    let (view, _, view_reader) =
-        spawn_reading_stderr(common::teleswarm().args(["view", "--connect", &netem, "--listen", &addr]));
+    let mut cmd = common::teleswarm();
+    cmd.args(["view", "--connect", &netem, "--listen", &addr]);
+    with_scenario(&mut cmd);
+    let (view, _, view_reader) = spawn_reading_stderr(&mut cmd);
+    let stranger = scenario.map(|_| {
+        let addr = format!("127.0.0.1:{}", common::free_loopback_port());
+        spawn_reading_stderr(common::teleswarm().args(["view", "--connect", &netem, "--listen", &addr]))
+    });
     let h = listen(connect(&addr));
     let (status, run_stderr) = finish(run, run_reader);
     assert!(status.success(), "the run failed:\n{run_stderr}");
@@ -285,9 +340,13 @@ fn view_connect_serves_a_zenoh_run_from_its_obs_stream() {
     let name = endpoints["run"].as_str().unwrap();
     assert!(view_stderr.contains(&format!("view: showing run `{name}`")), "{view_stderr}");
     assert!(view_stderr.contains(&format!("view: run `{name}` ended")), "the view ends with the run: {view_stderr}");
-    channels_are_the_recordings(&h, &dir, false);
+    channels_are_the_recordings(&h, &dir, scenario.is_some());
     let checked = poses_match_the_traces(&h, &dir);
     println!("{checked} poses checked, {} messages", h.messages.len());
     assert!(checked > 100, "only {checked} poses heard");
-    assert_eq!(summary_hash(&dir), reference_hash(tmp.path(), &short), "the view changed the run");
+    assert_eq!(summary_hash(&dir), reference_hash(tmp, &short), "the view changed the run");
+    match stranger {
+        Some((child, _, reader)) => finish(child, reader),
+        None => (status, String::new()),
+    }
 }

@@ -112,6 +112,15 @@ impl Scenario {
             private_key,
         })
     }
+
+    /// [`Scenario::tls_identity`] with its files checked: one error naming the first missing.
+    pub fn checked_tls_identity(&self, me: &str) -> Result<Option<TlsIdentity>, String> {
+        let id = self.tls_identity(me);
+        if let Some(id) = &id {
+            id.check_files()?;
+        }
+        Ok(id)
+    }
 }
 
 /// Validation: `mtls` names its credentials, whose CA is there; `none` names none.

@@ -145,6 +145,23 @@ pub fn access_control(me: &str, peers: &[String]) -> Value {
     json!({ "enabled": true, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies })
 }
 
+/// The access control of a client session in a run of `peers` (`view --connect`, `record
+/// --connect`, `input keyboard`, the supervisor's watchdog). Everything reaches a client through
+/// the one peer it connects to, so Zenoh names that router as the sender of every sample: the
+/// client takes from any peer of the run (or the recorder) what any of them may send. That opens
+/// nothing: the router's own access control took each sample only from its publisher.
+pub fn client_access_control(me: &str, peers: &[String]) -> Value {
+    let mut acl = access_control(me, peers);
+    let routers: Vec<Value> = peers.iter().map(String::as_str).chain([RECORDER]).map(Value::from).collect();
+    for policy in acl["policies"].as_array_mut().into_iter().flatten() {
+        let subjects = policy["subjects"].as_array_mut().expect("a policy names its subjects");
+        if subjects.iter().any(|s| routers.contains(s)) {
+            subjects.extend(routers.iter().filter(|r| !subjects.contains(r)).cloned().collect::<Vec<_>>());
+        }
+    }
+    acl
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -211,6 +228,23 @@ mod tests {
         let ids: Vec<&Value> = acl["rules"].as_array().unwrap().iter().map(|r| &r["id"]).collect();
         let unique: std::collections::BTreeSet<String> = ids.iter().map(|v| v.to_string()).collect();
         assert_eq!(unique.len(), ids.len());
+    }
+
+    /// A client hears every peer's publications through the peer it connects to, and still
+    /// takes nothing from a participant that is not a peer (an observer, an input device).
+    #[test]
+    fn a_client_takes_every_peers_publications_from_its_router() {
+        let acl = client_access_control(OBSERVER, &peers());
+        for router in ["netem", "uav1", RECORDER] {
+            let put = granted(&acl, router, "put");
+            for key in ["obs/uav2", "clock/end", "feedback/operator", "tx/uav2/*"] {
+                assert!(put.contains(&format!("teleswarm/*/{key}")), "{router}: {key} not in {put:?}");
+            }
+        }
+        assert!(granted(&acl, OBSERVER, "put").is_empty());
+        assert_eq!(granted(&acl, INPUT, "put"), ["teleswarm/*/input/operator"]);
+        // The peers' own sessions are unchanged.
+        assert!(!granted(&access_control(OBSERVER, &peers()), "netem", "put").contains(&"teleswarm/*/obs/uav2".into()));
     }
 
     /// Netem alone hears forgeries of its keys.

@@ -69,15 +69,19 @@ pub fn config(endpoints: &ZenohEndpoints) -> Result<Config, DriverError> {
 /// A client session's configuration: it connects to `endpoint` only and takes no part in the
 /// peers' mesh (the supervisor watchdog's session, see `watchdog.rs`), with `tls` in `mtls` mode.
 pub(crate) fn client_config(endpoint: &str, tls: Option<TlsIdentity>) -> Result<Config, DriverError> {
+    let acl = tls.as_ref().map(|id| super::acl::client_access_control(&id.me, &id.peers));
     let mut c = config(&ZenohEndpoints { connect: vec![endpoint.to_string()], tls, ..Default::default() })?;
     set(&mut c, "mode", "\"client\"")?;
+    if let Some(acl) = acl {
+        set(&mut c, "access_control", &acl.to_string())?;
+    }
     Ok(c)
 }
 
 /// Opens a client session to `endpoint` (see [`client_config`]): a participant that joins a run
 /// through one of its peers, which routes to it (`teleswarm view --connect`, `teleswarm record
 /// --connect`); call from inside a multi-thread tokio runtime. With `tls` it authenticates as
-/// that identity, as an `mtls` run requires (`view` passes none yet: TODO, issue 10).
+/// that identity, as an `mtls` run requires.
 pub async fn open_client_session(endpoint: &str, tls: Option<TlsIdentity>) -> Result<Session, DriverError> {
     zenoh::open(client_config(endpoint, tls)?).await.map_err(DriverError::zenoh)
 }

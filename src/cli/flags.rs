@@ -129,7 +129,9 @@ pub struct ViewArgs {
     /// The run to view, by name (teleswarm/<run>/...) [default: the first one heard].
     #[arg(long, value_name = "NAME")]
     pub run: Option<String>,
-    /// The run's scenario file: the obstacles, and every peer's channels from the start.
+    /// The run's scenario file: the obstacles, and every peer's channels from the start. In an
+    /// `mtls` run it is required: the view authenticates as `observer` with the certificate in
+    /// its `security.credentials`.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
     /// The view's instants: every 1/HZ s of simulated time [default: the scenario's trace rate,
@@ -318,7 +320,8 @@ pub struct KeyboardArgs {
     #[arg(long, value_name = "HZ", default_value_t = 50, value_parser = clap::value_parser!(u32).range(10..=1000))]
     pub rate_hz: u32,
     /// The run's scenario file, for its workspace box (operator.workspace_half_m) [default: the
-    /// default scenario's].
+    /// default scenario's]. In an `mtls` run it is required: the keyboard authenticates as
+    /// `input` with the certificate in its `security.credentials`.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
 }

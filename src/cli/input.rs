@@ -15,7 +15,8 @@ pub fn run(args: &InputArgs) -> Result<()> {
                 None => teleswarm_config::default_scenario(),
             };
             let target = KeyboardTarget::new(scenario.operator.workspace_half_m, k.step_mm * 1e-3)?;
-            steer(&k.connect, &k.run, target, k.rate_hz)
+            let tls = scenario.checked_tls_identity(teleswarm_runner::acl::INPUT).map_err(anyhow::Error::msg)?;
+            steer(&k.connect, tls, &k.run, target, k.rate_hz)
         }
     }
 }

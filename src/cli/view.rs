@@ -29,7 +29,11 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         live.addr(),
         args.connect
     );
-    let outcome = watch(&args.connect, args.run.clone(), live.sink(), |run| {
+    let tls = match &scenario {
+        Some(s) => s.checked_tls_identity(teleswarm_runner::acl::OBSERVER).map_err(anyhow::Error::msg)?,
+        None => None,
+    };
+    let outcome = watch(&args.connect, tls, args.run.clone(), live.sink(), |run| {
         eprintln!("view: showing run `{run}` (keys teleswarm/{run}/...)")
     });
     report_live(live.finish(std::time::Duration::from_secs(2)));

@@ -107,10 +107,7 @@ pub fn run(s: &Scenario, z: &ZenohRun, mut progress: impl FnMut(f64)) -> Result<
     }
     let ep = endpoints::Endpoints::resolve(s, z.recorder_listen.as_deref())?;
     // The recorder's credentials are checked before any peer starts.
-    let recorder_tls = s.tls_identity(teleswarm_runner::acl::RECORDER);
-    if let Some(id) = &recorder_tls {
-        id.check_files().map_err(anyhow::Error::msg)?;
-    }
+    let recorder_tls = s.checked_tls_identity(teleswarm_runner::acl::RECORDER).map_err(anyhow::Error::msg)?;
     let run_name = ep.run_name();
     endpoints::announce(&ep, &run_name, &z.observers, &z.endpoints_file, z.announce)?;
     let children = spawn::spawn_peers(s, z, &exe, &ep, &run_name)?;

@@ -87,10 +87,7 @@ pub fn record(s: &Scenario, o: &RecordOptions, mut progress: impl FnMut(f64)) ->
     let command_start = SystemTime::now();
     recordable(s)?;
     let keys = Keys::new(&o.run).map_err(|e| anyhow::anyhow!("--run {}: {e}", o.run))?;
-    let tls = s.tls_identity(teleswarm_runner::acl::RECORDER);
-    if let Some(id) = &tls {
-        id.check_files().map_err(anyhow::Error::msg)?;
-    }
+    let tls = s.checked_tls_identity(teleswarm_runner::acl::RECORDER).map_err(anyhow::Error::msg)?;
     for dir in [&o.trace_dir, &o.log_dir] {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
