@@ -6,7 +6,8 @@
 //! and returns the messages it sends. The peers themselves have no sockets, threads, clocks or
 //! global randomness. Also here: the radio [`energy`] ledger, the [`information_age`] of what controllers used, the peers' [`schedule`]s, the
 //! counter-based [`seed`]s, the Zenoh key names ([`keys`], plain strings), the trace writer, the
-//! reject counters ([`reject`]) and the wire [`layout`]'s tags and lengths.
+//! reject counters ([`reject`]) and the wire [`layout`]'s tags and lengths, and the
+//! wave-variable channel's transform ([`wave`]) and receiver ([`wave_receiver`]).
 //!
 //! This crate is pure: it must not depend on zenoh, zenoh-ext, tokio or clap. The encoding is
 //! teleswarm-wire's, the Zenoh runner of a peer process teleswarm-runner's.
@@ -25,6 +26,8 @@ pub mod schedule;
 pub mod seed;
 pub mod time;
 pub mod trace;
+pub mod wave;
+pub mod wave_receiver;
 
 pub use energy::{EnergyLedger, EnergyMeter, Radio, RadioMode, RadioModel};
 pub use ids::PeerId;

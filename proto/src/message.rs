@@ -121,13 +121,17 @@ pub struct UavState {
     pub reference_velocity_m_s: [f64; 3],
 }
 
-/// Operator -> leader: the stylus position q_m (eq. 14 uses it, not its velocity).
+/// Operator -> leader: the stylus position q_m (eq. 14 uses it, not its velocity). With
+/// `operator.channel = "wave"` the same three numbers are the forward wave
+/// u_m = (b xdot_m + F_m)/sqrt(2b), in sqrt(W) (the field keeps its name: docs/wire.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MasterCommand {
     pub stylus_position_m: [f64; 3],
 }
 
-/// Leader -> operator: the leader's velocity v_1, fed back through eq. (18).
+/// Leader -> operator: the leader's velocity v_1, fed back through eq. (18). With
+/// `operator.channel = "wave"` the same three numbers are the returned wave
+/// v_s = (b xdot_s - F_s)/sqrt(2b), in sqrt(W).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LeaderFeedback {
     pub velocity_m_s: [f64; 3],
