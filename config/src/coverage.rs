@@ -1,9 +1,10 @@
 //! Where the proof of Theorem 1 (eqs 25-45) applies to a scenario, and why not where it does not.
 //!
 //! The proof assumes: the leader's law -k_s (v_1 - r_s) - alpha_s dv_1/dt (eq. 25) and, for every
-//! UAV, eq. (24) with absolute damping -beta_i v_i; the displacement law q_i - q_j - d_ij; one
-//! fixed undirected graph (H* of eq. 39 is built on its Laplacian L, and the cross terms of eq. 40
-//! cancel only when L is symmetric); and delays bounded by Tbar (Assumption 2). A run that breaks
+//! UAV, eq. (24) with absolute damping -beta_i v_i; the displacement law q_i - q_j - d_ij; the
+//! master-leader channel of eqs (14) and (18); one fixed undirected graph (H* of eq. 39 is built
+//! on its Laplacian L, and the cross terms of eq. 40 cancel only when L is symmetric); and delays
+//! bounded by Tbar (Assumption 2). A run that breaks
 //! one of these is not covered, whatever the conditions of (22) evaluate to.
 
 use crate::{ControllerVariant, FormationLaw, LossModel, Scenario, TopologyMode};
@@ -20,6 +21,13 @@ pub fn not_covered(s: &Scenario, graphs: &[(String, Graph)]) -> Vec<String> {
         why.push(
             "formation.variant = \"default\": every UAV damps v_i - r_hat_i, relative to a reference relayed \
              down the graph; the proof (eqs 37-45) has absolute damping -beta_i v_i only"
+                .to_string(),
+        );
+    }
+    if s.operator.channel == crate::Channel::Wave {
+        why.push(
+            "operator.channel = \"wave\": the master and the leader exchange wave variables, not q_m and v_1; \
+             the proof is for eqs (14) and (18) (conditions 22.1-22.2 are about k_m, which this channel does not use)"
                 .to_string(),
         );
     }

@@ -11,6 +11,7 @@
 
 mod airframe;
 mod bootstrap;
+mod channel;
 pub mod coverage;
 mod delay_trace;
 mod endpoints;
@@ -33,6 +34,7 @@ mod validate;
 
 pub use airframe::{Airframe, AttitudeLoop};
 pub use bootstrap::{Bootstrap, bootstrap_arcs};
+pub use channel::{Channel, WaveChannel};
 pub use delay_trace::{DelayTrace, load_delay_trace};
 pub use endpoints::{PeerEndpoints, ZenohEndpoints, parse_endpoint};
 pub use error::ConfigError;

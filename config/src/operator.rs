@@ -119,6 +119,13 @@ pub struct OperatorConfig {
     /// The live input's timeout and the feedback's rate (used with `input = "zenoh"`).
     #[serde(default)]
     pub live: LiveInput,
+    /// What the master-leader channel carries: `local-damping` (the paper's, the default) or
+    /// `wave` (config/src/channel.rs).
+    #[serde(default)]
+    pub channel: crate::Channel,
+    /// The wave channel's impedance and passivity remedy (used with `channel = "wave"`).
+    #[serde(default)]
+    pub wave: crate::WaveChannel,
     pub script: StylusScript,
 }
 

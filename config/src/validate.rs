@@ -44,6 +44,7 @@ pub fn validate(s: &Scenario) -> Check {
     positions(s)?;
     obstacles(s)?;
     operator(s)?;
+    crate::channel::validate(s)?;
     network(s)?;
     negotiation(s)?;
     failsafe(s)?;
