@@ -4,9 +4,11 @@
 //! - [`attitude`]: the inner geometric SO(3) loop that realises the force the formation asks for.
 //! - [`obstacles`]: parry3d obstacles, the flux-conserved field (eqs 46-47, ERRATA) and Khatib's baseline.
 //! - [`peer`]: the UAV peer behind the deterministic `Peer` interface.
+//! - [`command`]: the leader's end of the master-leader channel (`operator.channel`: local damping or wave variables).
 //! - [`topology`]: rigidity, minimum-weight rigid graphs, persistent orientations (section 4).
 //! - [`formation`]: the consensus formation controller, eq. (19) as corrected in ERRATA.
 pub mod attitude;
+pub mod command;
 pub mod formation;
 pub mod mixer;
 pub mod motor;

@@ -7,6 +7,7 @@
 //! operator at the feedback rate.
 
 use crate::attitude::AttitudeController;
+use crate::command::LeaderChannel;
 use crate::formation::{ControlInput, FormationController, NeighbourSample};
 use crate::negotiation::{Coordinator, Member};
 use crate::obstacles::{AvoidanceField, ObstacleWorld};
@@ -26,6 +27,8 @@ pub enum AgentError {
     UnknownUav(u16),
     #[error("obstacles: {0}")]
     Obstacles(String),
+    #[error("operator.wave: {0}")]
+    Channel(String),
 }
 
 pub struct AgentPeer {
@@ -36,7 +39,6 @@ pub struct AgentPeer {
     controller: FormationController,
     field: std::sync::Arc<AvoidanceField>,
     h_s: f64,
-    k_n: f64,
     /// Who hears this UAV (its state goes to each of them).
     listeners: Vec<PeerId>,
     /// Who this UAV hears: with topology `full`, every other UAV; otherwise its epoch's sources.
@@ -52,8 +54,8 @@ pub struct AgentPeer {
     neighbours: BTreeMap<u16, NeighbourSample>,
     /// The age of the samples the controller used, per source.
     ages: InformationAge,
-    /// Leader only: the newest stylus position (by send time) and its send time.
-    command: Option<(SimTime, Vector3<f64>)>,
+    /// Leader only: the operator's commands as the channel carries them (`operator.channel`).
+    command: LeaderChannel,
     control: RateSchedule,
     feedback: RateSchedule,
     last_tick: Option<SimTime>,
@@ -151,7 +153,6 @@ impl AgentPeer {
             controller: FormationController::new(scenario, id),
             field,
             h_s: h.as_secs_f64(),
-            k_n: scenario.gains.k_n,
             listeners,
             hears,
             member,
@@ -162,7 +163,7 @@ impl AgentPeer {
             events: Vec::new(),
             neighbours: BTreeMap::new(),
             ages: InformationAge::default(),
-            command: None,
+            command: LeaderChannel::new(scenario).map_err(AgentError::Channel)?,
             control: RateSchedule::new(scenario.time.control_rate_hz, h),
             feedback: RateSchedule::new(scenario.time.feedback_rate_hz, h),
             last_tick: None,
@@ -228,7 +229,7 @@ impl AgentPeer {
     /// an offer to the operator.
     fn take_lead(&mut self, now: SimTime) {
         self.controller.set_leader(true);
-        self.command = None;
+        self.command.reset();
         self.handover = Some(Handover { since: now, next_offer: now, accepted: false });
         self.events.push(PeerEvent {
             time: now,
@@ -275,16 +276,16 @@ impl AgentPeer {
         for (&j, s) in heard {
             self.ages.record(PeerId::Uav(j), now, s.sent_at);
         }
-        if let Some((sent_at, _)) = self.command.filter(|(t, _)| now.saturating_sub(*t) <= self.command_timeout) {
+        if let Some(sent_at) = self.command.sent_at().filter(|t| now.saturating_sub(*t) <= self.command_timeout) {
             self.ages.record(PeerId::Operator, now, sent_at);
         }
     }
 
+    /// The commanded velocity in force (command.rs): eq. (14) as corrected, r_s = k_n q_m(t - T_m1),
+    /// or the wave channel's decoded one. Failsafe: a command older than the timeout is no
+    /// command, and the leader holds still.
     fn commanded_velocity(&self) -> Option<Vector3<f64>> {
-        // Eq. (14) as corrected: r_s = k_n q_m(t - T_m1). Failsafe: a command older than the
-        // timeout is no command, and the leader holds still.
-        let now = self.last_tick.unwrap_or(SimTime::ZERO);
-        self.command.filter(|(t, _)| now.saturating_sub(*t) <= self.command_timeout).map(|(_, q_m)| self.k_n * q_m)
+        self.command.commanded(self.last_tick.unwrap_or(SimTime::ZERO), self.command_timeout)
     }
 
     /// Charges this step's radio traffic: `inbox` received, `sent` sent from the current position.
@@ -330,12 +331,7 @@ impl AgentPeer {
                     });
                 }
             }
-            Body::MasterCommand(c) if self.is_leader() => {
-                if self.command.is_some_and(|(t, _)| t >= env.sent_at) {
-                    return;
-                }
-                self.command = Some((env.sent_at, Vector3::from(c.stylus_position_m)));
-            }
+            Body::MasterCommand(c) if self.is_leader() => self.command.offer(env.sent_at, env.seq, c.stylus_position_m),
             Body::TopologyPrepare(p) if self.member.is_some() && env.src == PeerId::Uav(self.leader) => {
                 let vote = self.member.as_mut().expect("checked").on_prepare(p, now);
                 out.push(Outgoing { dst: PeerId::Uav(self.leader), body: Body::TopologyVote(vote) });
@@ -434,7 +430,7 @@ impl Peer for AgentPeer {
         if self.control.fire(now) {
             let position = self.quad.position();
             self.obstacle_force = self.field.force(&position);
-            let commanded = self.commanded_velocity();
+            let commanded = self.command.control(now, self.command_timeout, &self.quad.velocity());
             // Only the current epoch's sources steer; samples of pending sources wait for the switch.
             let heard: BTreeMap<u16, NeighbourSample> = self
                 .neighbours
@@ -480,7 +476,7 @@ impl Peer for AgentPeer {
         if self.is_leader() && feeding && self.feedback.fire(now) {
             out.push(Outgoing {
                 dst: PeerId::Operator,
-                body: Body::LeaderFeedback(LeaderFeedback { velocity_m_s: self.quad.velocity().into() }),
+                body: Body::LeaderFeedback(LeaderFeedback { velocity_m_s: self.command.feedback(&self.quad.velocity()) }),
             });
         }
         self.account_energy(inbox, &out[first_sent..]);

@@ -1,5 +1,6 @@
 //! The operator peer: a simulated Omni held by a scripted hand, closing the master loop of eq. (18)
-//! and sending the stylus position to the leader (which flies at r_s = k_n q_m, ERRATA eq. 14).
+//! and sending the stylus position to the leader (which flies at r_s = k_n q_m, ERRATA eq. 14);
+//! with `operator.channel = "wave"`, the wave master of wave.rs and the forward wave instead.
 //!
 //! Per physics tick t (in this order): integrate the device from the previous tick to t, with the
 //! hand's force evaluated continuously and f_m held since the last haptic instant; take in the
@@ -7,7 +8,7 @@
 
 use crate::error::positive;
 use crate::mapping::{stylus_to_world, survey_workspace, world_to_stylus};
-use crate::{LiveTarget, MasterController, Omni, OperatorError, ScriptedHand, StylusFrame};
+use crate::{LiveTarget, MasterChannel, Omni, OperatorError, ScriptedHand, StylusFrame};
 use nalgebra::Vector3;
 use teleswarm_config::{OperatorInput, Scenario};
 use teleswarm_proto::energy::{EnergyMeter, distance_m};
@@ -39,7 +40,8 @@ pub struct OperatorPeer {
     hand: ScriptedHand,
     /// With `operator.input = "zenoh"`: the target the hand pulls to instead of the script.
     live: Option<LiveTarget>,
-    controller: MasterController,
+    /// Eq. (18), or the wave channel's master (`operator.channel`).
+    controller: MasterChannel,
     haptic: RateSchedule,
     command: RateSchedule,
     last_tick: SimTime,
@@ -97,7 +99,7 @@ impl OperatorPeer {
                 OperatorInput::Script => None,
                 OperatorInput::Zenoh => Some(LiveTarget::new(scenario)?),
             },
-            controller: MasterController::new(&scenario.gains)?,
+            controller: MasterChannel::new(scenario)?,
             haptic: RateSchedule::new(rates.haptic_rate_hz, step),
             command: RateSchedule::new(rates.command_rate_hz, step),
             last_tick: SimTime::ZERO,
@@ -135,7 +137,7 @@ impl OperatorPeer {
     pub fn frame(&self) -> &StylusFrame {
         &self.frame
     }
-    pub fn controller(&self) -> &MasterController {
+    pub fn controller(&self) -> &MasterChannel {
         &self.controller
     }
     pub fn leader(&self) -> PeerId {
@@ -295,7 +297,7 @@ impl Peer for OperatorPeer {
         if self.command.fire(now) && !self.leader_lost() {
             out.push(Outgoing {
                 dst: self.leader,
-                body: Body::MasterCommand(MasterCommand { stylus_position_m: q.into() }),
+                body: Body::MasterCommand(MasterCommand { stylus_position_m: self.controller.command(&q) }),
             });
         }
         let (leader, d) = (self.leader, self.leader_distance_m);

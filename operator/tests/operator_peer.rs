@@ -158,7 +158,7 @@ fn feedback_force_saturates_when_the_leader_feedback_is_absurd() {
         &[feedback(PeerId::Uav(1), 9999, SimTime::from_millis(3001), [f64::NAN, 0.0, 0.0])],
         &mut out,
     );
-    assert!(peer.controller().leader_velocity().iter().all(|v| v.is_finite()));
+    assert!(peer.controller().feedback().iter().all(|v| v.is_finite()));
     assert_eq!(peer.stale_feedback(), 1);
 }
 
@@ -254,11 +254,11 @@ fn foreign_stale_and_malformed_envelopes_are_ignored() {
     };
     peer.step(t(0), &[wrong_version, not_leader, command, uav_state], &mut out);
     assert_eq!(peer.rejected_envelopes(), 4);
-    assert_eq!(peer.controller().leader_velocity(), Vector3::zeros());
+    assert_eq!(peer.controller().feedback(), Vector3::zeros());
     // Newest by send time wins; a late arrival of an older sample is dropped.
     peer.step(t(1), &[feedback(PeerId::Uav(1), 5, t(1), [0.2, 0.0, 0.0])], &mut out);
     peer.step(t(2), &[feedback(PeerId::Uav(1), 4, t(0), [0.9, 0.0, 0.0])], &mut out);
-    assert_eq!(peer.controller().leader_velocity(), Vector3::new(0.2, 0.0, 0.0));
+    assert_eq!(peer.controller().feedback(), Vector3::new(0.2, 0.0, 0.0));
     assert_eq!(peer.stale_feedback(), 1);
     // Feedback arrives, the next haptic instant uses it: f_m = -k_m (k_n q_m - v_1) - alpha_m qdot_m.
     let (q, qd, fm, _) = state(&peer);
