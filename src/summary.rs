@@ -23,6 +23,8 @@ pub struct Summary {
     pub field: String,
     pub variant: String,
     pub law: String,
+    /// `operator.channel`: `local-damping` or `wave`.
+    pub channel: String,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     /// `null` (with the reason in `reasons`) when no pair of live UAVs was sampled in the final hover.
@@ -230,6 +232,7 @@ impl Summary {
             field: label(&s.obstacles.field),
             variant: label(&s.formation.variant),
             law: label(&s.formation.law),
+            channel: s.operator.channel.name().to_string(),
             sim_time_s: r.sim_time.as_secs_f64(),
             wall_time_s,
             formation_rms_error_m,

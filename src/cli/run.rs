@@ -132,7 +132,16 @@ pub(super) fn print_table(s: &Summary) {
     let mut rows = vec![
         (
             "scenario",
-            format!("{} (seed {}, {} field, {} variant, {} law)", s.scenario, s.seed, s.field, s.variant, s.law),
+            format!(
+                "{} (seed {}, {} field, {} variant, {} law{})",
+                s.scenario,
+                s.seed,
+                s.field,
+                s.variant,
+                s.law,
+                // Named only when it is not the paper's (the default's line stays as README shows it).
+                if s.channel == "local-damping" { String::new() } else { format!(", {} channel", s.channel) }
+            ),
         ),
         ("sim time / wall time", format!("{:.1} s / {:.2} s", s.sim_time_s, s.wall_time_s)),
     ];
