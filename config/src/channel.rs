@@ -78,6 +78,17 @@ mod tests {
         assert_eq!(load(&["operator.channel=\"local-damping\""]).unwrap(), s);
     }
 
+    /// Theorem 1 is about eqs (14) and (18): a scenario that the proof covers on local damping is
+    /// not covered on the wave channel, and `check` says why.
+    #[test]
+    fn the_wave_channel_is_not_covered_by_theorem_1() {
+        let paper = ["formation.variant=\"paper\"", "formation.topology=\"full\""];
+        assert!(crate::coverage::not_covered(&load(&paper).unwrap(), &[]).is_empty());
+        let wave = load(&[paper[0], paper[1], "operator.channel=\"wave\""]).unwrap();
+        let why = crate::coverage::not_covered(&wave, &[]);
+        assert!(why.len() == 1 && why[0].contains("operator.channel = \"wave\""), "{why:?}");
+    }
+
     #[test]
     fn a_bad_channel_or_impedance_is_refused_by_name() {
         for (set, key, allowed) in [
