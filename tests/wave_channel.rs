@@ -54,10 +54,12 @@ fn the_wave_channel_flies_the_default_scenario() {
     assert_ne!(w.trace_sha256, LOCAL_DAMPING_40S_SHA256, "the wave channel changed nothing");
 
     let v = w.velocity_tracking.as_ref().expect("the stylus moved");
-    // The command is one step of 0.5 m/s; a leader that follows it with some lag and a time
-    // constant of a few seconds still correlates above 0.85 (local damping: 0.94 over 170 s).
-    assert!(v.xcorr_peak > 0.85, "velocity tracking peak {}", v.xcorr_peak);
-    assert!((0.0..=3.0).contains(&v.xcorr_lag_s), "lag {} s", v.xcorr_lag_s);
+    // The command is one smooth step to 0.5 m/s over 8 s; a leader that follows it as a
+    // first-order lag of about 0.5 s (its time constant, scenario.md) plus the link's delays
+    // correlates above 0.97 with it at the best lag, which is at most a second or so (local
+    // damping over the same 40 s: 0.9957 at 0.54 s; the wave channel measured 0.9938 at 0.36 s).
+    assert!(v.xcorr_peak > 0.97, "velocity tracking peak {}", v.xcorr_peak);
+    assert!((0.0..=1.5).contains(&v.xcorr_lag_s), "lag {} s", v.xcorr_lag_s);
 
     // The Omni renders at most 3.3 N; the force stays below it without the saturation acting.
     assert!(w.max_feedback_force_n < s.gains.max_feedback_force_n, "max |f_m| {} N", w.max_feedback_force_n);
@@ -71,9 +73,11 @@ fn the_wave_channel_flies_the_default_scenario() {
     assert!((mean - 0.5).abs() < 0.05, "leader cruise speed {mean} m/s");
     assert!(cruise.iter().all(|&v| v > 0.0), "the leader stopped or reversed in cruise");
 
-    // The hand's force opposes the push while the leader lags behind the command, as eq. (18)'s
-    // does: during the acceleration (12-20 s) the force along x is on average negative.
+    // The hand feels the leader's tracking force, which accelerates its effective mass: over the
+    // push (12-20 s) that is about (m + alpha_s) x its mean acceleration, 1.036 kg x 0.45 m/s /
+    // 8 s = 0.058 N, against the push (measured: -0.176 N; local damping -0.050 N).
     let (to, fx) = (column(&dir, "operator", "t_s"), column(&dir, "operator", "fm_x"));
     let push: Vec<f64> = to.iter().zip(&fx).filter(|(t, _)| (12.0..20.0).contains(*t)).map(|(_, f)| *f).collect();
-    assert!(push.iter().sum::<f64>() / (push.len() as f64) < 0.0, "the hand was not held back during the push");
+    let mean_push = push.iter().sum::<f64>() / push.len() as f64;
+    assert!(mean_push < -0.05, "the hand was not held back during the push: mean f_m,x {mean_push} N");
 }

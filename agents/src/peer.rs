@@ -476,7 +476,9 @@ impl Peer for AgentPeer {
         if self.is_leader() && feeding && self.feedback.fire(now) {
             out.push(Outgoing {
                 dst: PeerId::Operator,
-                body: Body::LeaderFeedback(LeaderFeedback { velocity_m_s: self.command.feedback(&self.quad.velocity()) }),
+                body: Body::LeaderFeedback(LeaderFeedback {
+                    velocity_m_s: self.command.feedback(&self.quad.velocity()),
+                }),
             });
         }
         self.account_energy(inbox, &out[first_sent..]);

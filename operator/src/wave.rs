@@ -41,7 +41,9 @@ impl WaveMaster {
         positive("gains.max_feedback_force_n", &[g.max_feedback_force_n])?;
         let wave = WaveImpedance::new(w.impedance_n_s_m)
             .map_err(|e| OperatorError::invalid("operator.wave.impedance_n_s_m", e))?;
-        for (key, r) in [("time.haptic_rate_hz", s.time.haptic_rate_hz), ("time.feedback_rate_hz", s.time.feedback_rate_hz)] {
+        for (key, r) in
+            [("time.haptic_rate_hz", s.time.haptic_rate_hz), ("time.feedback_rate_hz", s.time.feedback_rate_hz)]
+        {
             if r == 0 {
                 return Err(OperatorError::invalid(key, "must be >= 1 Hz"));
             }

@@ -147,7 +147,8 @@ mod tests {
     fn a_constant_delay_passes_every_wave_unscaled() {
         let mut r = WaveReceiver::new(0.005, true);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let sent: Vec<Vec3> = (0..200).map(|_| [rng.random_range(-2.0..2.0), 0.3, rng.random_range(-1.0..1.0)]).collect();
+        let sent: Vec<Vec3> =
+            (0..200).map(|_| [rng.random_range(-2.0..2.0), 0.3, rng.random_range(-1.0..1.0)]).collect();
         for (k, w) in sent.iter().enumerate() {
             assert!(r.offer(ms(5 * k as u64), k as u64, *w));
             for _ in 0..5 {
@@ -186,13 +187,15 @@ mod tests {
             let period = rng.random_range(0.001..0.05);
             let mut r = WaveReceiver::new(period, true);
             let n = 400;
-            let sent: Vec<Vec3> = (0..n).map(|_| [rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), 0.0]).collect();
+            let sent: Vec<Vec3> =
+                (0..n).map(|_| [rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), 0.0]).collect();
             let energy_sent: f64 = sent.iter().map(|w| wave_power(w) * period).sum();
             let mut arrivals: Vec<usize> = (0..n).filter(|_| rng.random_bool(0.8)).collect();
             let dups: Vec<usize> = arrivals.iter().copied().filter(|_| rng.random_bool(0.2)).collect();
             arrivals.extend(dups);
             // Reorder: each arrival displaced by a random amount.
-            let mut keyed: Vec<(f64, usize)> = arrivals.iter().map(|&k| (k as f64 + rng.random_range(0.0..30.0), k)).collect();
+            let mut keyed: Vec<(f64, usize)> =
+                arrivals.iter().map(|&k| (k as f64 + rng.random_range(0.0..30.0), k)).collect();
             keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut newest: Option<usize> = None;
             for (_, k) in keyed {

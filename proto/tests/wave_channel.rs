@@ -37,7 +37,10 @@ fn with_a_constant_delay_the_stored_energy_is_the_energy_in_flight() {
             back.push_back(s.v);
             stored += (dot(&m.force, &xdot_m) - dot(&s.force, &s.velocity)) * DT;
             let in_flight: f64 = forward.iter().chain(&back).map(|x| wave_power(x) * DT).sum();
-            assert!((stored - in_flight).abs() < 1e-9 * (1.0 + in_flight), "b {b} k {k} D {d} n {n}: {stored} vs {in_flight}");
+            assert!(
+                (stored - in_flight).abs() < 1e-9 * (1.0 + in_flight),
+                "b {b} k {k} D {d} n {n}: {stored} vs {in_flight}"
+            );
             assert!(stored >= -1e-12, "b {b} k {k} D {d} n {n}: the channel gave out energy it never had ({stored} J)");
         }
     }
