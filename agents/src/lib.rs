@@ -6,7 +6,9 @@
 //! - [`peer`]: the UAV peer behind the deterministic `Peer` interface.
 //! - [`topology`]: rigidity, minimum-weight rigid graphs, persistent orientations (section 4).
 //! - [`formation`]: the consensus formation controller, eq. (19) as corrected in ERRATA.
+//! - [`avoidance`]: a short-range repulsion between UAVs (beyond the paper) and its beacons.
 pub mod attitude;
+pub mod avoidance;
 pub mod formation;
 pub mod mixer;
 pub mod motor;

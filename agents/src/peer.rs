@@ -7,6 +7,7 @@
 //! operator at the feedback rate.
 
 use crate::attitude::AttitudeController;
+use crate::avoidance::Proximity;
 use crate::formation::{ControlInput, FormationController, NeighbourSample};
 use crate::negotiation::{Coordinator, Member};
 use crate::obstacles::{AvoidanceField, ObstacleWorld};
@@ -81,6 +82,8 @@ pub struct AgentPeer {
     handover: Option<Handover>,
     /// The silent sources of the last report (a newly silent one is an event).
     silent_reported: Vec<u16>,
+    /// The repulsion between UAVs (beyond the paper) and its beacons.
+    proximity: Proximity,
 }
 
 /// The new leader's side of the hand-over.
@@ -182,6 +185,7 @@ impl AgentPeer {
             neighbour_timeout: SimTime::from_secs_f64(scenario.failsafe.neighbour_timeout_s),
             handover: None,
             silent_reported: Vec::new(),
+            proximity: Proximity::new(scenario),
         })
     }
 
@@ -205,6 +209,7 @@ impl AgentPeer {
         }
         self.events.push(PeerEvent { time: now, kind: "peer_lost".into(), detail: format!("peer=uav{j}") });
         self.neighbours.remove(&j);
+        self.proximity.forget(j);
         self.hears.retain(|&x| x != j);
         self.listeners.retain(|&p| p != peer);
         if let Some(c) = self.coordinator.as_mut() {
@@ -290,9 +295,11 @@ impl AgentPeer {
     /// Charges this step's radio traffic: `inbox` received, `sent` sent from the current position.
     fn account_energy(&mut self, inbox: &[Envelope], sent: &[Outgoing]) {
         let here = self.quad.position();
-        let (neighbours, ground_station) = (&self.neighbours, self.ground_station);
+        let (neighbours, ground_station, proximity) = (&self.neighbours, self.ground_station, &self.proximity);
         self.energy.account(inbox, sent, |dst| match dst {
-            PeerId::Uav(j) => neighbours.get(&j).map(|s| (s.position - here).norm()),
+            PeerId::Uav(j) => {
+                neighbours.get(&j).map(|s| s.position).or_else(|| proximity.position_of(j)).map(|p| (p - here).norm())
+            }
             PeerId::Operator => Some((ground_station - here).norm()),
             PeerId::Netem => None,
         });
@@ -308,6 +315,9 @@ impl AgentPeer {
                 if let Some(m) = self.member.as_mut() {
                     m.heard(s.id, now);
                 }
+                if self.proximity.listens() {
+                    self.proximity.take(env.sent_at, s);
+                }
                 self.neighbours.insert(
                     s.id,
                     NeighbourSample {
@@ -318,6 +328,8 @@ impl AgentPeer {
                     },
                 );
             }
+            // A proximity beacon (`avoidance.sensing = "beacon"`): for the repulsion only.
+            Body::UavState(s) if s.id != self.id && self.proximity.listens() => self.proximity.take(env.sent_at, s),
             Body::PeerLost(l) if env.src == PeerId::Netem => self.on_peer_lost(l.peer, now, out),
             Body::HandoverAccept(a) if env.src == PeerId::Operator && a.leader == self.id => {
                 if let Some(h) = self.handover.as_mut().filter(|h| !h.accepted) {
@@ -450,7 +462,10 @@ impl Peer for AgentPeer {
                 commanded_velocity: commanded,
                 obstacle_force: self.obstacle_force,
             });
-            self.force = output.force;
+            // The repulsion (agents/src/avoidance.rs) acts on the airframe as it is, outside eq. (19)
+            // and the leader's virtual mass; added only where it is not zero.
+            let repulsion = self.proximity.force(now, position, &self.neighbours, self.neighbour_timeout);
+            self.force = repulsion.map_or(output.force, |f| output.force + f);
             self.reference_velocity = output.reference_velocity;
             let state = UavState {
                 id: self.id,
@@ -461,13 +476,15 @@ impl Peer for AgentPeer {
             for &dst in &self.listeners {
                 out.push(Outgoing { dst, body: Body::UavState(state.clone()) });
             }
-            if let Some(m) = &self.member {
-                for dst in m.pending_listeners().into_iter().map(PeerId::Uav) {
-                    if !self.listeners.contains(&dst) {
-                        out.push(Outgoing { dst, body: Body::UavState(state.clone()) });
-                    }
+            let pending = self.member.as_ref().map(|m| m.pending_listeners()).unwrap_or_default();
+            for dst in pending.iter().map(|&j| PeerId::Uav(j)) {
+                if !self.listeners.contains(&dst) {
+                    out.push(Outgoing { dst, body: Body::UavState(state.clone()) });
                 }
             }
+            let (listeners, lost) = (&self.listeners, &self.lost);
+            let skip = |j| lost.contains(&j) || pending.contains(&j) || listeners.contains(&PeerId::Uav(j));
+            out.extend(self.proximity.beacons_due(now, &state, &self.uav_ids, skip));
         }
         if let Some(h) = self.handover.as_mut().filter(|h| !h.accepted && now >= h.next_offer) {
             h.next_offer = now + self.report_period;

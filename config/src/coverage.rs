@@ -3,7 +3,8 @@
 //! The proof assumes: the leader's law -k_s (v_1 - r_s) - alpha_s dv_1/dt (eq. 25) and, for every
 //! UAV, eq. (24) with absolute damping -beta_i v_i; the displacement law q_i - q_j - d_ij; one
 //! fixed undirected graph (H* of eq. 39 is built on its Laplacian L, and the cross terms of eq. 40
-//! cancel only when L is symmetric); and delays bounded by Tbar (Assumption 2). A run that breaks
+//! cancel only when L is symmetric); delays bounded by Tbar (Assumption 2); and no repulsion
+//! between UAVs (`[avoidance]`), a term eq. (19) does not have. A run that breaks
 //! one of these is not covered, whatever the conditions of (22) evaluate to.
 
 use crate::{ControllerVariant, FormationLaw, LossModel, Scenario, TopologyMode};
@@ -50,6 +51,14 @@ pub fn not_covered(s: &Scenario, graphs: &[(String, Graph)]) -> Vec<String> {
         why.push(format!(
             "{key} loses messages: the age of the newest sample a controller holds is then not bounded by \
              delay_bound_s (Assumption 2)"
+        ));
+    }
+    if s.avoidance.active() {
+        why.push(format!(
+            "avoidance.enabled = true: the repulsion between UAVs closer than avoidance.radius_m = {} m is a \
+             force eq. (19) does not have, and it can act whenever a pair comes that close; the proof \
+             (eqs 25-45) has no such term (avoidance.enabled = false removes it)",
+            s.avoidance.radius_m
         ));
     }
     if !s.faults.is_empty() {

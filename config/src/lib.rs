@@ -10,6 +10,7 @@
 //! teleswarm-proto and serde/toml only, never on zenoh, tokio, clap or the runner.
 
 mod airframe;
+mod avoidance;
 mod bootstrap;
 pub mod coverage;
 mod delay_trace;
@@ -32,6 +33,7 @@ mod timing;
 mod validate;
 
 pub use airframe::{Airframe, AttitudeLoop};
+pub use avoidance::{Avoidance, AvoidanceSensing};
 pub use bootstrap::{Bootstrap, bootstrap_arcs};
 pub use delay_trace::{DelayTrace, load_delay_trace};
 pub use endpoints::{PeerEndpoints, ZenohEndpoints, parse_endpoint};

@@ -27,6 +27,9 @@ pub struct Scenario {
     pub negotiation: Negotiation,
     #[serde(default)]
     pub failsafe: crate::Failsafe,
+    /// The short-range repulsion between UAVs (beyond the paper).
+    #[serde(default)]
+    pub avoidance: crate::Avoidance,
     pub gains: Gains,
     #[serde(default)]
     pub stability: StabilityParams,

@@ -47,6 +47,8 @@ pub fn validate(s: &Scenario) -> Check {
     network(s)?;
     negotiation(s)?;
     failsafe(s)?;
+    let at_hover = s.airframe.mass_kg * s.airframe.gravity_m_s2 * s.attitude.max_tilt_rad.tan();
+    s.avoidance.validate(at_hover, s.time.control_rate_hz)?;
     live_input(s)?;
     crate::endpoints::validate(s)?;
     crate::security::validate(s)?;
