@@ -353,3 +353,34 @@ fn gilbert_elliott_loss_parses_with_defaults_and_bad_values_are_named() {
         assert_mentions(&msg, parts);
     }
 }
+
+/// `[avoidance]`: each bad value gets one message naming the key and the allowed range.
+#[test]
+fn avoidance_keys_are_validated() {
+    let load = |set: &str| teleswarm_config::load_str_with(DEFAULT_SCENARIO_TOML, "bad.toml", Path::new("."), &[set.into()]);
+    for (set, parts) in [
+        ("avoidance.radius_m=0.0", &["avoidance.radius_m", "(0, 100] m", "got 0"][..]),
+        ("avoidance.radius_m=-1.0", &["avoidance.radius_m", "got -1"]),
+        ("avoidance.radius_m=101.0", &["avoidance.radius_m", "(0, 100] m"]),
+        ("avoidance.max_force_n=0.0", &["avoidance.max_force_n", "(0, 2.926] N", "tan(attitude.max_tilt_rad)"]),
+        ("avoidance.max_force_n=3.0", &["avoidance.max_force_n", "got 3"]),
+        ("avoidance.beacon_rate_hz=0", &["avoidance.beacon_rate_hz", "1..=200 Hz", "got 0"]),
+        ("avoidance.beacon_rate_hz=201", &["avoidance.beacon_rate_hz", "time.control_rate_hz"]),
+        ("avoidance.sensing=\"radar\"", &["avoidance", "neighbours", "beacon"]),
+        ("avoidance.radius=1.0", &["avoidance", "radius"]),
+    ] {
+        let msg = load(set).expect_err(set).to_string();
+        assert_eq!(msg.lines().count(), 1, "{set}: one message, one line: {msg}");
+        for p in parts {
+            assert!(msg.contains(p), "{set}: message `{msg}` lacks `{p}`");
+        }
+    }
+    // Off by default; on, with beacons by default; `neighbours` sends none.
+    let off = load("avoidance.sensing=\"beacon\"").unwrap();
+    assert!(!off.avoidance.active() && !off.avoidance.beacons());
+    let on = load("avoidance.enabled=true").unwrap();
+    assert!(on.avoidance.active() && on.avoidance.beacons());
+    let sets = ["avoidance.enabled=true".to_string(), "avoidance.sensing=\"neighbours\"".to_string()];
+    let quiet = teleswarm_config::load_str_with(DEFAULT_SCENARIO_TOML, "t.toml", Path::new("."), &sets).unwrap();
+    assert!(quiet.avoidance.active() && !quiet.avoidance.beacons());
+}
