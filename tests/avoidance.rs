@@ -16,8 +16,7 @@ fn run(sets: &[&str], dir: &Path) -> Summary {
 /// uav3 cut off from every other peer from 40 s to 45 s. Cut off, it flies on its last samples
 /// for the failsafe's 1.5 s and hovers; uav4, flying on with the formation, runs into it just as
 /// the partition heals (0.26 m at 45.4 s without the repulsion, seed 1). The run stops at 50 s.
-const PARTITION: &str =
-    "faults=[{kind=\"partition\",side_a=[\"uav3\"],side_b=[\"operator\",\"uav1\",\"uav2\",\"uav4\",\"uav5\"],at_s=40.0,until_s=45.0}]";
+const PARTITION: &str = "faults=[{kind=\"partition\",side_a=[\"uav3\"],side_b=[\"operator\",\"uav1\",\"uav2\",\"uav4\",\"uav5\"],at_s=40.0,until_s=45.0}]";
 
 #[test]
 fn the_repulsion_keeps_uavs_half_a_metre_apart_through_a_partition_that_heals() {

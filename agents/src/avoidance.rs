@@ -137,7 +137,13 @@ impl Proximity {
 
     /// The beacons due at `now` (a control instant): `state` to every UAV of `ids` but this one,
     /// those already sent to (`skip`) and the lost.
-    pub fn beacons_due(&mut self, now: SimTime, state: &UavState, ids: &[u16], skip: impl Fn(u16) -> bool) -> Vec<Outgoing> {
+    pub fn beacons_due(
+        &mut self,
+        now: SimTime,
+        state: &UavState,
+        ids: &[u16],
+        skip: impl Fn(u16) -> bool,
+    ) -> Vec<Outgoing> {
         let Some(schedule) = self.beacon.as_mut() else { return Vec::new() };
         if !schedule.fire(now) {
             return Vec::new();
@@ -277,7 +283,8 @@ mod tests {
             (2, sample(9.95, Vector3::new(0.0, 0.6, 0.0), Vector3::zeros())),
         ]);
         let f = p.force(now, Vector3::zeros(), &heard, timeout).unwrap();
-        let expected = pair_force(&Vector3::new(-0.8, 0.0, 0.0), R, F) + pair_force(&Vector3::new(0.0, -0.6, 0.0), R, F);
+        let expected =
+            pair_force(&Vector3::new(-0.8, 0.0, 0.0), R, F) + pair_force(&Vector3::new(0.0, -0.6, 0.0), R, F);
         assert!((f - expected).norm() < 1e-12, "{f} vs {expected}");
         p.forget(3);
         assert_eq!(p.position_of(3), None);

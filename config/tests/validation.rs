@@ -357,7 +357,8 @@ fn gilbert_elliott_loss_parses_with_defaults_and_bad_values_are_named() {
 /// `[avoidance]`: each bad value gets one message naming the key and the allowed range.
 #[test]
 fn avoidance_keys_are_validated() {
-    let load = |set: &str| teleswarm_config::load_str_with(DEFAULT_SCENARIO_TOML, "bad.toml", Path::new("."), &[set.into()]);
+    let load =
+        |set: &str| teleswarm_config::load_str_with(DEFAULT_SCENARIO_TOML, "bad.toml", Path::new("."), &[set.into()]);
     for (set, parts) in [
         ("avoidance.radius_m=0.0", &["avoidance.radius_m", "(0, 100] m", "got 0"][..]),
         ("avoidance.radius_m=-1.0", &["avoidance.radius_m", "got -1"]),
