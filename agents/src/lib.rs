@@ -7,7 +7,9 @@
 //! - [`command`]: the leader's end of the master-leader channel (`operator.channel`: local damping or wave variables).
 //! - [`topology`]: rigidity, minimum-weight rigid graphs, persistent orientations (section 4).
 //! - [`formation`]: the consensus formation controller, eq. (19) as corrected in ERRATA.
+//! - [`avoidance`]: a short-range repulsion between UAVs (beyond the paper) and its beacons.
 pub mod attitude;
+pub mod avoidance;
 pub mod command;
 pub mod formation;
 pub mod mixer;

@@ -10,6 +10,7 @@
 //! teleswarm-proto and serde/toml only, never on zenoh, tokio, clap or the runner.
 
 mod airframe;
+mod avoidance;
 mod bootstrap;
 mod channel;
 pub mod coverage;
@@ -33,6 +34,7 @@ mod timing;
 mod validate;
 
 pub use airframe::{Airframe, AttitudeLoop};
+pub use avoidance::{Avoidance, AvoidanceSensing};
 pub use bootstrap::{Bootstrap, bootstrap_arcs};
 pub use channel::{Channel, WaveChannel};
 pub use delay_trace::{DelayTrace, load_delay_trace};
