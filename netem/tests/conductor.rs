@@ -262,7 +262,9 @@ proptest! {
         let p = periods(seed, uavs as usize + 1);
         let step = run(&s, Window::Step, &p, None).expect("the lockstep is never refused");
         let windowed = run(&s, Window::Lookahead, &p, None).expect("honest peers are never refused");
-        prop_assert!(step.logs.iter().map(Vec::len).sum::<usize>() > 100, "too little traffic to tell");
+        // A rare draw (seed 11579289919249503512, 2 UAVs) carries too little to tell the two
+        // apart: it is drawn again rather than passed or failed.
+        prop_assume!(step.logs.iter().map(Vec::len).sum::<usize>() > 100, "too little traffic to tell");
         for (i, (a, b)) in step.logs.iter().zip(&windowed.logs).enumerate() {
             prop_assert_eq!(a, b, "peer {}'s deliveries differ", i);
         }
