@@ -67,9 +67,9 @@ pub fn write_run_outputs(dir: &Path, final_dir: &Path) -> Result<()> {
 /// Writes the report of `run` to `html` and its recording to `mcap`, side by side on the pool's
 /// threads (the recording is most of the work: docs/performance.md).
 pub fn write_views(run: &RunData, html: &Path, mcap: &Path) -> Result<()> {
-    let (page, recording) =
-        rayon::join(|| report_html(std::slice::from_ref(run)).and_then(|text| write_whole(html, &text)), || {
-            write_mcap(run, mcap)
-        });
+    let (page, recording) = rayon::join(
+        || report_html(std::slice::from_ref(run)).and_then(|text| write_whole(html, &text)),
+        || write_mcap(run, mcap),
+    );
     page.and(recording)
 }

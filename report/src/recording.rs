@@ -157,7 +157,8 @@ impl Formatter<'_> {
     }
 
     fn task(&self, plan: &[(u64, Source)]) -> Result<Formatted> {
-        let mut f = Formatted { text: String::with_capacity(plan.len() * 512), messages: Vec::with_capacity(plan.len()) };
+        let mut f =
+            Formatted { text: String::with_capacity(plan.len() * 512), messages: Vec::with_capacity(plan.len()) };
         for &(t, src) in plan {
             let channel = self.message(src, &mut f.text)?;
             f.messages.push((t, channel, f.text.len()));

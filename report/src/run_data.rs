@@ -3,9 +3,9 @@
 //! Only what is on disk is used, so any finished run directory can be reported on again.
 
 use anyhow::{Context, Result, bail};
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use rayon::prelude::*;
 use teleswarm_config::Scenario;
 
 /// One `trace/<peer>.csv`, by column: `t[k]` is row k's simulated time, `col(name)[k]` its value.
