@@ -34,9 +34,14 @@ impl Pick {
         }
     }
 
-    fn is(&self, run: &str) -> bool {
-        self.wanted.as_deref() == Some(run)
-            || self.chosen.lock().unwrap_or_else(|e| e.into_inner()).as_deref() == Some(run)
+    /// Whether the end of run `run` ends this view: the run shown, or, before any sample was
+    /// heard, the first run whose end is heard (a view that joined as its run ended).
+    fn ends_with(&self, run: &str) -> bool {
+        if let Some(w) = &self.wanted {
+            return w == run;
+        }
+        let mut chosen = self.chosen.lock().unwrap_or_else(|e| e.into_inner());
+        chosen.get_or_insert_with(|| run.to_string()) == run
     }
 }
 
@@ -63,9 +68,12 @@ async fn join(connect: &str, tls: Option<&TlsIdentity>) -> Result<zenoh::Session
     anyhow::bail!("cannot join the run at {connect} (tried for 10 s): {last}")
 }
 
-/// Feeds `sink` from the run at `connect` until that run ends (`clock/end`) or the process is
-/// interrupted; `on_run` is told the run's name once it is heard. Returns the run's name. In an
-/// `mtls` run `tls` is the view's identity (`observer`: the access control lets it listen only).
+/// Feeds `sink` from the run at `connect` until that run ends or the process is interrupted;
+/// `on_run` is told the run's name once it is heard. Returns the run's name. In an `mtls` run
+/// `tls` is the view's identity (`observer`: the access control lets it listen only).
+///
+/// The run has ended when its `clock/end` is heard or when netem's liveliness token goes: a view
+/// that joins too late for the one `clock/end` sample (a short virtual-time run) still ends.
 pub fn watch(
     connect: &str,
     tls: Option<TlsIdentity>,
@@ -106,17 +114,30 @@ pub fn watch(
         let end = session
             .declare_subscriber("teleswarm/*/clock/end")
             .callback(move |sample| {
-                if split_key(sample.key_expr().as_str()).is_some_and(|(run, _)| p.is(run)) {
+                if split_key(sample.key_expr().as_str()).is_some_and(|(run, _)| p.ends_with(run)) {
                     done.notify_one();
                 }
             })
             .await
             .map_err(|e| anyhow::anyhow!("cannot subscribe to the run's end: {e}"))?;
+        let (p, done) = (Arc::clone(&pick), Arc::clone(&ended));
+        let netem = session
+            .liveliness()
+            .declare_subscriber("teleswarm/*/alive/netem/netem")
+            .history(true)
+            .callback(move |sample| {
+                let gone = sample.kind() == zenoh::sample::SampleKind::Delete;
+                if gone && split_key(sample.key_expr().as_str()).is_some_and(|(run, _)| p.ends_with(run)) {
+                    done.notify_one();
+                }
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot watch netem's liveliness token: {e}"))?;
         tokio::select! {
             () = ended.notified() => {}
             _ = tokio::signal::ctrl_c() => {}
         }
-        drop((obs, end));
+        drop((obs, end, netem));
         let _ = session.close().await;
         anyhow::Ok(())
     })?;

@@ -285,7 +285,7 @@ fn view_connect_serves_a_zenoh_run_from_its_obs_stream() {
 /// the run as in an open one. (That a session without a certificate is refused is
 /// tests/security.rs's.)
 #[test]
-#[ignore = "in 5 of 8 runs the authenticated view is still waiting for the run's end after the run has ended (session 12's note on issue 10); run it with --ignored"]
+#[ignore = "in about 1 of 6 mtls runs a joining view makes netem lose a UAV's liveliness token and the run stops (docs/viewing.md, known problem); run it with --ignored"]
 fn view_connect_authenticates_as_observer_in_an_mtls_run() {
     let tmp = tempfile::tempdir().unwrap();
     let creds = tmp.path().join("credentials");
@@ -340,4 +340,35 @@ fn view_a_zenoh_run(tmp: &Path, scenario: Option<&Path>) {
     println!("{checked} poses checked, {} messages", h.messages.len());
     assert!(checked > 100, "only {checked} poses heard");
     assert_eq!(summary_hash(&dir), reference_hash(tmp, &short), "the view changed the run");
+}
+
+/// A view whose run dies never hears `clock/end`: it ends when netem's liveliness token goes,
+/// and says the run ended, instead of waiting for ever.
+#[test]
+fn view_connect_ends_when_its_run_dies() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut cmd = common::teleswarm();
+    cmd.args(["run", "--no-views", "--set", "duration_s=3000", "--out"]).arg(tmp.path().join("run"));
+    let (mut run, lines, _run_reader) = spawn_reading_stderr(&mut cmd);
+    let netem = loop {
+        let line = lines.recv().expect("the run prints netem's endpoint");
+        if let Some(rest) = line.split("netem listens on ").nth(1) {
+            break rest.split([',', ' ']).next().unwrap().to_string();
+        }
+    };
+    let addr = format!("127.0.0.1:{}", common::free_loopback_port());
+    let (view, view_lines, view_reader) =
+        spawn_reading_stderr(common::teleswarm().args(["view", "--connect", &netem, "--listen", &addr]));
+    let run_name = loop {
+        let line = view_lines.recv().expect("the view shows the run before it ends");
+        if let Some(rest) = line.strip_prefix("view: showing run `") {
+            break rest.split('`').next().unwrap().to_string();
+        }
+    };
+    // SIGKILL of the supervisor: every peer dies with it (PR_SET_PDEATHSIG), and no `clock/end`.
+    run.0.kill().unwrap();
+    run.0.wait().unwrap();
+    let (status, stderr) = finish(view, view_reader);
+    assert!(status.success(), "the view failed:\n{stderr}");
+    assert!(stderr.contains(&format!("view: run `{run_name}` ended")), "{stderr}");
 }

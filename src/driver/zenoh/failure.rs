@@ -52,6 +52,12 @@ pub(super) async fn failure_report(children: &mut [Supervised]) -> String {
             failed[1..].iter().map(|(i, st)| format!("{} {}", children[*i].peer, describe(st))).collect();
         msg.push_str(&format!("\nthen: {}", then.join(", ")));
     }
+    // Netem carries every message: when it failed too, its own words are the other half.
+    if c.peer != PeerId::Netem
+        && let Some((i, _)) = failed.iter().find(|(i, _)| children[*i].peer == PeerId::Netem)
+    {
+        msg.push_str(&format!("\nthe last lines of netem's stderr:\n{}", tail(&children[*i].log, 12)));
+    }
     msg
 }
 
