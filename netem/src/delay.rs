@@ -130,8 +130,12 @@ impl DelayModel {
             // Conservative: the smallest delay of the whole trace, from the first instant.
             Kind::Trace(replay) => best = best.min(arrival(from, replay.data.min)),
             Kind::Uniform { hold_ns, .. } | Kind::TruncatedNormal { hold_ns, .. } => {
+                if let Some(known) = cache.recall(from, h_ns, best) {
+                    return SimTime::from_nanos(known);
+                }
                 cache.forget_before(from / hold_ns);
                 let mut k = from / hold_ns;
+                let mut sent_at = None;
                 loop {
                     // The first grid instant of hold interval k that is at or after `from`: the
                     // delay is the same over the interval, so it gives the interval's earliest arrival.
@@ -141,10 +145,14 @@ impl DelayModel {
                     }
                     if t < (k + 1) * hold_ns {
                         let d = cache.draw(k, || self.delay_at(SimTime::from_nanos(t)));
-                        best = best.min(arrival(t, d));
+                        if arrival(t, d) < best {
+                            best = arrival(t, d);
+                            sent_at = Some(t);
+                        }
                     }
                     k += 1;
                 }
+                cache.remember(Answer { from, h: h_ns, until: until.as_nanos(), best, sent_at });
             }
         }
         SimTime::from_nanos(best)
@@ -343,13 +351,44 @@ impl TraceData {
     }
 }
 
-/// The draws of a held random process, by hold interval, for [`DelayModel::earliest_delivery`].
+/// The draws of a held random process, by hold interval, for [`DelayModel::earliest_delivery`],
+/// and its last answer.
 #[derive(Clone, Debug, Default)]
 pub struct DrawCache {
     draws: std::collections::VecDeque<(u64, SimTime)>,
+    last: Option<Answer>,
+}
+
+/// One answer of [`DelayModel::earliest_delivery`] (nanoseconds): `best` is the least of `until`
+/// and arr(`from`), the earliest delivery of a message sent at or after `from`; `sent_at` is the
+/// send instant that achieves it when it is below `until`.
+#[derive(Clone, Copy, Debug)]
+struct Answer {
+    from: u64,
+    h: u64,
+    until: u64,
+    best: u64,
+    sent_at: Option<u64>,
 }
 
 impl DrawCache {
+    /// The answer for (`from`, `h`, `until`) when the last one decides it. arr is non-decreasing,
+    /// so for `from` in [last from, last sent_at] arr(`from`) is the last arr: it is no less than
+    /// arr(last from) and the send at `sent_at` is still allowed. And when nothing arrived before
+    /// the last `until`, nothing sent later arrives before it either.
+    fn recall(&self, from: u64, h: u64, until: u64) -> Option<u64> {
+        let a = self.last.filter(|a| a.h == h && from >= a.from)?;
+        match a.sent_at {
+            Some(t) if from <= t => Some(a.best.min(until)),
+            None if until <= a.until => Some(until),
+            _ => None,
+        }
+    }
+
+    fn remember(&mut self, answer: Answer) {
+        self.last = Some(answer);
+    }
+
     /// Intervals are asked in increasing order from a start that only moves forward.
     fn forget_before(&mut self, k: u64) {
         while self.draws.front().is_some_and(|&(i, _)| i < k) {
