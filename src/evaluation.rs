@@ -22,6 +22,8 @@ pub struct Evaluation {
     pub force_tracking: Figure<ForceTracking>,
     /// Per obstacle name.
     pub passages: BTreeMap<String, Figure<Passage>>,
+    /// The leader's path through its trace samples (src/path_length.rs).
+    pub leader_path: crate::path_length::PathLength,
 }
 
 /// The evaluation of the run whose traces are in `trace_dir`. The leader is the scenario's
@@ -40,6 +42,9 @@ pub fn evaluate(s: &Scenario, trace_dir: &std::path::Path) -> Result<Evaluation>
     }
     let world = ObstacleWorld::new(&s.obstacles)?;
     let links = crate::link_usage::link_usage(trace_dir, &s.uav_ids())?;
+    let leader = s.uav_ids().iter().position(|&id| id == s.formation.leader).expect("the leader is a UAV");
+    let leader_path =
+        crate::path_length::PathLength::new(&uavs[leader].times(), &uavs[leader].vectors(["x", "y", "z"])?);
     let dt = match uniform_period(&t) {
         Ok(dt) => dt,
         // A run shorter than two trace periods: every figure is undefined, with this reason.
@@ -50,10 +55,10 @@ pub fn evaluate(s: &Scenario, trace_dir: &std::path::Path) -> Result<Evaluation>
                 velocity_tracking: Err(why.clone()),
                 force_tracking: Err(why.clone()),
                 passages: (0..world.len()).map(|o| (world.name(o).to_string(), Err(why.clone()))).collect(),
+                leader_path,
             });
         }
     };
-    let leader = s.uav_ids().iter().position(|&id| id == s.formation.leader).expect("the leader is a UAV");
 
     let commanded: Vec<Vector3<f64>> =
         operator.vectors(["qm_x", "qm_y", "qm_z"])?.into_iter().map(|q| s.gains.k_n * q).collect();
@@ -87,5 +92,11 @@ pub fn evaluate(s: &Scenario, trace_dir: &std::path::Path) -> Result<Evaluation>
             .collect();
         passages.insert(world.name(o).to_string(), passage(&paths, s.metrics.neighbourhood_m, dt));
     }
-    Ok(Evaluation { uav_links_in_use: links, velocity_tracking: velocity, force_tracking: force, passages })
+    Ok(Evaluation {
+        uav_links_in_use: links,
+        velocity_tracking: velocity,
+        force_tracking: force,
+        passages,
+        leader_path,
+    })
 }

@@ -15,6 +15,7 @@ pub mod launcher;
 pub mod link_usage;
 pub mod metrics;
 pub mod passage;
+pub mod path_length;
 pub mod plan;
 pub mod run;
 pub mod run_dir;

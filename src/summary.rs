@@ -49,6 +49,11 @@ pub struct Summary {
     /// When the last surviving UAV got beyond the last obstacle; `null` if some survivor never
     /// did, without obstacles, or without survivors.
     pub all_passed_at_s: Option<f64>,
+    /// The leader's path length over the run, from its trace (src/path_length.rs).
+    pub leader_path_length_m: f64,
+    /// The leader's path length from the start to `all_passed_at_s`; `null` (with the reason)
+    /// when that is `null`.
+    pub leader_path_to_pass_m: Option<f64>,
     /// Fig. 19, velocity: k_n q_m (operator's trace) against v_1 (leader's trace), src/tracking.rs;
     /// `null` (with the reason) when either never varied.
     pub velocity_tracking: Option<crate::tracking::VelocityTracking>,
@@ -218,6 +223,17 @@ impl Summary {
         let min_inter_uav_distance_m = figure("min_inter_uav_distance_m", m.min_inter_uav_distance_m());
         let min_obstacle_clearance_m = figure("min_obstacle_clearance_m", m.min_obstacle_clearance_m());
         let leader_velocity_tracking_corr = figure("leader_velocity_tracking_corr", m.leader_velocity_tracking_corr());
+        let all_passed_at_s = m.time_all_passed().map(|t| t.as_secs_f64());
+        let leader_path_to_pass_m = figure(
+            "leader_path_to_pass_m",
+            all_passed_at_s.map(|t| evaluation.leader_path.until_m(t)).ok_or_else(|| {
+                if s.obstacles.list.is_empty() {
+                    "the scenario has no obstacles".into()
+                } else {
+                    "not every surviving UAV got beyond every obstacle (all_passed_at_s is null)".into()
+                }
+            }),
+        );
         let (passed, note) = m.passed_obstacles();
         let passed_obstacles = passed.map_err(|why| reasons.insert("passed_obstacles".into(), why)).ok();
         if let Some(why) = note {
@@ -244,7 +260,9 @@ impl Summary {
             leader_velocity_tracking_corr,
             max_feedback_force_n: m.max_feedback_force_n(),
             passed_obstacles,
-            all_passed_at_s: m.time_all_passed().map(|t| t.as_secs_f64()),
+            all_passed_at_s,
+            leader_path_length_m: evaluation.leader_path.total_m(),
+            leader_path_to_pass_m,
             velocity_tracking,
             force_tracking,
             obstacle_passages,
