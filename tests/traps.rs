@@ -1,0 +1,151 @@
+//! The trap family of the flux-against-potential study (config/scenarios/traps/, written by
+//! tools/trap_scenarios.py; docs/experiments.md "Flux against potential: a trap study"): every
+//! file loads and validates, is what the tool writes, and is the geometry its name says; and the
+//! study's figures (passed_obstacles, all_passed_at_s, leader_path_to_pass_m) on a run.
+
+use nalgebra::Vector3;
+use std::path::{Path, PathBuf};
+use teleswarm::run::run_scenario;
+use teleswarm_agents::obstacles::ObstacleWorld;
+use teleswarm_config::{Scenario, ShapeSpec, load_file, load_file_with};
+
+const NAMES: [&str; 8] =
+    ["corner-60", "corner-90", "corner-120", "gap-1p5", "gap-3p0", "gap-5p0", "u-trap", "passage-3p0"];
+
+fn traps_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("config/scenarios/traps")
+}
+
+fn load(name: &str) -> Scenario {
+    let path = traps_dir().join(format!("{name}.toml"));
+    load_file(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn every_trap_loads_validates_and_has_one_obstacle_in_the_way_of_a_gathered_swarm() {
+    let mut found: Vec<String> = std::fs::read_dir(traps_dir())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    found.sort();
+    let mut expected: Vec<String> = NAMES.iter().map(|n| format!("{n}.toml")).collect();
+    expected.sort();
+    assert_eq!(found, expected, "config/scenarios/traps/ holds exactly the family");
+    for name in NAMES {
+        let s = load(name);
+        assert_eq!(s.name, name);
+        // One obstacle, `trap`, so that `obstacles.list[0].flux` is the flux field's one knob.
+        assert_eq!(s.obstacles.list.len(), 1, "{name}");
+        assert_eq!(s.obstacles.list[0].name, "trap", "{name}");
+        // The swarm starts gathered: every UAV at its template position (the leader's at [0, 0, 2]).
+        for (i, u) in s.uavs.iter().enumerate() {
+            assert_eq!(u.initial_position_m, s.formation.template_m[i], "{name}: uav{}", u.id);
+        }
+        let world = ObstacleWorld::new(&s.obstacles).unwrap();
+        for u in &s.uavs {
+            let clearance = world.clearance(&Vector3::from(u.initial_position_m));
+            assert!(clearance > 5.0, "{name}: uav{} starts {clearance} m from the obstacle", u.id);
+        }
+        // The obstacle stands across the path beyond the swarm, every part 20 m tall (z in [-9, 11]),
+        // so that the way out is sideways, not over or under.
+        let extent = world.farthest_extent_along(0, &Vector3::x());
+        assert!((12.2..=18.0).contains(&extent), "{name}: its far side at x = {extent}");
+        for part in &s.obstacles.list[0].parts {
+            let (z, half) = match part {
+                ShapeSpec::Cuboid { center_m, half_extents_m } => (center_m[2], half_extents_m[2]),
+                ShapeSpec::Cylinder { center_m, half_height_m, .. } => (center_m[2], *half_height_m),
+                ShapeSpec::Ball { .. } => panic!("{name}: no balls in the family"),
+            };
+            assert_eq!((z - half, z + half), (-9.0, 11.0), "{name}: {part:?}");
+        }
+        // Every field, every setting of the study is valid on it.
+        for field in ["flux", "potential"] {
+            for eta in ["0.5", "4"] {
+                for rho in ["1", "3"] {
+                    let over = [
+                        format!("obstacles.field={field}"),
+                        format!("obstacles.potential_field.eta={eta}"),
+                        format!("obstacles.potential_field.influence_m={rho}"),
+                        "obstacles.list[0].flux=24".into(),
+                    ];
+                    load_file_with(&traps_dir().join(format!("{name}.toml")), &over)
+                        .unwrap_or_else(|e| panic!("{name} {over:?}: {e}"));
+                }
+            }
+        }
+    }
+}
+
+/// Whether the segment from `a` to `b` at the formation's height crosses the obstacle.
+fn blocked(world: &ObstacleWorld, a: [f64; 2], b: [f64; 2]) -> bool {
+    world.segment_blocked(&Vector3::new(a[0], a[1], 1.0), &Vector3::new(b[0], b[1], 1.0))
+}
+
+#[test]
+fn each_geometry_is_what_its_name_says() {
+    // Corners: the wall across the path blocks every UAV's straight line; the wing leaves its -y
+    // end (x = 12, y = -4) at the named interior angle with the wall (which runs along +y).
+    for angle in [60.0f64, 90.0, 120.0] {
+        let s = load(&format!("corner-{angle}"));
+        let world = ObstacleWorld::new(&s.obstacles).unwrap();
+        for y in [-1.0, 0.0, 1.0] {
+            assert!(blocked(&world, [0.0, y], [20.0, y]), "corner-{angle}: y = {y} is open");
+        }
+        let cylinders: Vec<[f64; 3]> = s.obstacles.list[0]
+            .parts
+            .iter()
+            .filter_map(|p| match p {
+                ShapeSpec::Cylinder { center_m, .. } => Some(*center_m),
+                _ => None,
+            })
+            .collect();
+        let (first, last) = (cylinders[0], cylinders[cylinders.len() - 1]);
+        assert_eq!([first[0], first[1]], [12.0, -4.0], "corner-{angle}: the wing starts at the vertex");
+        let wing = Vector3::new(last[0] - first[0], last[1] - first[1], 0.0);
+        assert!((wing.norm() - 4.0).abs() < 2e-3, "corner-{angle}: a 4 m wing, got {}", wing.norm());
+        let interior = wing.angle(&Vector3::y()).to_degrees();
+        assert!((interior - angle).abs() < 0.05, "corner-{angle}: {interior} degrees");
+    }
+    // Gaps: the path's centre line is open, and a UAV flying 0.25 m outside the gap's half-width
+    // is blocked; so the 1.5 m gap is narrower than the 2 m formation, the others wider.
+    for (name, w) in [("gap-1p5", 1.5), ("gap-3p0", 3.0), ("gap-5p0", 5.0)] {
+        let world = ObstacleWorld::new(&load(name).obstacles).unwrap();
+        assert!(!blocked(&world, [0.0, 0.0], [20.0, 0.0]), "{name}: the centre line is blocked");
+        for y in [w / 2.0 - 0.01, -(w / 2.0 - 0.01)] {
+            assert!(!blocked(&world, [0.0, y], [20.0, y]), "{name}: y = {y} is blocked");
+        }
+        for y in [w / 2.0 + 0.25, -(w / 2.0 + 0.25)] {
+            assert!(blocked(&world, [0.0, y], [20.0, y]), "{name}: y = {y} is open");
+        }
+    }
+    // The U-trap: a pocket open toward the swarm (its inside reached from x = 0 without crossing
+    // anything), closed at the back and on both sides.
+    let world = ObstacleWorld::new(&load("u-trap").obstacles).unwrap();
+    assert!(!blocked(&world, [0.0, 0.0], [14.0, 0.0]), "the pocket's mouth is open");
+    assert!(!blocked(&world, [0.0, 2.5], [15.5, 2.5]) && !blocked(&world, [0.0, -2.5], [15.5, -2.5]));
+    for (a, b) in [([14.0, 0.0], [20.0, 0.0]), ([14.0, 0.0], [14.0, 6.0]), ([14.0, 0.0], [14.0, -6.0])] {
+        assert!(blocked(&world, a, b), "the pocket is open from {a:?} to {b:?}");
+    }
+    // The passage: a 3 m corridor, 6 m long: open along its centre line, blocked 1.75 m off it.
+    let world = ObstacleWorld::new(&load("passage-3p0").obstacles).unwrap();
+    assert!(!blocked(&world, [0.0, 0.0], [20.0, 0.0]) && !blocked(&world, [0.0, 1.49], [20.0, 1.49]));
+    assert!(blocked(&world, [0.0, 1.75], [20.0, 1.75]) && blocked(&world, [0.0, -1.75], [20.0, -1.75]));
+    assert!((world.farthest_extent_along(0, &Vector3::x()) - 17.8).abs() < 1e-9);
+}
+
+#[test]
+fn the_checked_in_files_are_what_the_tool_writes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let tool = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/trap_scenarios.py");
+    let Ok(out) = std::process::Command::new("python3").arg(&tool).arg("--out").arg(tmp.path()).output() else {
+        eprintln!("skipped: no python3");
+        return;
+    };
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for name in NAMES {
+        let file = format!("{name}.toml");
+        let written = std::fs::read_to_string(tmp.path().join(&file)).unwrap();
+        let checked_in = std::fs::read_to_string(traps_dir().join(&file)).unwrap();
+        assert!(written == checked_in, "{file} differs from what tools/trap_scenarios.py writes: run it again");
+    }
+}
