@@ -149,3 +149,82 @@ fn the_checked_in_files_are_what_the_tool_writes() {
         assert!(written == checked_in, "{file} differs from what tools/trap_scenarios.py writes: run it again");
     }
 }
+
+/// The leader's trace rows: (t, position).
+fn leader_trace(dir: &Path) -> Vec<(f64, Vector3<f64>)> {
+    let text = std::fs::read_to_string(dir.join("trace/uav1.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    let (t, x, y, z) = (col("t_s"), col("x"), col("y"), col("z"));
+    lines
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|f| f.parse().unwrap()).collect();
+            (v[t], Vector3::new(v[x], v[y], v[z]))
+        })
+        .collect()
+}
+
+/// The smallest x over the UAVs at each trace row.
+fn rearmost_x(dir: &Path, n: u16) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for id in 1..=n {
+        let text = std::fs::read_to_string(dir.join(format!("trace/uav{id}.csv"))).unwrap();
+        for (k, l) in text.lines().skip(1).enumerate() {
+            let mut f = l.split(',').map(|f| f.parse::<f64>().unwrap());
+            let (t, x) = (f.next().unwrap(), f.next().unwrap());
+            if id == 1 {
+                out.push((t, x));
+            } else {
+                out[k].1 = out[k].1.min(x);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn the_study_figures_of_a_trapped_run_and_of_an_escape_match_the_traces() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = traps_dir().join("corner-90.toml");
+    let run = |over: &[&str], dir: &Path| {
+        let s = load_file_with(&path, &over.iter().map(|o| o.to_string()).collect::<Vec<_>>()).unwrap();
+        run_scenario(&s, dir, teleswarm::run::RunMode::INPROC, |_| {}).expect("the run succeeds").0
+    };
+    let (trapped_dir, escape_dir) = (tmp.path().join("potential"), tmp.path().join("flux"));
+    // Measured (seed 1): the potential field stops the leader at x = 10.98 m, 0.81 m from the
+    // wall; the flux field with W = 12 takes the swarm round the wall's open end by 69.6 s.
+    let trapped = run(&["obstacles.field=potential"], &trapped_dir);
+    let escape = run(&["obstacles.field=flux", "obstacles.list[0].flux=12"], &escape_dir);
+    for (summary, dir) in [(&trapped, &trapped_dir), (&escape, &escape_dir)] {
+        // The path length, recomputed from the leader's trace: sum of |q_{k+1} - q_k|.
+        let trace = leader_trace(dir);
+        let length: f64 = trace.windows(2).map(|w| (w[1].1 - w[0].1).norm()).sum();
+        assert!(
+            (summary.leader_path_length_m - length).abs() < 1e-9,
+            "{} against {length}",
+            summary.leader_path_length_m
+        );
+        // At least the straight line from start to end.
+        assert!(summary.leader_path_length_m >= (trace[trace.len() - 1].1 - trace[0].1).norm());
+    }
+    assert_eq!(trapped.passed_obstacles, Some(false));
+    assert_eq!((trapped.all_passed_at_s, trapped.leader_path_to_pass_m), (None, None));
+    assert!(trapped.reasons["leader_path_to_pass_m"].contains("all_passed_at_s is null"), "{:?}", trapped.reasons);
+    // Trapped in front of the wall: the leader flew about its 11 m to the wall and no farther.
+    assert!((10.0..13.0).contains(&trapped.leader_path_length_m), "{}", trapped.leader_path_length_m);
+
+    assert_eq!(escape.passed_obstacles, Some(true), "{:?}", escape.final_positions_m);
+    let passed_at = escape.all_passed_at_s.expect("every UAV got beyond the wall");
+    // The passage time against the traces: at the first trace row at or after it every UAV is
+    // beyond the obstacle's far side (x = 12.2), one row (20 ms) before it some UAV is not.
+    let rear = rearmost_x(&escape_dir, 5);
+    let k = rear.iter().position(|&(t, _)| t >= passed_at).unwrap();
+    assert!(rear[k].1 > 12.2 && rear[k - 1].1 <= 12.2, "{:?} {:?} at {passed_at}", rear[k - 1], rear[k]);
+    // The path to the pass: the trace's length up to the last row at or before it.
+    let trace = leader_trace(&escape_dir);
+    let to_pass: f64 = trace.windows(2).take_while(|w| w[1].0 <= passed_at).map(|w| (w[1].1 - w[0].1).norm()).sum();
+    let figure = escape.leader_path_to_pass_m.unwrap();
+    assert!((figure - to_pass).abs() < 1e-9, "{figure} against {to_pass}");
+    assert!(figure < escape.leader_path_length_m && figure > 12.2, "{figure}");
+}
