@@ -228,3 +228,38 @@ fn the_study_figures_of_a_trapped_run_and_of_an_escape_match_the_traces() {
     assert!((figure - to_pass).abs() < 1e-9, "{figure} against {to_pass}");
     assert!(figure < escape.leader_path_length_m && figure > 12.2, "{figure}");
 }
+
+#[test]
+fn the_table_tool_counts_successes_and_takes_medians_over_the_successful_runs_only() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("g-flux");
+    std::fs::create_dir(&dir).unwrap();
+    let axes = r#"{"axes": [{"key": "obstacles.field", "values": ["flux"]}, {"key": "obstacles.list[0].flux", "values": ["3", "6"]}]}"#;
+    std::fs::write(dir.join("sweep.json"), axes).unwrap();
+    // W = 3: three passes (medians 40 s and 14 m of 30/40/50 s and 13/14/20 m) and one run that
+    // flew through the wall (passed at 20 s, but inside: not a success, left out of the medians).
+    // W = 6: no success at all.
+    let csv = "\
+run,seed,obstacles.field,obstacles.list[0].flux,scenario,field,passed_obstacles,all_passed_at_s,leader_path_to_pass_m,min_obstacle_clearance_m,wall_time_s
+0,1,flux,3,g,flux,true,30,13,0.5,1
+1,2,flux,3,g,flux,true,50,20,0.7,1
+2,3,flux,3,g,flux,true,40,14,0.6,1
+3,4,flux,3,g,flux,false,20,9,-0.2,1
+4,1,flux,6,g,flux,false,,,2.5,1
+";
+    std::fs::write(dir.join("sweep.csv"), csv).unwrap();
+    let tool = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/trap_table.py");
+    let Ok(out) = std::process::Command::new("python3").arg(&tool).arg(&dir).output() else {
+        eprintln!("skipped: no python3");
+        return;
+    };
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("| g | flux | W=3 | 4 | 3 | 0.75 | 1 | 40.0 (30.0..50.0) | 14.0 (13.0..20.0) | -0.200 |"),
+        "{text}"
+    );
+    assert!(text.contains("| g | flux | W=6 | 1 | 0 | 0.00 | 0 | - | - | 2.500 |"), "{text}");
+    // The best-of table: 0.75, reached by one of the two settings.
+    assert!(text.contains("| g | 0.75 (1 of 2) |"), "{text}");
+}
