@@ -32,7 +32,8 @@ HEADER = """\
 # The flux-against-potential trap study, docs/experiments.md "Flux against potential: a trap study".
 # The swarm starts gathered and is pushed straight ahead (+x) at 0.5 m/s from 6 s on; it succeeds
 # when every UAV gets beyond the obstacle (passed_obstacles, docs/summary.md) before the end.
-# Everything not written here is the default scenario's (see paper.toml for the reasons).
+# Everything not written here takes its default (docs/scenario.md), so the graph is `full`; the gains
+# and links below are the default scenario's (paper.toml gives the reasons).
 
 name = "{name}"
 description = "{description}"
@@ -82,7 +83,7 @@ waypoints = [
   {{ t_s = 6.0, position_m = [0.05, 0.0, 0.0] }},   # 0.5 m/s ahead, and keep pushing
 ]
 
-# The default scenario's gains, stability parameters and links (paper.toml gives the reasons).
+# The default scenario's gains, stability parameters and links.
 [gains]
 k_n = 10.0
 k_s = 1.0
