@@ -69,7 +69,10 @@ pub struct AttitudeLoop {
     pub damping_ratio: f64,
     /// The thrust direction is kept within this angle of vertical.
     pub max_tilt_rad: f64,
-    /// Yaw reference held by every UAV.
+    /// psi_L, the leader's yaw reference, rad in [-pi, pi]: the Omni's rotational part is
+    /// unilateral (section 5.1, its rotations are ignored), so the operator commands no yaw and
+    /// the leader holds this one; the followers' references follow by the yaw consensus
+    /// (`[yaw]`, agents/src/yaw.rs).
     pub yaw_reference_rad: f64,
 }
 

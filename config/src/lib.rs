@@ -32,6 +32,7 @@ mod security;
 pub mod stability;
 mod timing;
 mod validate;
+mod yaw;
 
 pub use airframe::{Airframe, AttitudeLoop};
 pub use avoidance::{Avoidance, AvoidanceSensing};
@@ -56,3 +57,4 @@ pub use radio::RadioConfig;
 pub use scenario::{MetricsConfig, Rates, Scenario, UavSpec};
 pub use security::{Security, SecurityMode, TlsIdentity, ca_file, identity_files};
 pub use timing::Timing;
+pub use yaw::YawConsensus;

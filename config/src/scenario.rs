@@ -21,6 +21,9 @@ pub struct Scenario {
     pub airframe: Airframe,
     #[serde(default)]
     pub attitude: AttitudeLoop,
+    /// The yaw consensus (eqs 20-21 as corrected in ERRATA).
+    #[serde(default)]
+    pub yaw: crate::YawConsensus,
     pub uavs: Vec<UavSpec>,
     pub formation: Formation,
     #[serde(default)]
@@ -56,6 +59,10 @@ pub struct UavSpec {
     /// 1-based, as in the paper (UAV1 .. UAVn); ids must be exactly 1..=n.
     pub id: u16,
     pub initial_position_m: [f64; 3],
+    /// The yaw the UAV starts with (level, at rest), rad in [-pi, pi]; its yaw reference starts
+    /// there too (agents/src/yaw.rs).
+    #[serde(default)]
+    pub initial_yaw_rad: f64,
 }
 
 /// The physics step h and every rate, as integers (DESIGN.md, "Time").

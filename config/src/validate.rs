@@ -40,6 +40,7 @@ pub fn validate(s: &Scenario) -> Check {
     duration(s)?;
     airframe(s)?;
     uavs_and_formation(s)?;
+    crate::yaw::validate(s)?;
     gains(s)?;
     positions(s)?;
     obstacles(s)?;

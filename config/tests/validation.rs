@@ -385,3 +385,33 @@ fn avoidance_keys_are_validated() {
     let quiet = teleswarm_config::load_str_with(DEFAULT_SCENARIO_TOML, "t.toml", Path::new("."), &sets).unwrap();
     assert!(quiet.avoidance.active() && !quiet.avoidance.beacons());
 }
+
+/// `[yaw]`, the initial yaws and the leader's yaw reference: each bad value gets one message
+/// naming the key and what is allowed.
+#[test]
+fn yaw_keys_are_validated() {
+    let load =
+        |set: &str| teleswarm_config::load_str_with(DEFAULT_SCENARIO_TOML, "bad.toml", Path::new("."), &[set.into()]);
+    for (set, parts) in [
+        ("yaw.consensus_gain_n_m_rad=0.0", &["yaw.consensus_gain_n_m_rad", "> 0", "got 0"][..]),
+        ("yaw.leader_gain_n_m_rad=-1.0", &["yaw.leader_gain_n_m_rad", "> 0", "got -1"]),
+        ("yaw.damping_n_m_s_rad=0.0", &["yaw.damping_n_m_s_rad", "> 0"]),
+        ("yaw.damping_n_m_s_rad=1.0", &["yaw.damping_n_m_s_rad", "at most 0.4800", "time.control_rate_hz"]),
+        ("yaw.consensus_gain_n_m_rad=20.0", &["yaw.consensus_gain_n_m_rad", "4 neighbours", "at most 96.000"]),
+        ("yaw.lever_arm_m=-0.01", &["yaw.lever_arm_m", "[0, 0.18] m", "airframe.arm_length_m"]),
+        ("yaw.lever_arm_m=0.5", &["yaw.lever_arm_m", "got 0.5"]),
+        ("attitude.yaw_reference_rad=3.5", &["attitude.yaw_reference_rad", "[-pi, pi]", "got 3.5"]),
+        ("yaw.gain=1.0", &["yaw", "gain"]),
+    ] {
+        let msg = load(set).expect_err(set).to_string();
+        assert_eq!(msg.lines().count(), 1, "{set}: one message, one line: {msg}");
+        for p in parts {
+            assert!(msg.contains(p), "{set}: message `{msg}` lacks `{p}`");
+        }
+    }
+    let text = DEFAULT_SCENARIO_TOML.replacen("initial_position_m = [0.0, 0.0, 0.0]", "initial_position_m = [0.0, 0.0, 0.0]\ninitial_yaw_rad = -4.0", 1);
+    let msg = load_str(&text, "bad.toml", Path::new(".")).expect_err("a yaw beyond pi").to_string();
+    assert_mentions(&msg, &["uavs[1].initial_yaw_rad", "[-pi, pi]", "got -4"]);
+    let text = DEFAULT_SCENARIO_TOML.replacen("initial_position_m = [0.0, 0.0, 0.0]", "initial_position_m = [0.0, 0.0, 0.0]\ninitial_yaw_rad = 3.0", 1);
+    assert_eq!(load_str(&text, "ok.toml", Path::new(".")).unwrap().uavs[1].initial_yaw_rad, 3.0);
+}
