@@ -96,8 +96,8 @@ fn without_a_configured_length_a_message_costs_its_encoded_size() {
     let tmp = tempfile::tempdir().unwrap();
     let r = InProcessDriver::new(&s).unwrap().run(tmp.path(), |_| {}).unwrap();
     for (src, dst, st) in &r.link_stats {
-        // A UAV state is 29 + 74 bytes, a command or a feedback 29 + 24.
-        let size = if matches!((src, dst), (PeerId::Uav(_), PeerId::Uav(_))) { 103 } else { 53 };
+        // A UAV state is 29 + 82 bytes, a command or a feedback 29 + 24.
+        let size = if matches!((src, dst), (PeerId::Uav(_), PeerId::Uav(_))) { 111 } else { 53 };
         assert_eq!(ledgers(&r)[dst].link(*src, Direction::Rx).bits, st.delivered * 8 * size, "{src}->{dst}");
     }
 }

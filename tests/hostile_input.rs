@@ -53,6 +53,7 @@ fn envelope(src: PeerId, run_id: u64, seq: u64) -> Vec<u8> {
             position_m: [1.0, 2.0, 3.0],
             velocity_m_s: [0.5, 0.0, -0.5],
             reference_velocity_m_s: [0.1, 0.2, 0.3],
+            yaw_rad: -0.5,
         }),
         _ => Body::MasterCommand(MasterCommand { stylus_position_m: [0.01, 0.02, 0.03] }),
     };

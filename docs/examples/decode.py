@@ -33,7 +33,7 @@ import time
 
 # --- envelopes (docs/wire.md, "Envelope") ---------------------------------------------------------
 
-VERSION = 1
+VERSION = 2
 VEC3 = struct.Struct("<3d")
 HEADER = struct.Struct("<BQBHQQB")  # version, run_id, src_tag, src_id, seq, sent_at_ns, body_tag: 29 bytes
 SOURCES = {0: "operator", 1: "uav", 2: "netem"}
@@ -79,8 +79,11 @@ def decode_body(b, off, tag):
     """The body of tag `tag` at `off`: (its fields, where it ends)."""
     if tag == 0:
         (uav_id,) = struct.unpack_from("<H", b, off)
+        (yaw,) = struct.unpack_from("<d", b, off + 74)
+        if not math.isfinite(yaw):
+            raise DecodeError(f"non-finite yaw_rad: {yaw}")
         return dict(id=uav_id, position_m=vec3(b, off + 2, "position_m"), velocity_m_s=vec3(b, off + 26, "velocity_m_s"),
-                    reference_velocity_m_s=vec3(b, off + 50, "reference_velocity_m_s")), off + 74
+                    reference_velocity_m_s=vec3(b, off + 50, "reference_velocity_m_s"), yaw_rad=yaw), off + 82
     if tag == 1:
         return dict(stylus_position_m=vec3(b, off, "stylus_position_m")), off + 24
     if tag == 2:
@@ -127,7 +130,7 @@ def decode_envelope(b):
 def example():
     """docs/wire.md's example envelope ("Example"): uav1's LeaderFeedback, its message 42, at 1.5 s."""
     print(decode_envelope(bytes.fromhex(
-        "0108070605040302010101002a00000000000000002f685900000000"
+        "0208070605040302010101002a00000000000000002f685900000000"
         "02000000000000f03f00000000000004c0000000000000c03f"
     )))
     # {'run_id': 72623859790382856, 'src': 'uav1', 'seq': 42, 'sent_at_ns': 1500000000, 'body': 'LeaderFeedback', 'velocity_m_s': [1.0, -2.5, 0.125]}
@@ -314,8 +317,8 @@ def z_deserialize_envelope(payload):
 
     v3 = tuple[Float64, Float64, Float64]
     head = (UInt8, UInt64, UInt8, UInt16, UInt64, UInt64, UInt8)
-    bodies = {0: (UInt16, v3, v3, v3), 1: (v3,), 2: (v3,)}  # UavState; MasterCommand; LeaderFeedback
-    sizes = {0: 103, 1: 53, 2: 53}  # z_deserialize ignores bytes left over: check the length yourself
+    bodies = {0: (UInt16, v3, v3, v3, Float64), 1: (v3,), 2: (v3,)}  # UavState; MasterCommand; LeaderFeedback
+    sizes = {0: 111, 1: 53, 2: 53}  # z_deserialize ignores bytes left over: check the length yourself
     b = payload.to_bytes()
     if len(b) < 29 or b[0] != VERSION or b[28] not in bodies or len(b) != sizes[b[28]]:
         raise DecodeError(f"{len(b)} bytes, not a version-{VERSION} envelope of body tag 0, 1 or 2")

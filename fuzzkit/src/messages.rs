@@ -34,11 +34,12 @@ fn arcs() -> impl Strategy<Value = Vec<Arc>> {
 /// Every kind of body, with any field values.
 pub fn body() -> impl Strategy<Value = Body> {
     prop_oneof![
-        (any::<u16>(), vec3(), vec3(), vec3()).prop_map(|(id, p, v, r)| Body::UavState(UavState {
+        (any::<u16>(), vec3(), vec3(), vec3(), finite()).prop_map(|(id, p, v, r, yaw)| Body::UavState(UavState {
             id,
             position_m: p,
             velocity_m_s: v,
-            reference_velocity_m_s: r
+            reference_velocity_m_s: r,
+            yaw_rad: yaw
         })),
         vec3().prop_map(|p| Body::MasterCommand(MasterCommand { stylus_position_m: p })),
         vec3().prop_map(|v| Body::LeaderFeedback(LeaderFeedback { velocity_m_s: v })),

@@ -248,6 +248,7 @@ fn foreign_stale_and_malformed_envelopes_are_ignored() {
             position_m: [0.0; 3],
             velocity_m_s: [9.0; 3],
             reference_velocity_m_s: [9.0; 3],
+            yaw_rad: 0.0,
         }),
         src: PeerId::Uav(1),
         ..not_leader.clone()

@@ -90,7 +90,7 @@ pub fn envelope_encoded_len(envelope: &Envelope) -> usize {
 /// The encoded size of a body in bytes, after the header (whose last byte is the body tag).
 pub fn body_encoded_len(body: &Body) -> usize {
     match body {
-        Body::UavState(_) => 2 + 3 * VEC3_LEN,
+        Body::UavState(_) => 2 + 3 * VEC3_LEN + 8,
         Body::MasterCommand(_) | Body::LeaderFeedback(_) => VEC3_LEN,
         Body::TopologyReport(b) => 2 + 8 + VEC3_LEN + 2 + 2 * b.silent.len(),
         Body::TopologyPrepare(b) => 8 + 8 + 2 + 4 * b.arcs.len(),

@@ -5,7 +5,7 @@ use crate::{PeerId, SimTime};
 use serde::{Deserialize, Serialize};
 
 /// Bumped whenever a body's layout changes; a receiver drops other versions.
-pub const PROTOCOL_VERSION: u8 = 1;
+pub const PROTOCOL_VERSION: u8 = 2;
 
 /// One message on one directed link.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -119,6 +119,9 @@ pub struct UavState {
     /// The sender's estimate of the formation's reference velocity (the leader's commanded
     /// velocity r_s, relayed down the graph); used by the default controller's damping.
     pub reference_velocity_m_s: [f64; 3],
+    /// The sender's yaw psi_j (ZYX Euler of its attitude, rad in [-pi, pi]): what the yaw
+    /// consensus of its listeners compares with (eqs 20-21 as corrected, agents/src/yaw.rs).
+    pub yaw_rad: f64,
 }
 
 /// Operator -> leader: the stylus position q_m (eq. 14 uses it, not its velocity). With

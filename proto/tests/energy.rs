@@ -8,7 +8,7 @@ fn close(a: f64, b: f64) -> bool {
 }
 
 fn state(id: u16) -> Body {
-    Body::UavState(UavState { id, position_m: [1.0; 3], velocity_m_s: [0.0; 3], reference_velocity_m_s: [0.0; 3] })
+    Body::UavState(UavState { id, position_m: [1.0; 3], velocity_m_s: [0.0; 3], reference_velocity_m_s: [0.0; 3], yaw_rad: 0.0 })
 }
 
 fn radio(mode: RadioMode, bits: Option<u64>) -> Radio {
@@ -58,8 +58,8 @@ fn beyond_d0_the_multipath_term_applies_and_the_cost_is_continuous_at_d0() {
 #[test]
 fn a_message_costs_its_real_encoded_size_unless_a_length_is_configured() {
     let feedback = Body::LeaderFeedback(LeaderFeedback { velocity_m_s: [0.0; 3] });
-    // docs/wire.md: a 29-byte header, then 74 bytes of UavState or 24 of a vec3 body.
-    assert_eq!(radio(RadioMode::Unicast, None).body_bits(&state(1)), 8 * (29 + 74));
+    // docs/wire.md: a 29-byte header, then 82 bytes of UavState or 24 of a vec3 body.
+    assert_eq!(radio(RadioMode::Unicast, None).body_bits(&state(1)), 8 * (29 + 82));
     assert_eq!(radio(RadioMode::Unicast, None).body_bits(&feedback), 8 * (29 + 24));
     assert_eq!(radio(RadioMode::Unicast, Some(400)).body_bits(&feedback), 400);
 }

@@ -89,6 +89,7 @@ pub async fn attack(endpoints: ZenohEndpoints, forge: Forge, stop: Arc<AtomicBoo
                     position_m: [50.0, 50.0, 50.0],
                     velocity_m_s: [9.0, 9.0, 9.0],
                     reference_velocity_m_s: [9.0, 9.0, 9.0],
+                    yaw_rad: 3.0,
                 }),
             };
             session.put(keys.rx(PeerId::Uav(1)), encode_envelope(&env)).await.unwrap();

@@ -50,6 +50,7 @@ pub(crate) fn put_envelope(s: &mut ZSerializer, envelope: &Envelope) {
             put_vec3(s, &b.position_m);
             put_vec3(s, &b.velocity_m_s);
             put_vec3(s, &b.reference_velocity_m_s);
+            s.serialize(b.yaw_rad);
         }
         Body::MasterCommand(b) => {
             s.serialize(BODY_MASTER_COMMAND);
@@ -146,6 +147,7 @@ impl Reader<'_> {
                 position_m: r.vec3("UavState.position_m")?,
                 velocity_m_s: r.vec3("UavState.velocity_m_s")?,
                 reference_velocity_m_s: r.vec3("UavState.reference_velocity_m_s")?,
+                yaw_rad: r.f64("UavState.yaw_rad")?,
             }),
             BODY_MASTER_COMMAND => {
                 Body::MasterCommand(MasterCommand { stylus_position_m: r.vec3("MasterCommand.stylus_position_m")? })

@@ -21,7 +21,7 @@ fn envelope(src: PeerId, body: Body) -> Envelope {
 }
 
 fn uav_state(id: u16, p: [f64; 3], v: [f64; 3], r: [f64; 3]) -> Body {
-    Body::UavState(UavState { id, position_m: p, velocity_m_s: v, reference_velocity_m_s: r })
+    Body::UavState(UavState { id, position_m: p, velocity_m_s: v, reference_velocity_m_s: r, yaw_rad: 0.0 })
 }
 
 /// Awkward floats: signed zeros, subnormals, the extremes, values with no short decimal form.
@@ -244,7 +244,7 @@ fn a_fragmented_payload_decodes_like_a_contiguous_one() {
 /// The envelope of docs/wire.md: the leader (uav 1) reports its velocity to the operator.
 fn documented_envelope() -> Envelope {
     Envelope {
-        version: 1,
+        version: 2,
         run_id: 0x0102_0304_0506_0708,
         src: PeerId::Uav(1),
         seq: 42,
@@ -255,7 +255,7 @@ fn documented_envelope() -> Envelope {
 
 #[rustfmt::skip]
 const DOCUMENTED_BYTES: [u8; 53] = [
-    0x01,                                           // version u8 = 1
+    0x02,                                           // version u8 = 2
     0x08, 0x07, 0x06, 0x05, 0x04, 0x03, 0x02, 0x01, // run_id u64 LE = 0x0102030405060708
     0x01,                                           // source tag u8 = 1 (uav)
     0x01, 0x00,                                     // source id u16 LE = 1
@@ -269,7 +269,7 @@ const DOCUMENTED_BYTES: [u8; 53] = [
 
 #[test]
 fn envelope_layout_is_the_documented_one() {
-    assert_eq!(PROTOCOL_VERSION, 1, "a new version needs a new example here and in docs/wire.md");
+    assert_eq!(PROTOCOL_VERSION, 2, "a new version needs a new example here and in docs/wire.md");
     assert_eq!(encode_envelope(&documented_envelope()), DOCUMENTED_BYTES);
     assert_eq!(decode_envelope(&DOCUMENTED_BYTES).unwrap(), documented_envelope());
 }
