@@ -86,6 +86,7 @@ impl Proximity {
             position: Vector3::from(s.position_m),
             velocity: Vector3::from(s.velocity_m_s),
             reference_velocity: Vector3::from(s.reference_velocity_m_s),
+            yaw: s.yaw_rad,
         };
         self.beacons.insert(s.id, sample);
     }
@@ -219,7 +220,7 @@ mod tests {
     }
 
     fn sample(t_s: f64, p: Vector3<f64>, v: Vector3<f64>) -> NeighbourSample {
-        NeighbourSample { sent_at: SimTime::from_secs_f64(t_s), position: p, velocity: v, reference_velocity: v }
+        NeighbourSample { sent_at: SimTime::from_secs_f64(t_s), position: p, velocity: v, reference_velocity: v, yaw: 0.0 }
     }
 
     fn proximity(sensing: &str) -> Proximity {
@@ -271,6 +272,7 @@ mod tests {
             position_m: [x, 0.0, 0.0],
             velocity_m_s: [0.0; 3],
             reference_velocity_m_s: [0.0; 3],
+            yaw_rad: 0.0,
         };
         p.take(SimTime::from_secs_f64(9.9), &state(3, 0.5));
         // An older beacon arriving late changes nothing.

@@ -22,6 +22,8 @@ pub struct NeighbourSample {
     pub position: Vector3<f64>,
     pub velocity: Vector3<f64>,
     pub reference_velocity: Vector3<f64>,
+    /// psi_j, the neighbour's yaw (the yaw consensus, yaw.rs; not used by eq. 19).
+    pub yaw: f64,
 }
 
 /// What the controller needs at one control instant.
@@ -140,7 +142,7 @@ mod tests {
     use teleswarm_config::default_scenario;
 
     fn sample(p: Vector3<f64>, v: Vector3<f64>, r: Vector3<f64>) -> NeighbourSample {
-        NeighbourSample { sent_at: SimTime::ZERO, position: p, velocity: v, reference_velocity: r }
+        NeighbourSample { sent_at: SimTime::ZERO, position: p, velocity: v, reference_velocity: r, yaw: 0.0 }
     }
 
     /// Every UAV at its template position, all moving at `v`, everyone reporting reference `v`.

@@ -7,6 +7,7 @@
 //! - [`command`]: the leader's end of the master-leader channel (`operator.channel`: local damping or wave variables).
 //! - [`topology`]: rigidity, minimum-weight rigid graphs, persistent orientations (section 4).
 //! - [`formation`]: the consensus formation controller, eq. (19) as corrected in ERRATA.
+//! - [`yaw`]: the yaw consensus, eqs (20)-(21) as corrected in ERRATA.
 //! - [`avoidance`]: a short-range repulsion between UAVs (beyond the paper) and its beacons.
 pub mod attitude;
 pub mod avoidance;
@@ -19,5 +20,6 @@ pub mod obstacles;
 pub mod peer;
 pub mod quadrotor;
 pub mod topology;
+pub mod yaw;
 
 pub use peer::{AgentError, AgentPeer, SwarmSetup};

@@ -12,8 +12,9 @@ use crate::command::LeaderChannel;
 use crate::formation::{ControlInput, FormationController, NeighbourSample};
 use crate::negotiation::{Coordinator, Member};
 use crate::obstacles::{AvoidanceField, ObstacleWorld};
-use crate::quadrotor::Quadrotor;
-use nalgebra::Vector3;
+use crate::quadrotor::{QuadState, Quadrotor};
+use crate::yaw::{YawLaw, environment_torque};
+use nalgebra::{UnitQuaternion, Vector3};
 use std::collections::{BTreeMap, BTreeSet};
 use teleswarm_config::{Scenario, TopologyMode};
 use teleswarm_proto::energy::EnergyMeter;
@@ -36,7 +37,14 @@ pub struct AgentPeer {
     id: u16,
     quad: Quadrotor,
     attitude: AttitudeController,
-    yaw_reference: f64,
+    /// The yaw reference psi_r and its consensus law (eqs 20-21 as corrected, yaw.rs).
+    yaw: YawLaw,
+    /// psi_L (`attitude.yaw_reference_rad`), for a new leader after a hand-over.
+    leader_yaw_rad: f64,
+    /// l of tau_e (`yaw.lever_arm_m`).
+    lever_arm_m: f64,
+    /// 1 / `time.control_rate_hz`: the yaw law's step.
+    control_period_s: f64,
     controller: FormationController,
     field: std::sync::Arc<AvoidanceField>,
     h_s: f64,
@@ -150,9 +158,12 @@ impl AgentPeer {
         };
         Ok(AgentPeer {
             id,
-            quad: Quadrotor::new(&scenario.airframe, Vector3::from(spec.initial_position_m)),
+            quad: initial_quadrotor(scenario, spec),
             attitude: AttitudeController::new(&scenario.airframe, &scenario.attitude),
-            yaw_reference: scenario.attitude.yaw_reference_rad,
+            yaw: YawLaw::new(scenario, id),
+            leader_yaw_rad: scenario.attitude.yaw_reference_rad,
+            lever_arm_m: scenario.yaw.lever_arm_m,
+            control_period_s: 1.0 / scenario.time.control_rate_hz as f64,
             controller: FormationController::new(scenario, id),
             field,
             h_s: h.as_secs_f64(),
@@ -234,6 +245,7 @@ impl AgentPeer {
     /// an offer to the operator.
     fn take_lead(&mut self, now: SimTime) {
         self.controller.set_leader(true);
+        self.yaw.set_leader(true, self.leader_yaw_rad);
         self.command.reset();
         self.handover = Some(Handover { since: now, next_offer: now, accepted: false });
         self.events.push(PeerEvent {
@@ -326,6 +338,7 @@ impl AgentPeer {
                         position: Vector3::from(s.position_m),
                         velocity: Vector3::from(s.velocity_m_s),
                         reference_velocity: Vector3::from(s.reference_velocity_m_s),
+                        yaw: s.yaw_rad,
                     },
                 );
             }
@@ -430,7 +443,7 @@ impl Peer for AgentPeer {
         if let Some(prev) = self.last_tick {
             let ticks = ((now - prev).as_secs_f64() / self.h_s).round() as u64;
             for _ in 0..ticks {
-                let cmd = self.attitude.control(self.quad.state(), &self.force, self.yaw_reference);
+                let cmd = self.attitude.control(self.quad.state(), &self.force, self.yaw.reference());
                 self.quad.step(self.h_s, cmd.rotor_speed_cmd);
             }
         }
@@ -463,11 +476,16 @@ impl Peer for AgentPeer {
             let repulsion = self.proximity.force(now, position, &self.neighbours, self.neighbour_timeout);
             self.force = repulsion.map_or(output.force, |f| output.force + f);
             self.reference_velocity = output.reference_velocity;
+            // Eq. (20): the yaw reference over the same samples; tau_e from the field's force.
+            let b1 = self.quad.attitude() * Vector3::x();
+            let tau_e = environment_torque(self.lever_arm_m, &b1, &self.obstacle_force);
+            self.yaw.step(self.control_period_s, heard.values().map(|s| s.yaw), tau_e);
             let state = UavState {
                 id: self.id,
                 position_m: position.into(),
                 velocity_m_s: self.quad.velocity().into(),
                 reference_velocity_m_s: self.reference_velocity.into(),
+                yaw_rad: self.quad.attitude().euler_angles().2,
             };
             for &dst in &self.listeners {
                 out.push(Outgoing { dst, body: Body::UavState(state.clone()) });
@@ -534,6 +552,7 @@ impl Peer for AgentPeer {
             "roll",
             "pitch",
             "yaw",
+            "yaw_ref",
             "fx",
             "fy",
             "fz",
@@ -559,7 +578,7 @@ impl Peer for AgentPeer {
         let (roll, pitch, yaw) = self.quad.attitude().euler_angles();
         row.extend(self.quad.position().iter());
         row.extend(self.quad.velocity().iter());
-        row.extend([roll, pitch, yaw]);
+        row.extend([roll, pitch, yaw, self.yaw.reference()]);
         row.extend(self.force.iter());
         row.extend(self.obstacle_force.iter());
         row.extend(self.reference_velocity.iter());
@@ -568,4 +587,17 @@ impl Peer for AgentPeer {
         row.push(self.member.as_ref().map_or(0, |m| m.epoch().number) as f64);
         row.push(self.listeners.iter().filter(|l| matches!(l, PeerId::Uav(_))).count() as f64);
     }
+}
+
+/// UAV `spec` at rest and level at its initial position, yawed to its initial yaw.
+fn initial_quadrotor(scenario: &Scenario, spec: &teleswarm_config::UavSpec) -> Quadrotor {
+    let level = Quadrotor::new(&scenario.airframe, Vector3::from(spec.initial_position_m));
+    if spec.initial_yaw_rad == 0.0 {
+        return level;
+    }
+    let state = QuadState {
+        attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, spec.initial_yaw_rad),
+        ..*level.state()
+    };
+    Quadrotor::with_state(&scenario.airframe, state)
 }
