@@ -24,11 +24,12 @@ impl Figure {
 }
 
 /// Every figure's `id`, in page order (the browser test looks for each).
-pub const FIGURE_IDS: [&str; 12] = [
+pub const FIGURE_IDS: [&str; 13] = [
     "paths-top",
     "paths-side",
     "formation-error",
     "distances",
+    "yaw",
     "velocity-x",
     "velocity-y",
     "velocity-z",

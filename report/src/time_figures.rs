@@ -1,4 +1,4 @@
-//! The figures against time: formation error, closest pair and clearance, the leader's velocity
+//! The figures against time: formation error, closest pair and clearance, the yaws, the leader's velocity
 //! against the commanded r_s per axis, the master and hand forces, links in use and epochs,
 //! cumulative radio energy. Every one marks the faults (start, detection, new topology, recovery).
 
@@ -68,6 +68,28 @@ fn distances(runs: &[Prepared]) -> Result<Figure> {
         "Closest pair and obstacle clearance",
         "Paper Figure 16: the minimum distance between two live UAVs (thick) and the minimum clearance from a UAV's \
          centre to the nearest obstacle surface (thin; negative inside one), at each trace instant."
+            .to_string(),
+        svg,
+    ))
+}
+
+/// Every UAV's yaw (the trace's `yaw`, the airframe's ZYX yaw), one line per UAV and run.
+fn yaw(runs: &[Prepared]) -> Result<Figure> {
+    let mut s = Vec::new();
+    for p in runs {
+        for (n, (id, tr)) in p.run.uavs().into_iter().enumerate() {
+            let tag = if runs.len() > 1 { format!("{}{}: ", p.prefix, p.run.label) } else { String::new() };
+            let c = if runs.len() > 1 { p.colour } else { colour(n) };
+            s.push(series(format!("{tag}uav{id}"), c, points(&tr.t, tr.col("yaw")?), false));
+        }
+    }
+    let svg = time_chart(&t_axis("yaw (rad)"), &s, &fault_markers(runs), false)?;
+    Ok(Figure::new(
+        "yaw",
+        "Yaw angles",
+        "Paper Figure 17: every UAV's yaw (ZYX Euler of its attitude), which the yaw consensus (eqs 20-21 as \
+         corrected, docs/scenario.md \"Yaw\") drives to the leader's reference; the field's torque turns it near the \
+         obstacles."
             .to_string(),
         svg,
     ))
@@ -202,6 +224,7 @@ pub fn figures(runs: &[Prepared]) -> Result<Vec<Figure>> {
     Ok(vec![
         formation_error(runs)?,
         distances(runs)?,
+        yaw(runs)?,
         velocity(runs, 0)?,
         velocity(runs, 1)?,
         velocity(runs, 2)?,
