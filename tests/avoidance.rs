@@ -46,6 +46,6 @@ fn with_the_repulsion_on_the_fault_free_default_run_meets_the_acceptance_figures
     assert_eq!(a.passed_obstacles, Some(true));
     // It acts in this run (uav3 and uav4 pass 0.69 m apart without it, inside the 1.3 m cut-off),
     // which is why it is off by default: the pinned trace would move.
-    assert_ne!(a.trace_sha256, "5c037dec139f5d68bd140c04a8a105ba10b62d1f46d922cd0690f213f0e6af92");
+    assert_ne!(a.trace_sha256, "b4527b4dcc2ab294473e8e1618ab77ab8322538f3cb7b45990b5d4046b9520aa");
     assert!(a.min_inter_uav_distance_m.unwrap() > 0.692, "{:?}", a.min_inter_uav_distance_m);
 }

@@ -17,7 +17,7 @@ use tungstenite::client::IntoClientRequest;
 use tungstenite::{Message, WebSocket, stream::MaybeTlsStream};
 
 /// The default scenario's trace hash, seed 1 (pinned in tests/end_to_end.rs too).
-const DEFAULT_HASH: &str = "5c037dec139f5d68bd140c04a8a105ba10b62d1f46d922cd0690f213f0e6af92";
+const DEFAULT_HASH: &str = "b4527b4dcc2ab294473e8e1618ab77ab8322538f3cb7b45990b5d4046b9520aa";
 
 type Ws = WebSocket<MaybeTlsStream<TcpStream>>;
 

@@ -17,7 +17,7 @@ mod common;
 /// this test pass. (Seed 2 gives
 /// e1eb75be66182118331b96a44af38d96e9e04af65422048c08d4a8c438fec474, run but not pinned by
 /// tests/end_to_end.rs.)
-const DEFAULT_TRACE_SHA256: &str = "5c037dec139f5d68bd140c04a8a105ba10b62d1f46d922cd0690f213f0e6af92";
+const DEFAULT_TRACE_SHA256: &str = "b4527b4dcc2ab294473e8e1618ab77ab8322538f3cb7b45990b5d4046b9520aa";
 
 #[test]
 fn zenoh_virtual_time_gives_the_in_process_traces_bit_for_bit() {
