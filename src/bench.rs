@@ -189,7 +189,11 @@ pub fn formation_scenario(name: &str, points: Vec<[f64; 3]>, sim_s: f64) -> Scen
     s.name = name.to_string();
     s.duration_s = sim_s;
     s.metrics.final_hover_s = sim_s;
-    s.uavs = points.iter().enumerate().map(|(k, &p)| UavSpec { id: k as u16 + 1, initial_position_m: p, initial_yaw_rad: 0.0 }).collect();
+    s.uavs = points
+        .iter()
+        .enumerate()
+        .map(|(k, &p)| UavSpec { id: k as u16 + 1, initial_position_m: p, initial_yaw_rad: 0.0 })
+        .collect();
     s.formation.leader = 1;
     s.formation.template_m = points;
     s

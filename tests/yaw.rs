@@ -61,7 +61,10 @@ fn yaws_started_apart_converge_to_the_leader_s_and_stay_bounded() {
         let tail: Vec<_> = rows.iter().filter(|r| r.0 >= final_from).collect();
         let off = tail.iter().map(|r| wrap(r.1 - psi_l).abs()).fold(0.0, f64::max);
         let lag = tail.iter().map(|r| wrap(r.1 - r.2).abs()).fold(0.0, f64::max);
-        println!("uav{id}: start {:+.3}, worst {worst:.3}, final hover |psi - psi_L| <= {off:.2e}, |psi - psi_r| <= {lag:.2e}", first.1);
+        println!(
+            "uav{id}: start {:+.3}, worst {worst:.3}, final hover |psi - psi_L| <= {off:.2e}, |psi - psi_r| <= {lag:.2e}",
+            first.1
+        );
         // What is left is the field's torque: its force is still ~0.02 N at the end (measured
         // 0.012 rad at most).
         assert!(off < 0.03, "uav{id}: yaw {off:.4} rad from psi_L over the final hover");

@@ -220,7 +220,13 @@ mod tests {
     }
 
     fn sample(t_s: f64, p: Vector3<f64>, v: Vector3<f64>) -> NeighbourSample {
-        NeighbourSample { sent_at: SimTime::from_secs_f64(t_s), position: p, velocity: v, reference_velocity: v, yaw: 0.0 }
+        NeighbourSample {
+            sent_at: SimTime::from_secs_f64(t_s),
+            position: p,
+            velocity: v,
+            reference_velocity: v,
+            yaw: 0.0,
+        }
     }
 
     fn proximity(sensing: &str) -> Proximity {

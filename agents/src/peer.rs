@@ -595,9 +595,7 @@ fn initial_quadrotor(scenario: &Scenario, spec: &teleswarm_config::UavSpec) -> Q
     if spec.initial_yaw_rad == 0.0 {
         return level;
     }
-    let state = QuadState {
-        attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, spec.initial_yaw_rad),
-        ..*level.state()
-    };
+    let state =
+        QuadState { attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, spec.initial_yaw_rad), ..*level.state() };
     Quadrotor::with_state(&scenario.airframe, state)
 }

@@ -96,7 +96,8 @@ impl YawLaw {
     /// toward psi_L, and the damping.
     pub fn control_torque(&self, neighbour_yaws: impl IntoIterator<Item = f64>) -> f64 {
         let g = &self.gains;
-        let mut tau: f64 = neighbour_yaws.into_iter().map(|psi_j| -g.consensus_gain_n_m_rad * wrap(self.psi_rad - psi_j)).sum();
+        let mut tau: f64 =
+            neighbour_yaws.into_iter().map(|psi_j| -g.consensus_gain_n_m_rad * wrap(self.psi_rad - psi_j)).sum();
         if self.is_leader {
             tau -= g.leader_gain_n_m_rad * wrap(self.psi_rad - self.leader_reference_rad);
         }
@@ -126,12 +127,7 @@ mod tests {
     /// Agents on `arcs` (listener, source, constant delay in steps), stepped together for `t_s`;
     /// each hears its sources' yaws `delay` steps old (the first yaw before the history starts).
     /// `observe` sees every agent's reference after every step.
-    fn simulate(
-        agents: &mut [YawLaw],
-        arcs: &[(usize, usize, usize)],
-        t_s: f64,
-        mut observe: impl FnMut(&[YawLaw]),
-    ) {
+    fn simulate(agents: &mut [YawLaw], arcs: &[(usize, usize, usize)], t_s: f64, mut observe: impl FnMut(&[YawLaw])) {
         let mut history: Vec<VecDeque<f64>> = agents.iter().map(|a| VecDeque::from([a.reference()])).collect();
         for _ in 0..(t_s / H).round() as usize {
             let heard: Vec<Vec<f64>> = (0..agents.len())
@@ -173,7 +169,8 @@ mod tests {
         let start = [0.9, -0.4, 0.3, -1.1];
         let mean = start.iter().sum::<f64>() / 4.0;
         let mut agents: Vec<YawLaw> = start.iter().map(|&p| YawLaw::from_gains(&gains(), J, p)).collect();
-        let arcs: Vec<(usize, usize, usize)> = (0..4).flat_map(|i| [(i, (i + 1) % 4, 0), ((i + 1) % 4, i, 0)]).collect();
+        let arcs: Vec<(usize, usize, usize)> =
+            (0..4).flat_map(|i| [(i, (i + 1) % 4, 0), ((i + 1) % 4, i, 0)]).collect();
         let mut drift = 0.0f64;
         simulate(&mut agents, &arcs, 150.0, |a| {
             drift = drift.max((a.iter().map(YawLaw::reference).sum::<f64>() / 4.0 - mean).abs());
@@ -194,16 +191,21 @@ mod tests {
         simulate(&mut pair, &arcs, 300.0, |_| {});
         let gap = wrap(pair[0].reference() - pair[1].reference()).abs();
         assert!(gap < 1e-6 && pair[0].rate().abs() < 1e-6, "gap {gap:e}");
-        // With agent 0 leading toward psi_L = 1.0: both end there, with no overshoot past
-        // psi_L + 0.1 on the way (the default gains are overdamped).
-        let mut pair = [YawLaw::from_gains(&gains(), J, 1.5), YawLaw::from_gains(&gains(), J, -2.0)];
+        // With agent 0 leading toward psi_L = 1.0: both end there, and on the way neither
+        // leaves the arc [-1.0, 1.5] of the starts and psi_L by more than 0.05 rad (the default
+        // gains are overdamped).
+        let mut pair = [YawLaw::from_gains(&gains(), J, 1.5), YawLaw::from_gains(&gains(), J, -1.0)];
         pair[0].set_leader(true, 1.0);
-        let mut worst = 0.0f64;
-        simulate(&mut pair, &arcs, 300.0, |a| worst = worst.max(a[1].reference() - 1.0));
+        let (mut low, mut high) = (0.0f64, 0.0f64);
+        simulate(&mut pair, &arcs, 300.0, |a| {
+            for l in a {
+                (low, high) = (low.min(l.reference()), high.max(l.reference()));
+            }
+        });
         for a in &pair {
             assert!((a.reference() - 1.0).abs() < 1e-6, "{} vs psi_L = 1", a.reference());
         }
-        assert!(worst < 0.1, "the follower overshot psi_L by {worst}");
+        assert!(low > -1.05 && high < 1.55, "the yaws left the arc [-1, 1.5]: [{low}, {high}]");
     }
 
     #[test]

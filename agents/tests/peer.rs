@@ -27,7 +27,13 @@ fn command(seq: u64, sent_at: SimTime, q_m: [f64; 3]) -> Envelope {
 }
 
 fn state(id: u16, seq: u64, sent_at: SimTime, position_m: [f64; 3]) -> Envelope {
-    let body = Body::UavState(UavState { id, position_m, velocity_m_s: [0.0; 3], reference_velocity_m_s: [0.0; 3], yaw_rad: 0.0 });
+    let body = Body::UavState(UavState {
+        id,
+        position_m,
+        velocity_m_s: [0.0; 3],
+        reference_velocity_m_s: [0.0; 3],
+        yaw_rad: 0.0,
+    });
     envelope(PeerId::Uav(id), seq, sent_at, body)
 }
 

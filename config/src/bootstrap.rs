@@ -60,7 +60,9 @@ mod tests {
 
     fn line(n: u16, k: u32) -> Scenario {
         let mut s = crate::default_scenario();
-        s.uavs = (1..=n).map(|id| UavSpec { id, initial_position_m: [3.0 * id as f64, 0.0, 0.0], initial_yaw_rad: 0.0 }).collect();
+        s.uavs = (1..=n)
+            .map(|id| UavSpec { id, initial_position_m: [3.0 * id as f64, 0.0, 0.0], initial_yaw_rad: 0.0 })
+            .collect();
         s.negotiation.bootstrap_neighbours = k;
         s
     }
@@ -115,7 +117,9 @@ mod tests {
             x ^= x << 17;
             (x >> 11) as f64 / (1u64 << 53) as f64 * 40.0
         };
-        s.uavs = (1..=30).map(|id| UavSpec { id, initial_position_m: [next(), next(), next()], initial_yaw_rad: 0.0 }).collect();
+        s.uavs = (1..=30)
+            .map(|id| UavSpec { id, initial_position_m: [next(), next(), next()], initial_yaw_rad: 0.0 })
+            .collect();
         for k in 1..=8 {
             s.negotiation.bootstrap_neighbours = k as u32;
             let got: BTreeSet<(u16, u16)> = bootstrap_arcs(&s).iter().map(|a| (a.listener, a.source)).collect();

@@ -59,7 +59,10 @@ impl YawConsensus {
         }
         let l = self.lever_arm_m;
         if !(l.is_finite() && (0.0..=arm_length_m).contains(&l)) {
-            return fail("lever_arm_m", format!("must be in [0, {arm_length_m}] m, on the airframe (airframe.arm_length_m) (got {l})"));
+            return fail(
+                "lever_arm_m",
+                format!("must be in [0, {arm_length_m}] m, on the airframe (airframe.arm_length_m) (got {l})"),
+            );
         }
         // The law is integrated by semi-implicit Euler at the control rate: the damping's decay
         // per step, h b / J, and the stiffest mode's h^2 k / J must stay well inside its stability

@@ -409,9 +409,17 @@ fn yaw_keys_are_validated() {
             assert!(msg.contains(p), "{set}: message `{msg}` lacks `{p}`");
         }
     }
-    let text = DEFAULT_SCENARIO_TOML.replacen("initial_position_m = [0.0, 0.0, 0.0]", "initial_position_m = [0.0, 0.0, 0.0]\ninitial_yaw_rad = -4.0", 1);
+    let text = DEFAULT_SCENARIO_TOML.replacen(
+        "initial_position_m = [0.0, 0.0, 0.0]",
+        "initial_position_m = [0.0, 0.0, 0.0]\ninitial_yaw_rad = -4.0",
+        1,
+    );
     let msg = load_str(&text, "bad.toml", Path::new(".")).expect_err("a yaw beyond pi").to_string();
     assert_mentions(&msg, &["uavs[1].initial_yaw_rad", "[-pi, pi]", "got -4"]);
-    let text = DEFAULT_SCENARIO_TOML.replacen("initial_position_m = [0.0, 0.0, 0.0]", "initial_position_m = [0.0, 0.0, 0.0]\ninitial_yaw_rad = 3.0", 1);
+    let text = DEFAULT_SCENARIO_TOML.replacen(
+        "initial_position_m = [0.0, 0.0, 0.0]",
+        "initial_position_m = [0.0, 0.0, 0.0]\ninitial_yaw_rad = 3.0",
+        1,
+    );
     assert_eq!(load_str(&text, "ok.toml", Path::new(".")).unwrap().uavs[1].initial_yaw_rad, 3.0);
 }

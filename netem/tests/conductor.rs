@@ -38,7 +38,13 @@ fn mix(a: u64, b: u64) -> u64 {
 }
 
 fn state(id: u16) -> Body {
-    Body::UavState(UavState { id, position_m: [0.0; 3], velocity_m_s: [0.0; 3], reference_velocity_m_s: [0.0; 3], yaw_rad: 0.0 })
+    Body::UavState(UavState {
+        id,
+        position_m: [0.0; 3],
+        velocity_m_s: [0.0; 3],
+        reference_velocity_m_s: [0.0; 3],
+        yaw_rad: 0.0,
+    })
 }
 
 impl Toy {

@@ -8,7 +8,13 @@ fn close(a: f64, b: f64) -> bool {
 }
 
 fn state(id: u16) -> Body {
-    Body::UavState(UavState { id, position_m: [1.0; 3], velocity_m_s: [0.0; 3], reference_velocity_m_s: [0.0; 3], yaw_rad: 0.0 })
+    Body::UavState(UavState {
+        id,
+        position_m: [1.0; 3],
+        velocity_m_s: [0.0; 3],
+        reference_velocity_m_s: [0.0; 3],
+        yaw_rad: 0.0,
+    })
 }
 
 fn radio(mode: RadioMode, bits: Option<u64>) -> Radio {
