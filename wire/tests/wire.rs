@@ -21,7 +21,7 @@ fn envelope(src: PeerId, body: Body) -> Envelope {
 }
 
 fn uav_state(id: u16, p: [f64; 3], v: [f64; 3], r: [f64; 3]) -> Body {
-    Body::UavState(UavState { id, position_m: p, velocity_m_s: v, reference_velocity_m_s: r, yaw_rad: 0.0 })
+    Body::UavState(UavState { id, position_m: p, velocity_m_s: v, reference_velocity_m_s: r, yaw_rad: -2.75 })
 }
 
 /// Awkward floats: signed zeros, subnormals, the extremes, values with no short decimal form.
@@ -308,7 +308,7 @@ fn observation_layout_is_the_documented_one() {
         commanded_velocity_m_s: None,
         energy: EnergyLedger::default(),
     };
-    let mut expected = vec![0x01, 0x01, 0x02, 0x00];
+    let mut expected = vec![0x02, 0x01, 0x02, 0x00];
     for x in [1.0f64, 0.0, 0.0, 0.0, 0.0, -0.5] {
         expected.extend_from_slice(&x.to_le_bytes());
     }
@@ -322,7 +322,7 @@ fn observation_layout_is_the_documented_one() {
         hand_force_n: [2.0; 3],
         energy: EnergyLedger::default(),
     };
-    let mut expected = vec![0x01, 0x00];
+    let mut expected = vec![0x02, 0x00];
     for x in [0.5f64, 0.5, 0.5, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0] {
         expected.extend_from_slice(&x.to_le_bytes());
     }
@@ -374,13 +374,13 @@ fn the_layout_is_a_zenoh_ext_tuple() {
     type Vec3 = (f64, f64, f64);
     let z = encode_envelope_zbytes(&documented_envelope());
     let (header, v): (Header, Vec3) = zenoh_ext::z_deserialize(&z).unwrap();
-    assert_eq!(header, (1, 0x0102_0304_0506_0708, 1, 1, 42, 1_500_000_000, 2));
+    assert_eq!(header, (2, 0x0102_0304_0506_0708, 1, 1, 42, 1_500_000_000, 2));
     assert_eq!(v, (1.0, -2.5, 0.125));
 
     let e = &sample_envelopes()[0];
-    let (header, id, p, _v, r): (Header, u16, Vec3, Vec3, Vec3) =
+    let (header, id, p, _v, r, yaw): (Header, u16, Vec3, Vec3, Vec3, f64) =
         zenoh_ext::z_deserialize(&encode_envelope_zbytes(e)).unwrap();
-    assert_eq!((header.6, id, p, r), (0, 2, (1.0, 2.0, -3.5), (0.5, 0.0, 0.0)));
+    assert_eq!((header.6, id, p, r, yaw), (0, 2, (1.0, 2.0, -3.5), (0.5, 0.0, 0.0), -2.75));
 
     // Why not zenoh-ext arrays: `[f64; 3]` carries a LEB128 length byte before the floats.
     assert_eq!(zenoh_ext::z_serialize(&[1.0f64, 2.0, 3.0]).len(), 1 + 24);
@@ -403,7 +403,7 @@ fn rejects_truncated_messages_naming_the_field() {
         Err(WireError::Truncated { field: "LeaderFeedback.velocity_m_s" })
     );
     assert_eq!(decode_observation(&[]), Err(WireError::Truncated { field: "version" }));
-    assert_eq!(decode_observation(&[1]), Err(WireError::Truncated { field: "observation tag" }));
+    assert_eq!(decode_observation(&[2]), Err(WireError::Truncated { field: "observation tag" }));
     let o = Observation::Uav {
         id: 1,
         position_m: [0.0; 3],
@@ -456,7 +456,7 @@ fn rejects_unknown_tags_saying_which() {
     let mut bytes = DOCUMENTED_BYTES;
     bytes[28] = 0xee;
     assert_eq!(decode_envelope(&bytes), Err(WireError::UnknownTag { what: "body", tag: 0xee }));
-    assert_eq!(decode_observation(&[1, 2]), Err(WireError::UnknownTag { what: "observation", tag: 2 }));
+    assert_eq!(decode_observation(&[2, 2]), Err(WireError::UnknownTag { what: "observation", tag: 2 }));
     let o = Observation::Uav {
         id: 1,
         position_m: [0.0; 3],
@@ -502,7 +502,7 @@ fn rejects_energy_links_out_of_order() {
 
 #[test]
 fn rejects_other_versions_before_parsing_the_rest() {
-    for found in [0u8, 2, 0xff] {
+    for found in [0u8, 1, 3, 0xff] {
         let expected = Err(WireError::WrongVersion { found, expected: PROTOCOL_VERSION });
         let expected_obs: Result<Observation, _> = Err(WireError::WrongVersion { found, expected: PROTOCOL_VERSION });
         let mut bytes = DOCUMENTED_BYTES;
