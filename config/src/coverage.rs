@@ -2,7 +2,7 @@
 //!
 //! The proof assumes: the leader's law -k_s (v_1 - r_s) - alpha_s dv_1/dt (eq. 25) and, for every
 //! UAV, eq. (24) with absolute damping -beta_i v_i; the displacement law q_i - q_j - d_ij; the
-//! master-leader channel of eqs (14) and (18); one fixed undirected graph (H* of eq. 39 is built
+//! master-leader channel of eqs (14) and (18), with f_m from eq. (18) alone; one fixed undirected graph (H* of eq. 39 is built
 //! on its Laplacian L, and the cross terms of eq. 40 cancel only when L is symmetric); delays
 //! bounded by Tbar (Assumption 2); and no repulsion between UAVs (`[avoidance]`), a term eq. (19)
 //! does not have. A run that breaks
@@ -29,6 +29,14 @@ pub fn not_covered(s: &Scenario, graphs: &[(String, Graph)]) -> Vec<String> {
         why.push(
             "operator.channel = \"wave\": the master and the leader exchange wave variables, not q_m and v_1; \
              the proof is for eqs (14) and (18) (conditions 22.1-22.2 are about k_m, which this channel does not use)"
+                .to_string(),
+        );
+    }
+    if s.operator.feedback == crate::Feedback::SwarmForce {
+        why.push(
+            "operator.feedback = \"swarm-force\": f_m adds the UAVs' reported environment force to eq. (18); \
+             the proof (eqs 25-45) is for eq. (18) alone, and an added force on the master that comes from \
+             the environment through a delayed channel is a term it does not bound"
                 .to_string(),
         );
     }

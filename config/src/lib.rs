@@ -19,6 +19,7 @@ mod endpoints;
 mod error;
 mod failsafe;
 mod faults;
+mod feedback;
 mod formation;
 pub mod limits;
 mod load;
@@ -42,6 +43,7 @@ pub use endpoints::{PeerEndpoints, ZenohEndpoints, parse_endpoint};
 pub use error::ConfigError;
 pub use failsafe::Failsafe;
 pub use faults::Fault;
+pub use feedback::{Feedback, SwarmForceFeedback};
 pub use formation::{ControllerVariant, Formation, FormationLaw, Gains, StabilityParams, TopologyMode};
 pub use load::{
     DEFAULT_SCENARIO_LABEL, DEFAULT_SCENARIO_TOML, default_scenario, load_file, load_file_with, load_str, load_str_with,

@@ -126,6 +126,13 @@ pub struct OperatorConfig {
     /// The wave channel's impedance and passivity remedy (used with `channel = "wave"`).
     #[serde(default)]
     pub wave: crate::WaveChannel,
+    /// What the feedback force is built from: `leader-velocity` (eq. 18, the default) or
+    /// `swarm-force` (eq. 18 plus the swarm's reported environment force; config/src/feedback.rs).
+    #[serde(default)]
+    pub feedback: crate::Feedback,
+    /// The swarm-force term's gain, report rate and age limit (used with `feedback = "swarm-force"`).
+    #[serde(default)]
+    pub swarm_force: crate::SwarmForceFeedback,
     pub script: StylusScript,
 }
 

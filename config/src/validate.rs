@@ -45,6 +45,7 @@ pub fn validate(s: &Scenario) -> Check {
     obstacles(s)?;
     operator(s)?;
     crate::channel::validate(s)?;
+    crate::feedback::validate(s)?;
     network(s)?;
     negotiation(s)?;
     failsafe(s)?;
