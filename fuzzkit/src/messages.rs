@@ -5,8 +5,9 @@
 use proptest::prelude::*;
 use teleswarm_proto::energy::{Direction, LinkTally, Tally};
 use teleswarm_proto::{
-    Arc, Body, EnergyLedger, Envelope, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId,
-    PeerLost, SimTime, TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote, UavState,
+    Arc, Body, EnergyLedger, Envelope, EnvironmentReport, Handover, LeaderFeedback, MasterCommand, Observation,
+    PROTOCOL_VERSION, PeerId, PeerLost, SimTime, TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote,
+    UavState,
 };
 
 /// Any finite f64 (a non-finite draw becomes -0.0, which the wire must keep bit for bit).
@@ -60,6 +61,7 @@ pub fn body() -> impl Strategy<Value = Body> {
         peer().prop_map(|peer| Body::PeerLost(PeerLost { peer })),
         any::<u16>().prop_map(|leader| Body::HandoverOffer(Handover { leader })),
         any::<u16>().prop_map(|leader| Body::HandoverAccept(Handover { leader })),
+        vec3().prop_map(|f| Body::EnvironmentReport(EnvironmentReport { force_n: f })),
     ]
 }
 

@@ -34,6 +34,8 @@ pub const BODY_PEER_LOST: u8 = 7;
 pub const BODY_HANDOVER_OFFER: u8 = 8;
 /// Body tag of [`Body::HandoverAccept`].
 pub const BODY_HANDOVER_ACCEPT: u8 = 9;
+/// Body tag of [`Body::EnvironmentReport`].
+pub const BODY_ENVIRONMENT_REPORT: u8 = 10;
 /// The most entries a list field (arcs, silent sources) may hold: a u16 count, and no more
 /// arcs than a complete directed graph of the largest formation has.
 pub const MAX_LIST_LEN: usize = u16::MAX as usize;
@@ -91,7 +93,7 @@ pub fn envelope_encoded_len(envelope: &Envelope) -> usize {
 pub fn body_encoded_len(body: &Body) -> usize {
     match body {
         Body::UavState(_) => 2 + 3 * VEC3_LEN,
-        Body::MasterCommand(_) | Body::LeaderFeedback(_) => VEC3_LEN,
+        Body::MasterCommand(_) | Body::LeaderFeedback(_) | Body::EnvironmentReport(_) => VEC3_LEN,
         Body::TopologyReport(b) => 2 + 8 + VEC3_LEN + 2 + 2 * b.silent.len(),
         Body::TopologyPrepare(b) => 8 + 8 + 2 + 4 * b.arcs.len(),
         Body::TopologyVote(_) => 8 + 2 + 1,

@@ -36,8 +36,8 @@ pub use keys::Keys;
 pub use layout::WireError;
 pub use live_input::{LiveInput, LiveSample, LiveTally};
 pub use message::{
-    Arc, Body, Envelope, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerLost,
-    TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote, UavState,
+    Arc, Body, Envelope, EnvironmentReport, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION,
+    PeerLost, TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote, UavState,
 };
 pub use peer::{Outgoing, Peer, PeerEvent};
 pub use schedule::RateSchedule;

@@ -35,6 +35,9 @@ pub enum Body {
     HandoverOffer(Handover),
     /// The operator -> the new leader: the offer is taken; commands follow on this link.
     HandoverAccept(Handover),
+    /// Every UAV -> the operator, with `operator.feedback = "swarm-force"`: the environment's
+    /// force on it, for the feedback force f_m.
+    EnvironmentReport(EnvironmentReport),
 }
 
 impl Body {
@@ -135,6 +138,14 @@ pub struct MasterCommand {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LeaderFeedback {
     pub velocity_m_s: [f64; 3],
+}
+
+/// UAV -> operator (`operator.feedback = "swarm-force"`, at `operator.swarm_force.report_rate_hz`):
+/// the avoidance field's force f_i^e on the sender at its last control instant, world axes, N
+/// (the sender is the envelope's source). The operator sums the freshest of every UAV into f_m.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EnvironmentReport {
+    pub force_n: [f64; 3],
 }
 
 /// Ground truth that a peer exposes to recorders and metrics; never impaired by netem.

@@ -19,8 +19,8 @@ use teleswarm_proto::energy::{Direction, EnergyLedger, LinkTally, Tally};
 use teleswarm_proto::layout::*;
 use teleswarm_proto::reject::Cause;
 use teleswarm_proto::{
-    Arc, Body, Envelope, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION, PeerId, PeerLost,
-    SimTime, TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote, UavState,
+    Arc, Body, Envelope, EnvironmentReport, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION,
+    PeerId, PeerLost, SimTime, TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote, UavState,
 };
 use zenoh::bytes::ZBytes;
 use zenoh_ext::{ZDeserializer, ZSerializer};
@@ -100,6 +100,10 @@ pub(crate) fn put_envelope(s: &mut ZSerializer, envelope: &Envelope) {
         Body::HandoverAccept(b) => {
             s.serialize(BODY_HANDOVER_ACCEPT);
             s.serialize(b.leader);
+        }
+        Body::EnvironmentReport(b) => {
+            s.serialize(BODY_ENVIRONMENT_REPORT);
+            put_vec3(s, &b.force_n);
         }
     }
 }
@@ -188,6 +192,9 @@ impl Reader<'_> {
             }
             BODY_HANDOVER_OFFER => Body::HandoverOffer(Handover { leader: r.u16("HandoverOffer.leader")? }),
             BODY_HANDOVER_ACCEPT => Body::HandoverAccept(Handover { leader: r.u16("HandoverAccept.leader")? }),
+            BODY_ENVIRONMENT_REPORT => {
+                Body::EnvironmentReport(EnvironmentReport { force_n: r.vec3("EnvironmentReport.force_n")? })
+            }
             tag => return Err(WireError::UnknownTag { what: "body", tag }),
         };
         Ok(Envelope { version, run_id, src, seq, sent_at, body })

@@ -81,6 +81,10 @@ fn sample_envelopes() -> Vec<Envelope> {
         envelope(PeerId::Netem, Body::PeerLost(teleswarm_proto::PeerLost { peer: PeerId::Operator })),
         envelope(PeerId::Uav(2), Body::HandoverOffer(teleswarm_proto::Handover { leader: 2 })),
         envelope(PeerId::Operator, Body::HandoverAccept(teleswarm_proto::Handover { leader: 2 })),
+        envelope(
+            PeerId::Uav(4),
+            Body::EnvironmentReport(teleswarm_proto::EnvironmentReport { force_n: [-0.75, 0.0, -0.0] }),
+        ),
     ];
     for i in 0..12 {
         let body = match i % 3 {
@@ -171,6 +175,7 @@ fn body_floats(b: &Body) -> Vec<f64> {
         Body::UavState(s) => [s.position_m, s.velocity_m_s, s.reference_velocity_m_s].concat(),
         Body::MasterCommand(c) => c.stylus_position_m.to_vec(),
         Body::LeaderFeedback(f) => f.velocity_m_s.to_vec(),
+        Body::EnvironmentReport(r) => r.force_n.to_vec(),
         Body::TopologyReport(r) => r.position_m.to_vec(),
         Body::TopologyPrepare(_)
         | Body::TopologyVote(_)
