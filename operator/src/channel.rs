@@ -46,6 +46,21 @@ impl MasterChannel {
         }
     }
 
+    /// At a haptic instant with the `swarm-force` feedback: eq. (18) plus `f_env`, saturated.
+    /// The wave channel takes no added force (config/src/feedback.rs refuses the combination and
+    /// `OperatorPeer::new` does too), so there it is plain `update`.
+    pub fn update_with_environment(
+        &mut self,
+        q_m: &Vector3<f64>,
+        q_m_dot: &Vector3<f64>,
+        f_env: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        match self {
+            MasterChannel::LocalDamping(c) => c.update_with_environment(q_m, q_m_dot, f_env),
+            MasterChannel::Wave(w) => w.update(q_m, q_m_dot),
+        }
+    }
+
     /// What a MasterCommand carries at a command instant: q_m, or the forward wave u_m.
     pub fn command(&self, q_m: &Vector3<f64>) -> [f64; 3] {
         match self {

@@ -5,6 +5,11 @@
 //! k_n q_m is the velocity the operator asks for (eq. 13, r_m = k_n q_m); v_1 is the newest leader
 //! velocity heard, so the hand feels the leader lagging behind or being pushed back.
 //! The controller is sampled: `update` runs at the haptic rate and its output is held in between.
+//!
+//! With `operator.feedback = "swarm-force"` the environment's force on the swarm, f_e
+//! (swarm_force.rs), is added before the saturation (`update_with_environment`):
+//!
+//!   f_m = sat(-k_m (k_n q_m - v_1(t - T_1m)) - alpha_m qdot_m + f_e),   |f_m| <= f_max.
 
 use crate::OperatorError;
 use crate::error::{non_negative, positive};
@@ -70,6 +75,19 @@ impl MasterController {
         self.force
     }
 
+    /// Eq. (18) plus the swarm's environment force `f_env` (N, world axes), then the saturation:
+    /// the `swarm-force` feedback. Returns and holds the force, N.
+    pub fn update_with_environment(
+        &mut self,
+        q_m: &Vector3<f64>,
+        q_m_dot: &Vector3<f64>,
+        f_env: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let f = -self.k_m * (self.k_n * q_m - self.v1) - self.alpha_m * q_m_dot + f_env;
+        self.force = saturate(f, self.max_force);
+        self.force
+    }
+
     /// The force held since the last `update`, world axes, N.
     pub fn force(&self) -> Vector3<f64> {
         self.force
@@ -123,5 +141,27 @@ mod tests {
         let f = c.update(&Vector3::new(0.02, 0.0, 0.0), &Vector3::new(0.0, 0.05, 0.0));
         let expected = Vector3::new(-g.k_m * (g.k_n * 0.02 - 0.1), -g.alpha_m * 0.05, 0.0);
         assert!((f - expected).norm() < 1e-15, "{f} vs {expected}");
+    }
+
+    /// One environment force of known size, the stylus at rest at the centre and v_1 = 0: f_m is
+    /// that force, until the sum would pass f_max, where it is cut to f_max in its direction.
+    #[test]
+    fn the_environment_force_adds_to_eq18_and_saturates_at_the_limit() {
+        let g = gains();
+        let mut c = MasterController::new(&g).unwrap();
+        let (zero, f_env) = (Vector3::zeros(), Vector3::new(-1.2, 0.5, 0.0));
+        assert_eq!(c.update_with_environment(&zero, &zero, &f_env), f_env);
+        c.offer_feedback(SimTime::ZERO, 0, [0.1, 0.0, 0.0]);
+        let q = Vector3::new(0.02, 0.0, 0.0);
+        let f = c.update_with_environment(&q, &zero, &f_env);
+        let expected = Vector3::new(-g.k_m * (g.k_n * 0.02 - 0.1), 0.0, 0.0) + f_env;
+        assert!((f - expected).norm() < 1e-15, "{f} vs {expected}");
+        // With v_1 = 0.1 m/s still held, eq. (18) at the centre is k_m v_1 along x.
+        let big = Vector3::new(-30.0, 40.0, 0.0);
+        let f = c.update_with_environment(&zero, &zero, &big);
+        let sum = Vector3::new(g.k_m * 0.1 - 30.0, 40.0, 0.0);
+        assert!((f.norm() - g.max_feedback_force_n).abs() < 1e-12, "{f}");
+        assert!((f - g.max_feedback_force_n * sum / sum.norm()).norm() < 1e-12, "direction kept: {f}");
+        assert_eq!(c.force(), f, "held until the next update");
     }
 }

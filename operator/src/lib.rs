@@ -15,6 +15,7 @@
 //! | `mapping.rs` | q_m and the device-to-world axis convention ([`stylus_to_world`]) |
 //! | `controller.rs` | eq. 18 and its saturation |
 //! | `wave.rs` | the master's end of the wave-variable channel (`operator.channel = "wave"`) |
+//! | `swarm_force.rs` | the swarm's reported environment force, for `operator.feedback = "swarm-force"` |
 //! | `channel.rs` | [`MasterChannel`]: eq. 18 or the wave master, as the scenario says |
 //! | `script.rs`, `hand.rs` | the scripted reference and the hand that follows it |
 //! | `live.rs` | the live target (`operator.input = "zenoh"`) and its hold at home |
@@ -32,6 +33,7 @@ pub mod live;
 pub mod mapping;
 pub mod peer;
 pub mod script;
+pub mod swarm_force;
 pub mod wave;
 
 pub use channel::MasterChannel;
@@ -44,4 +46,5 @@ pub use live::LiveTarget;
 pub use mapping::{StylusFrame, WorkspaceSurvey, stylus_to_world, survey_workspace, world_to_stylus};
 pub use peer::{OperatorPeer, TRACE_COLUMNS};
 pub use script::StylusReference;
+pub use swarm_force::SwarmForce;
 pub use wave::WaveMaster;

@@ -5,12 +5,14 @@
 //! Per physics tick t (in this order): integrate the device from the previous tick to t, with the
 //! hand's force evaluated continuously and f_m held since the last haptic instant; take in the
 //! leader's feedback; at haptic instants recompute f_m; at command instants send q_m.
+//! With `operator.feedback = "swarm-force"` it also takes every UAV's EnvironmentReport, and f_m
+//! adds their sum (swarm_force.rs).
 
 use crate::error::positive;
 use crate::mapping::{stylus_to_world, survey_workspace, world_to_stylus};
-use crate::{LiveTarget, MasterChannel, Omni, OperatorError, ScriptedHand, StylusFrame};
+use crate::{LiveTarget, MasterChannel, Omni, OperatorError, ScriptedHand, StylusFrame, SwarmForce};
 use nalgebra::Vector3;
-use teleswarm_config::{OperatorInput, Scenario};
+use teleswarm_config::{Channel, Feedback, OperatorInput, Scenario};
 use teleswarm_proto::energy::{EnergyMeter, distance_m};
 use teleswarm_proto::live_input::{LIVE_SAMPLE_LEN, LiveInput, LiveTally};
 use teleswarm_proto::{
@@ -42,6 +44,8 @@ pub struct OperatorPeer {
     live: Option<LiveTarget>,
     /// Eq. (18), or the wave channel's master (`operator.channel`).
     controller: MasterChannel,
+    /// With `operator.feedback = "swarm-force"`: the UAVs' environment reports, added to f_m.
+    swarm: Option<SwarmForce>,
     haptic: RateSchedule,
     command: RateSchedule,
     last_tick: SimTime,
@@ -89,6 +93,16 @@ impl OperatorPeer {
         let step = SimTime::from_millis(rates.physics_step_ms as u64);
         let hand = ScriptedHand::new(&op.hand, &op.script)?;
         let (p_ref, _) = hand.reference(0.0);
+        let swarm = match (op.feedback, op.channel) {
+            (Feedback::LeaderVelocity, _) => None,
+            (Feedback::SwarmForce, Channel::LocalDamping) => Some(SwarmForce::new(&op.swarm_force)?),
+            (Feedback::SwarmForce, Channel::Wave) => {
+                return Err(OperatorError::invalid(
+                    "operator.feedback",
+                    "\"swarm-force\" needs the local-damping channel",
+                ));
+            }
+        };
         Ok(OperatorPeer {
             leader: PeerId::Uav(scenario.formation.leader),
             step_ns: step.as_nanos(),
@@ -100,6 +114,7 @@ impl OperatorPeer {
                 OperatorInput::Zenoh => Some(LiveTarget::new(scenario)?),
             },
             controller: MasterChannel::new(scenario)?,
+            swarm,
             haptic: RateSchedule::new(rates.haptic_rate_hz, step),
             command: RateSchedule::new(rates.command_rate_hz, step),
             last_tick: SimTime::ZERO,
@@ -140,6 +155,10 @@ impl OperatorPeer {
     pub fn controller(&self) -> &MasterChannel {
         &self.controller
     }
+    /// The swarm-force term's reports (None with the `leader-velocity` feedback).
+    pub fn swarm_force(&self) -> Option<&SwarmForce> {
+        self.swarm.as_ref()
+    }
     pub fn leader(&self) -> PeerId {
         self.leader
     }
@@ -160,7 +179,8 @@ impl OperatorPeer {
     pub fn rejected_envelopes(&self) -> u64 {
         self.rejected
     }
-    /// Leader feedback dropped for being older than the one in use (or not finite).
+    /// Leader feedback (and environment reports) dropped for being older than the one in use
+    /// (or not finite).
     pub fn stale_feedback(&self) -> u64 {
         self.stale
     }
@@ -244,6 +264,9 @@ impl OperatorPeer {
                         self.controller.forget_leader();
                         self.feedback_from = None;
                     }
+                    if let Some(swarm) = self.swarm.as_mut() {
+                        swarm.forget(j);
+                    }
                 }
             }
             Body::HandoverOffer(o) => self.on_offer(env, o.leader, out),
@@ -254,6 +277,15 @@ impl OperatorPeer {
                     self.stale += 1;
                 }
             }
+            Body::EnvironmentReport(r) if self.swarm.is_some() => match env.src {
+                PeerId::Uav(j) if !self.lost.contains(&j) => {
+                    let swarm = self.swarm.as_mut().expect("checked");
+                    if !swarm.offer(j, env.sent_at, env.seq, r.force_n) {
+                        self.stale += 1;
+                    }
+                }
+                _ => self.rejected += 1,
+            },
             _ => self.rejected += 1,
         }
     }
@@ -292,7 +324,10 @@ impl Peer for OperatorPeer {
             if let (Some(src), Some(sent_at)) = (self.feedback_from, self.controller.feedback_sent_at()) {
                 self.ages.record(src, now, sent_at);
             }
-            self.controller.update(&q, &qd);
+            match &self.swarm {
+                Some(swarm) => self.controller.update_with_environment(&q, &qd, &swarm.term(now)),
+                None => self.controller.update(&q, &qd),
+            };
         }
         if self.command.fire(now) && !self.leader_lost() {
             out.push(Outgoing {
