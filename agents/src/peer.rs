@@ -4,7 +4,8 @@
 //! At every physics tick it integrates its dynamics (RK4, attitude loop at every step); at the
 //! control rate it runs the formation controller on the newest sample of each neighbour and
 //! broadcasts its state to the UAVs that hear it; the leader also feeds its velocity back to the
-//! operator at the feedback rate.
+//! operator at the feedback rate. With `operator.feedback = "swarm-force"` every UAV also reports
+//! its avoidance-field force to the operator at `operator.swarm_force.report_rate_hz`.
 
 use crate::attitude::AttitudeController;
 use crate::avoidance::Proximity;
@@ -18,8 +19,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use teleswarm_config::{Scenario, TopologyMode};
 use teleswarm_proto::energy::EnergyMeter;
 use teleswarm_proto::{
-    Arc, Body, Envelope, InformationAge, LeaderFeedback, Observation, Outgoing, Peer, PeerEvent, PeerId, RateSchedule,
-    SimTime, UavState,
+    Arc, Body, Envelope, EnvironmentReport, InformationAge, LeaderFeedback, Observation, Outgoing, Peer, PeerEvent,
+    PeerId, RateSchedule, SimTime, UavState,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -59,6 +60,8 @@ pub struct AgentPeer {
     command: LeaderChannel,
     control: RateSchedule,
     feedback: RateSchedule,
+    /// `operator.feedback = "swarm-force"` only: when to report the environment force.
+    environment_report: Option<RateSchedule>,
     last_tick: Option<SimTime>,
     force: Vector3<f64>,
     obstacle_force: Vector3<f64>,
@@ -169,6 +172,8 @@ impl AgentPeer {
             command: LeaderChannel::new(scenario).map_err(AgentError::Channel)?,
             control: RateSchedule::new(scenario.time.control_rate_hz, h),
             feedback: RateSchedule::new(scenario.time.feedback_rate_hz, h),
+            environment_report: (scenario.operator.feedback == teleswarm_config::Feedback::SwarmForce)
+                .then(|| RateSchedule::new(scenario.operator.swarm_force.report_rate_hz, h)),
             last_tick: None,
             force: Vector3::zeros(),
             obstacle_force: Vector3::zeros(),
@@ -481,6 +486,11 @@ impl Peer for AgentPeer {
             let (listeners, lost) = (&self.listeners, &self.lost);
             let skip = |j| lost.contains(&j) || pending.contains(&j) || listeners.contains(&PeerId::Uav(j));
             out.extend(self.proximity.beacons_due(now, &state, &self.uav_ids, skip));
+        }
+        // After the control instant, so the report carries the force the controller just used.
+        if self.environment_report.as_mut().is_some_and(|r| r.fire(now)) {
+            let body = Body::EnvironmentReport(EnvironmentReport { force_n: self.obstacle_force.into() });
+            out.push(Outgoing { dst: PeerId::Operator, body });
         }
         if let Some(h) = self.handover.as_mut().filter(|h| !h.accepted && now >= h.next_offer) {
             h.next_offer = now + self.report_period;
