@@ -48,6 +48,7 @@ BODIES = {
     7: "PeerLost",
     8: "HandoverOffer",
     9: "HandoverAccept",
+    10: "EnvironmentReport",
 }
 
 
@@ -107,6 +108,8 @@ def decode_body(b, off, tag):
     if tag in (8, 9):
         (leader,) = struct.unpack_from("<H", b, off)
         return dict(leader=leader), off + 2
+    if tag == 10:
+        return dict(force_n=vec3(b, off, "force_n")), off + 24
     raise DecodeError(f"unknown body tag {tag}")
 
 
