@@ -297,8 +297,15 @@ impl Cost {
             TopologyMode::Full => 0.0,
             _ => n.saturating_sub(1) as f64 / s.negotiation.report_period_s,
         };
-        let envelopes_per_s =
-            (links as f64) * t.control_rate_hz as f64 + (t.command_rate_hz + t.feedback_rate_hz) as f64 + reports;
+        // `operator.feedback = "swarm-force"`: every UAV reports its environment force to the operator.
+        let environment = match s.operator.feedback {
+            teleswarm_config::Feedback::LeaderVelocity => 0.0,
+            teleswarm_config::Feedback::SwarmForce => (n as u64 * s.operator.swarm_force.report_rate_hz as u64) as f64,
+        };
+        let envelopes_per_s = (links as f64) * t.control_rate_hz as f64
+            + (t.command_rate_hz + t.feedback_rate_hz) as f64
+            + reports
+            + environment;
         Cost {
             uavs: n,
             links,

@@ -25,6 +25,8 @@ pub struct Summary {
     pub law: String,
     /// `operator.channel`: `local-damping` or `wave`.
     pub channel: String,
+    /// `operator.feedback`: `leader-velocity` or `swarm-force`.
+    pub feedback: String,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     /// `null` (with the reason in `reasons`) when no pair of live UAVs was sampled in the final hover.
@@ -233,6 +235,7 @@ impl Summary {
             variant: label(&s.formation.variant),
             law: label(&s.formation.law),
             channel: s.operator.channel.name().to_string(),
+            feedback: s.operator.feedback.name().to_string(),
             sim_time_s: r.sim_time.as_secs_f64(),
             wall_time_s,
             formation_rms_error_m,

@@ -128,13 +128,14 @@ fn the_default_scenario_is_not_covered_and_says_why() {
 #[test]
 fn each_reason_alone_withholds_the_certificate() {
     let base = ["formation.variant=\"paper\"", "formation.topology=\"full\""];
-    let cases: [(&str, &str); 6] = [
+    let cases: [(&str, &str); 7] = [
         ("formation.topology=\"min-weighted\"", "switches in flight"),
         ("formation.law=\"distance\"", "displacement law"),
         ("network.uav_to_uav.loss={ model = \"bernoulli\", p = 0.01 }", "network.uav_to_uav loses messages"),
         ("formation.variant=\"default\"", "relative to a reference"),
         ("faults=[{ kind = \"link-down\", from = \"uav2\", to = \"uav3\", at_s = 5.0, until_s = 6.0 }]", "[[faults]]"),
         ("avoidance.enabled=true", "avoidance.radius_m = 1.3 m"),
+        ("operator.feedback=\"swarm-force\"", "the proof (eqs 25-45) is for eq. (18) alone"),
     ];
     for (set, reason) in cases {
         let mut sets = base.to_vec();

@@ -6,7 +6,7 @@ use teleswarm::InProcessDriver;
 use teleswarm::bench::grid_scenario;
 use teleswarm::check::Cost;
 use teleswarm::run_result::RunResult;
-use teleswarm_config::{Scenario, TopologyMode};
+use teleswarm_config::{Feedback, Scenario, TopologyMode};
 
 fn run(s: &Scenario) -> (RunResult, Vec<f64>) {
     let tmp = tempfile::tempdir().unwrap();
@@ -31,16 +31,19 @@ fn lifted_grid(sim_s: f64) -> Scenario {
 }
 
 /// With `full` nothing is negotiated: every periodic stream (the state on each of the N (N - 1)
-/// links, the commands, the feedback) sends at its rate from t = 0 to the end inclusive, so a run of
-/// T seconds carries `envelopes_per_s * T` plus at most one envelope per stream.
+/// links, the commands, the feedback; with `operator.feedback = "swarm-force"` each UAV's
+/// environment reports) sends at its rate from t = 0 to the end inclusive, so a run of T seconds
+/// carries `envelopes_per_s * T` plus at most one envelope per stream.
 #[test]
 fn a_full_graph_carries_the_envelopes_check_counts() {
-    for n in [5, 12] {
+    for (n, feedback) in [(5, Feedback::LeaderVelocity), (12, Feedback::LeaderVelocity), (5, Feedback::SwarmForce)] {
         let mut s = grid_scenario(n, 1.0);
         s.formation.topology = TopologyMode::Full;
+        s.operator.feedback = feedback;
         let cost = Cost::of(&s);
         let (r, _) = run(&s);
-        let streams = (n * (n - 1) + 2) as f64;
+        let reporters = if feedback == Feedback::SwarmForce { n } else { 0 };
+        let streams = (n * (n - 1) + 2 + reporters) as f64;
         let got = carried(&r) as f64;
         let expected = cost.envelopes_per_s * s.duration_s;
         assert_eq!(got, expected + streams, "n {n}: carried {got}, counted {expected} over {streams} streams");
