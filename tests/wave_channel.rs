@@ -11,11 +11,12 @@ use teleswarm_config::{DEFAULT_SCENARIO_TOML, Scenario, load_str_with};
 /// 0.5 m/s (12 to 20 s), and 20 s of cruise toward the corner.
 const SHORT: &str = "duration_s=40";
 
-/// The trace hash of the default scenario cut to 40 s, seed 1, in process, as the tree before
-/// `operator.channel` existed flew it (the binary built from the main branch at 5cde5a6:
-/// `teleswarm run --transport inproc --no-views --set duration_s=40`). The 170 s run is pinned in
+/// The trace hash of the default scenario cut to 40 s, seed 1, in process
+/// (`teleswarm run --transport inproc --no-views --set duration_s=40`). It was the tree's before
+/// `operator.channel` existed (5cde5a6) and moved only with the yaw consensus and its `yaw_ref`
+/// column. The 170 s run is pinned in
 /// tests/zenoh_transport.rs; this one is cheap enough to run with this file.
-const LOCAL_DAMPING_40S_SHA256: &str = "9d6a50872a3570d155dbb3c8f8b3a66388b8b2d5e63a75a2a892cd4e5597e72f";
+const LOCAL_DAMPING_40S_SHA256: &str = "71c63a722c96981466c9fdd95ca17233a32bd6f89871e90b4b41a32f65fbb2fd";
 
 fn scenario(set: &[&str]) -> Scenario {
     let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();

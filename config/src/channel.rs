@@ -60,13 +60,8 @@ pub fn validate(s: &Scenario) -> Result<(), (String, String)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{DEFAULT_SCENARIO_TOML, load_str_with};
-    use std::path::Path;
 
-    fn load(set: &[&str]) -> Result<Scenario, String> {
-        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
-        load_str_with(DEFAULT_SCENARIO_TOML, "default", Path::new("."), &set).map_err(|e| e.to_string())
-    }
+    use crate::load::default_with as load;
 
     #[test]
     fn the_default_channel_is_local_damping() {

@@ -178,3 +178,11 @@ fn apply_override(root: &mut toml::Table, assignment: &str) -> Result<(), (Strin
     }
     Ok(())
 }
+
+/// The embedded default scenario with `set`'s `KEY=VALUE` overrides, or the error's message: the
+/// unit tests' way to load a variant.
+#[cfg(test)]
+pub(crate) fn default_with(set: &[&str]) -> Result<Scenario, String> {
+    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    load_str_with(crate::DEFAULT_SCENARIO_TOML, "default", Path::new("."), &set).map_err(|e| e.to_string())
+}

@@ -126,6 +126,13 @@ pub struct OperatorConfig {
     /// The wave channel's impedance and passivity remedy (used with `channel = "wave"`).
     #[serde(default)]
     pub wave: crate::WaveChannel,
+    /// What the feedback force is built from: `leader-velocity` (eq. 18, the default) or
+    /// `swarm-force` (eq. 18 plus the swarm's reported environment force; config/src/feedback.rs).
+    #[serde(default)]
+    pub feedback: crate::Feedback,
+    /// The swarm-force term's gain, report rate and age limit (used with `feedback = "swarm-force"`).
+    #[serde(default)]
+    pub swarm_force: crate::SwarmForceFeedback,
     pub script: StylusScript,
 }
 
@@ -181,13 +188,8 @@ fn default_workspace() -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{DEFAULT_SCENARIO_TOML, load_str_with};
-    use std::path::Path;
 
-    fn load(set: &[&str]) -> Result<crate::Scenario, String> {
-        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
-        load_str_with(DEFAULT_SCENARIO_TOML, "default", Path::new("."), &set).map_err(|e| e.to_string())
-    }
+    use crate::load::default_with as load;
 
     #[test]
     fn a_live_input_runs_in_wall_time_only() {

@@ -1,6 +1,8 @@
 //! The wire encoding: round trips, the exact layout (the one docs/wire.md shows), every
 //! rejection, and a fuzz pass proving that malformed input is an error, never a panic.
 
+mod common;
+
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -81,6 +83,10 @@ fn sample_envelopes() -> Vec<Envelope> {
         envelope(PeerId::Netem, Body::PeerLost(teleswarm_proto::PeerLost { peer: PeerId::Operator })),
         envelope(PeerId::Uav(2), Body::HandoverOffer(teleswarm_proto::Handover { leader: 2 })),
         envelope(PeerId::Operator, Body::HandoverAccept(teleswarm_proto::Handover { leader: 2 })),
+        envelope(
+            PeerId::Uav(4),
+            Body::EnvironmentReport(teleswarm_proto::EnvironmentReport { force_n: [-0.75, 0.0, -0.0] }),
+        ),
     ];
     for i in 0..12 {
         let body = match i % 3 {
@@ -171,6 +177,7 @@ fn body_floats(b: &Body) -> Vec<f64> {
         Body::UavState(s) => [s.position_m, s.velocity_m_s, s.reference_velocity_m_s].concat(),
         Body::MasterCommand(c) => c.stylus_position_m.to_vec(),
         Body::LeaderFeedback(f) => f.velocity_m_s.to_vec(),
+        Body::EnvironmentReport(r) => r.force_n.to_vec(),
         Body::TopologyReport(r) => r.position_m.to_vec(),
         Body::TopologyPrepare(_)
         | Body::TopologyVote(_)
@@ -276,18 +283,8 @@ fn envelope_layout_is_the_documented_one() {
 
 #[test]
 fn docs_wire_md_shows_the_tested_bytes() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/wire.md");
-    let doc = std::fs::read_to_string(path).expect("docs/wire.md exists");
-    // The annotated example: the first ```text block after the marker, `hex bytes  # comment`.
-    let marker = "<!-- example-envelope: checked by wire/tests/wire.rs -->";
-    let after = &doc[doc.find(marker).expect("docs/wire.md has the example marker") + marker.len()..];
-    let block = &after[after.find("```text\n").expect("a ```text block follows the marker") + 8..];
-    let block = &block[..block.find("```").expect("the block is closed")];
-    let parsed: Vec<u8> = block
-        .lines()
-        .flat_map(|line| line.split('#').next().unwrap().split_whitespace())
-        .map(|h| u8::from_str_radix(h, 16).unwrap_or_else(|_| panic!("`{h}` is not a hex byte")))
-        .collect();
+    let doc = common::wire_md();
+    let parsed = common::annotated_bytes(&doc, "<!-- example-envelope: checked by wire/tests/wire.rs -->");
     assert_eq!(parsed, DOCUMENTED_BYTES, "the annotated example in docs/wire.md");
     // The hex the Python snippet decodes (string literals split over lines, joined).
     let hex: String = DOCUMENTED_BYTES.iter().map(|b| format!("{b:02x}")).collect();
