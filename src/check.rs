@@ -227,6 +227,11 @@ fn write_verdict(t: &mut String, s: &Scenario, v: &Verdict, failing: usize) -> i
     match (v, s.stability.expect_unstable) {
         (Verdict::Holds, _) => {
             let _ = writeln!(t, "all conditions hold, on every graph flown from t = 0, and Theorem 1 covers this run");
+            // The paper analyses the translational part only (section 3, before eq. 26).
+            let _ = writeln!(
+                t,
+                "(its translational part: the yaw consensus, eqs 20-21 as corrected, is outside the proof)"
+            );
             0
         }
         (Verdict::NotCovered(why), _) => {

@@ -67,6 +67,7 @@ fn the_paper_law_on_the_complete_graph_holds_with_these_margins() {
         assert!(close(v.paper_margin(), BETA - paper) && close(v.conservative_margin(), BETA - conservative));
     }
     assert!(out.text.contains("all conditions hold"), "{}", out.text);
+    assert!(out.text.contains("the yaw consensus, eqs 20-21 as corrected, is outside the proof"), "{}", out.text);
     assert!(!out.text.contains("not covered"), "{}", out.text);
 }
 
