@@ -285,7 +285,7 @@ fn view_connect_serves_a_zenoh_run_from_its_obs_stream() {
 /// the run as in an open one. (That a session without a certificate is refused is
 /// tests/security.rs's.)
 #[test]
-#[ignore = "in about 1 of 6 mtls runs a joining view makes netem lose a UAV's liveliness token and the run stops (docs/viewing.md, known problem); run it with --ignored"]
+#[ignore = "a view joining an mtls run makes netem lose a peer's liveliness token and the run stop, in 6 of 8 runs on 2026-12-24 (docs/viewing.md, known problem); run it with --ignored"]
 fn view_connect_authenticates_as_observer_in_an_mtls_run() {
     let tmp = tempfile::tempdir().unwrap();
     let creds = tmp.path().join("credentials");
