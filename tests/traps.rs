@@ -3,6 +3,8 @@
 //! file loads and validates, is what the tool writes, and is the geometry its name says; and the
 //! study's figures (passed_obstacles, all_passed_at_s, leader_path_to_pass_m) on a run.
 
+mod common;
+
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
 use teleswarm::run::run_scenario;
@@ -138,8 +140,7 @@ fn the_checked_in_files_are_what_the_tool_writes() {
     let tmp = tempfile::tempdir().unwrap();
     let tool = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/trap_scenarios.py");
     let Ok(out) = std::process::Command::new("python3").arg(&tool).arg("--out").arg(tmp.path()).output() else {
-        eprintln!("skipped: no python3");
-        return;
+        return common::skip::skip("the_checked_in_files_are_what_the_tool_writes", "no python3");
     };
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     for name in NAMES {
@@ -250,8 +251,10 @@ run,seed,obstacles.field,obstacles.list[0].flux,scenario,field,passed_obstacles,
     std::fs::write(dir.join("sweep.csv"), csv).unwrap();
     let tool = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/trap_table.py");
     let Ok(out) = std::process::Command::new("python3").arg(&tool).arg(&dir).output() else {
-        eprintln!("skipped: no python3");
-        return;
+        return common::skip::skip(
+            "the_table_tool_counts_successes_and_takes_medians_over_the_successful_runs_only",
+            "no python3",
+        );
     };
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8(out.stdout).unwrap();
