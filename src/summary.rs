@@ -272,13 +272,8 @@ impl Summary {
             reasons,
             final_positions_m: m.final_positions().map(|(id, p)| (format!("uav{id}"), [p.x, p.y, p.z])).collect(),
             uav_links_in_use: evaluation.uav_links_in_use,
-            // The operator has a link to every UAV (for a hand-over); unused ones are left out.
-            links: r
-                .link_stats
-                .iter()
-                .filter(|(a, b, st)| st.sent > 0 || (matches!(a, PeerId::Uav(_)) && matches!(b, PeerId::Uav(_))))
-                .map(|(a, b, st)| (format!("{a}->{b}"), st.clone()))
-                .collect(),
+            // Only links that carried a message (netem's `Relay::stats`).
+            links: r.link_stats.iter().map(|(a, b, st)| (format!("{a}->{b}"), st.clone())).collect(),
             information_age: crate::information_age::link_ages(&r.information_age, &r.link_stats),
             energy: EnergySummary::new(s, m.energy()),
             faults: crate::fault_report::fault_reports(s, r),

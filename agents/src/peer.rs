@@ -7,6 +7,8 @@
 //! operator at the feedback rate. With `operator.feedback = "swarm-force"` every UAV also reports
 //! its avoidance-field force to the operator at `operator.swarm_force.report_rate_hz`.
 
+mod declared;
+
 use crate::attitude::AttitudeController;
 use crate::avoidance::Proximity;
 use crate::command::LeaderChannel;
@@ -441,6 +443,14 @@ impl AgentPeer {
 impl Peer for AgentPeer {
     fn id(&self) -> PeerId {
         PeerId::Uav(self.id)
+    }
+
+    fn destinations(&self) -> teleswarm_proto::Destinations {
+        self.declared_destinations()
+    }
+
+    fn next_control_send(&self) -> SimTime {
+        self.declared_next_control_send()
     }
 
     fn step(&mut self, now: SimTime, inbox: &[Envelope], out: &mut Vec<Outgoing>) {

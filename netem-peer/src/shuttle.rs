@@ -13,7 +13,7 @@ use crate::zenoh_proxy::{self, Forwarded, ZenohRoute};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::Duration;
-use teleswarm_netem::conductor::{Conductor, ConductorError, Grant, Kill, Next, Sent, Window, WindowStats};
+use teleswarm_netem::conductor::{Conductor, ConductorError, Declared, Grant, Kill, Next, Sent, Window, WindowStats};
 use teleswarm_netem::proxy::{self, Delivery, Route};
 use teleswarm_netem::{LinkStats, Relay};
 use teleswarm_proto::keys::Keys;
@@ -411,7 +411,8 @@ async fn collect_round(
     for (p, (_, next_send, carried)) in done {
         let mut sent = queried.remove(&p).unwrap_or_default();
         sent.extend(carried.into_iter().map(|(dst, env)| Sent { dst, env, route: Route::Publish }));
-        let refused = conductor.done(p, sent, next_send).map_err(protocol)?;
+        // Over Zenoh a Done carries only the next send: any destination, a control message at any step.
+        let refused = conductor.done(p, sent, Declared::next_send(next_send)).map_err(protocol)?;
         for route in refused {
             // Off the known links, or to or from a peer no longer in the run.
             let family = if matches!(route, Route::Publish) { KeyFamily::Tx } else { KeyFamily::Net };

@@ -38,7 +38,7 @@ use crate::lookahead::{Lookahead, Sender};
 use crate::proxy::{Delivery, MessageKey, Proxies, QueryCounts, Route};
 use crate::{LinkStats, Relay, Submitted, WindowMessages};
 use std::collections::{BTreeSet, VecDeque};
-use teleswarm_proto::{Envelope, PeerEvent, PeerId, SimTime};
+use teleswarm_proto::{Destinations, Envelope, PeerEvent, PeerId, SimTime};
 
 /// How long a grant may be.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -131,6 +131,11 @@ pub enum ConductorError {
          was already granted (up to {granted} s); the peer sent before the instant it announced"
     )]
     Lookahead { src: PeerId, dst: PeerId, sent_at: SimTime, at: SimTime, granted: SimTime },
+    #[error(
+        "{peer} sent {what} at {sent_at} s, which it had not declared (it declared {declared}), and no control \
+         message had been handed to it in that window before"
+    )]
+    Undeclared { peer: PeerId, sent_at: SimTime, what: String, declared: String },
     #[error("{peer} left the run at t = {at} s")]
     Left { peer: PeerId, at: SimTime },
 }
@@ -159,11 +164,32 @@ pub struct Finished {
     pub in_flight: usize,
 }
 
+/// What a peer says at the end of a window about what it may send next (see
+/// [`teleswarm_proto::Peer::next_send`], [`teleswarm_proto::Peer::next_control_send`] and
+/// [`teleswarm_proto::Peer::destinations`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Declared {
+    pub next_send: SimTime,
+    pub next_control_send: SimTime,
+    pub destinations: Destinations,
+}
+
+impl Declared {
+    /// Only the next spontaneous send: a control message from then on, to any peer.
+    pub fn next_send(next_send: SimTime) -> Self {
+        Declared { next_send, next_control_send: next_send, destinations: Destinations::Any }
+    }
+}
+
 struct Slot {
     peer: PeerId,
     /// The next instant the peer steps: it has stepped every instant before.
     at: SimTime,
     next_send: SimTime,
+    next_control: SimTime,
+    destinations: Destinations,
+    /// The instant of the first control message of the outstanding grant's deliveries.
+    widened_at: Option<SimTime>,
     /// The last instant of its outstanding grant.
     granted: Option<SimTime>,
     alive: bool,
@@ -207,7 +233,16 @@ impl<Q> Conductor<Q> {
     ) -> Self {
         let slots = peers
             .iter()
-            .map(|&peer| Slot { peer, at: SimTime::ZERO, next_send: SimTime::ZERO, granted: None, alive: true })
+            .map(|&peer| Slot {
+                peer,
+                at: SimTime::ZERO,
+                next_send: SimTime::ZERO,
+                next_control: SimTime::ZERO,
+                destinations: Destinations::Any,
+                widened_at: None,
+                granted: None,
+                alive: true,
+            })
             .collect();
         let mut kills = kills;
         kills.sort();
@@ -241,21 +276,28 @@ impl<Q> Conductor<Q> {
         }
         let kills = self.apply_kills(low);
         let cap = self.cap();
-        let senders: Vec<(usize, Sender)> = self
-            .slots
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.alive)
-            .map(|(i, s)| (i, Sender { peer: s.peer, next_send: s.next_send.max(s.at) }))
-            .collect();
-        let only: Vec<Sender> = senders.iter().map(|&(_, s)| s).collect();
+        let live: Vec<usize> = (0..self.slots.len()).filter(|&i| self.slots[i].alive).collect();
         // Every bound is at least one step past its peer's instant: the lockstep needs none.
         let bounds = match self.window {
-            Window::Lookahead => self.lookahead.bounds(&self.relay, &only, cap),
-            Window::Step => vec![cap; only.len()],
+            Window::Lookahead => {
+                let senders: Vec<Sender> = live
+                    .iter()
+                    .map(|&i| {
+                        let s = &self.slots[i];
+                        Sender {
+                            peer: s.peer,
+                            next_send: s.next_send.max(s.at),
+                            next_control: s.next_control.max(s.at),
+                            destinations: &s.destinations,
+                        }
+                    })
+                    .collect();
+                self.lookahead.bounds(&mut self.relay, &senders, cap)
+            }
+            Window::Step => vec![cap; live.len()],
         };
         let mut grants = Vec::new();
-        for (&(i, _), bound) in senders.iter().zip(bounds) {
+        for (&i, bound) in live.iter().zip(bounds) {
             let at = self.slots[i].at;
             let mut to = bound.min(cap) - self.step;
             if self.window == Window::Step {
@@ -306,19 +348,22 @@ impl<Q> Conductor<Q> {
             deliveries.push(Delivered { at, env, how });
         }
         self.slots[i].granted = Some(to);
+        self.slots[i].widened_at = deliveries.iter().find(|d| d.env.body.is_control()).map(|d| d.at);
         self.stats.steps += (to - from).as_nanos() / self.step.as_nanos() + 1;
         self.stats.deliveries += deliveries.len() as u64;
         Grant { peer, from, to, deliveries }
     }
 
-    /// `peer` stepped through its grant and sent `sent`; it may next send on its own at
-    /// `next_send`. Returns the routes of what the relay refused (off the known links, or to or
-    /// from a peer no longer in the run), for the driver's reject counts.
+    /// `peer` stepped through its grant and sent `sent`; `declared` is what it may send from its
+    /// next instant on. Returns the routes of what the relay refused (off the known links, or to or
+    /// from a peer no longer in the run), for the driver's reject counts. A message the peer had
+    /// not declared (to an undeclared peer, or a control message before its declared instant,
+    /// with no control message handed to it earlier in the window) is an error.
     pub fn done(
         &mut self,
         peer: PeerId,
         mut sent: Vec<Sent<Q>>,
-        next_send: SimTime,
+        declared: Declared,
     ) -> Result<Vec<Route<()>>, ConductorError> {
         let i = self.slots.iter().position(|s| s.peer == peer).ok_or(ConductorError::NotGranted { peer })?;
         let (from, to) = match self.slots[i].granted {
@@ -327,6 +372,10 @@ impl<Q> Conductor<Q> {
         };
         if let Some(s) = sent.iter().find(|s| s.env.sent_at < from || s.env.sent_at > to) {
             return Err(ConductorError::OutsideWindow { peer, sent_at: s.env.sent_at, from, to });
+        }
+        // The lockstep trusts no declaration, so it has none to check.
+        if self.window == Window::Lookahead {
+            self.check_declared(i, &sent)?;
         }
         // Per link, the sequence order that a Gilbert-Elliott chain is stepped in.
         sent.sort_by_key(|s| s.env.seq);
@@ -366,10 +415,42 @@ impl<Q> Conductor<Q> {
         }
         let slot = &mut self.slots[i];
         slot.at = to + self.step;
-        slot.next_send = next_send.max(slot.at);
+        slot.next_send = declared.next_send.max(slot.at);
+        // A control message is a message: none comes before the next send either.
+        slot.next_control = declared.next_control_send.max(declared.next_send).max(slot.at);
+        slot.destinations = declared.destinations;
         slot.granted = None;
+        slot.widened_at = None;
         self.outstanding -= 1;
         Ok(refused)
+    }
+
+    /// Every message of `sent` within what slot `i` declared before its window (see `done`).
+    fn check_declared(&self, i: usize, sent: &[Sent<Q>]) -> Result<(), ConductorError> {
+        let slot = &self.slots[i];
+        let widened = |t: SimTime| slot.widened_at.is_some_and(|w| t >= w);
+        for s in sent.iter().filter(|s| !widened(s.env.sent_at)) {
+            let (t, peer) = (s.env.sent_at, slot.peer);
+            if !slot.destinations.contains(s.dst) {
+                let declared = format!("{:?}", slot.destinations);
+                return Err(ConductorError::Undeclared {
+                    peer,
+                    sent_at: t,
+                    what: format!("a message to {}", s.dst),
+                    declared,
+                });
+            }
+            if s.env.body.is_control() && t < slot.next_control {
+                let declared = format!("no control message before {} s", slot.next_control);
+                return Err(ConductorError::Undeclared {
+                    peer,
+                    sent_at: t,
+                    what: "a control message".into(),
+                    declared,
+                });
+            }
+        }
+        Ok(())
     }
 
     /// A forwarded request's query ended; `replied` says whether its receiver answered.

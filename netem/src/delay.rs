@@ -433,6 +433,12 @@ impl TraceReplay {
 #[derive(Default)]
 pub(crate) struct TraceCache(BTreeMap<PathBuf, Arc<TraceData>>);
 
+impl std::fmt::Debug for TraceCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_set().entries(self.0.keys()).finish()
+    }
+}
+
 impl TraceCache {
     fn load(&mut self, file: &std::path::Path) -> Result<Arc<TraceData>, NetemError> {
         if let Some(d) = self.0.get(file) {

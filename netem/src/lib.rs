@@ -19,6 +19,7 @@ mod error;
 mod fault_tally;
 mod faults;
 mod link;
+mod link_book;
 pub mod lookahead;
 mod loss;
 pub mod proxy;

@@ -11,7 +11,7 @@
 //! can release one peer's deliveries up to the end of its window while other peers are elsewhere in
 //! time, in exactly the order and with exactly the link statistics of the lockstep.
 
-use crate::delay::TraceCache;
+use crate::link_book::LinkBook;
 use crate::{Fate, FaultTally, LinkFaults, LinkModel, LinkStats, NetemError, Tally, WindowMessages};
 use std::cmp::{Ordering, Reverse};
 use std::collections::{BTreeMap, BTreeSet, BinaryHeap};
@@ -33,11 +33,16 @@ pub enum Submitted {
 
 #[derive(Debug)]
 pub struct Relay {
+    /// The links' models built so far (netem/src/link_book.rs): on first use.
     links: BTreeMap<(PeerId, PeerId), LinkModel>,
+    /// The scenario's links, for a relay of a scenario; `None`: exactly the links given.
+    book: Option<LinkBook>,
     /// The scenario's link faults (netem/src/faults.rs).
     faults: LinkFaults,
     /// Per destination: what is on its way there, by [`OrderKey`].
     queue: BTreeMap<PeerId, BinaryHeap<Reverse<Queued>>>,
+    /// Per destination: the keys of the control messages ([`Body::is_control`]) among them.
+    control: BTreeMap<PeerId, BTreeSet<OrderKey>>,
     /// The physics step when deliveries happen on its grid (virtual time), else `None` (wall time).
     grid: Option<u64>,
     rejected: u64,
@@ -82,25 +87,18 @@ impl Ord for Queued {
 }
 
 impl Relay {
-    /// One link model per directed link of the scenario: operator -> leader, leader -> operator
-    /// and every ordered pair of distinct UAVs, each with `scenario.link_spec(from, to)`.
-    /// Every process is checked here (bounds, trace files), so a bad link fails before the run.
+    /// A relay of every directed link of the scenario: operator -> UAV, UAV -> operator and every
+    /// ordered pair of distinct UAVs, each with `scenario.link_spec(from, to)`. The operator has a
+    /// link to every UAV, not only to the first leader: after a hand-over it commands another one.
+    /// A link's model is made on its first use (netem/src/link_book.rs), and every distinct
+    /// specification is checked here (bounds, trace files), so a bad link fails before the run.
     pub fn new(scenario: &Scenario) -> Result<Self, NetemError> {
-        let uavs: Vec<PeerId> = scenario.uav_ids().into_iter().map(PeerId::Uav).collect();
-        // The operator has a link to every UAV, not only to the first leader: after a hand-over
-        // it commands another one. Links that carry nothing cost nothing (each has its own
-        // random stream, so the extra links change no other link's draws).
-        let mut pairs = Vec::new();
-        for &i in &uavs {
-            pairs.extend([(PeerId::Operator, i), (i, PeerId::Operator)]);
-            pairs.extend(uavs.iter().filter(|&&j| j != i).map(|&j| (i, j)));
-        }
-        let mut traces = TraceCache::default();
-        let links = pairs
-            .into_iter()
-            .map(|(from, to)| LinkModel::build(from, to, &scenario.link_spec(from, to), scenario.seed, &mut traces))
-            .collect::<Result<Vec<_>, _>>()?;
-        Relay::from_links(links).with_faults(&scenario.faults, scenario.seed)
+        let book = LinkBook::new(scenario)?;
+        let mut relay = Relay::from_links([]);
+        relay.faults = LinkFaults::new(&scenario.faults, book.pairs(), scenario.seed)?;
+        relay.tally = FaultTally::new(&scenario.faults);
+        relay.book = Some(book);
+        Ok(relay)
     }
 
     /// A relay over the given links only (each keyed by its own endpoints).
@@ -108,8 +106,10 @@ impl Relay {
         let links = links.into_iter().map(|l| ((l.from(), l.to()), l)).collect();
         Relay {
             links,
+            book: None,
             faults: LinkFaults::default(),
             queue: BTreeMap::new(),
+            control: BTreeMap::new(),
             grid: None,
             rejected: 0,
             submissions: 0,
@@ -144,13 +144,19 @@ impl Relay {
         let at = self.delivery_instant(env.sent_at, due);
         let key = (at.as_nanos(), due.as_nanos(), env.src.order_key(), env.seq, dst.order_key(), self.submissions);
         self.submissions += 1;
+        if env.body.is_control() {
+            self.control.entry(dst).or_default().insert(key);
+        }
         self.queue.entry(dst).or_default().push(Reverse(Queued { key, dst, env }));
     }
 
     /// The relay with the link faults among `faults` (process faults are left to the driver),
     /// their random streams seeded from `scenario_seed`. Replaces any faults it had.
     pub fn with_faults(mut self, faults: &[Fault], scenario_seed: u64) -> Result<Self, NetemError> {
-        self.faults = LinkFaults::new(faults, self.links.keys().copied(), scenario_seed)?;
+        self.faults = match &self.book {
+            Some(book) => LinkFaults::new(faults, book.pairs(), scenario_seed)?,
+            None => LinkFaults::new(faults, self.links.keys().copied(), scenario_seed)?,
+        };
         self.tally = FaultTally::new(faults);
         Ok(self)
     }
@@ -161,22 +167,40 @@ impl Relay {
         self.faults.take_events(now, out);
     }
 
+    /// Whether `from -> to` is a link of this relay (built or not).
     pub fn is_link(&self, from: PeerId, to: PeerId) -> bool {
-        self.links.contains_key(&(from, to))
+        match &self.book {
+            Some(book) => book.is_link(from, to),
+            None => self.links.contains_key(&(from, to)),
+        }
     }
 
+    /// The model of the link `from -> to` if it was built (by a message or the lookahead).
     pub fn link(&self, from: PeerId, to: PeerId) -> Option<&LinkModel> {
         self.links.get(&(from, to))
     }
 
-    /// The links out of `from`, in destination order (one walk, no search per destination).
-    pub fn links_from(&self, from: PeerId) -> impl Iterator<Item = &LinkModel> + '_ {
-        self.links.range((from, PeerId::Operator)..).take_while(move |((f, _), _)| *f == from).map(|(_, l)| l)
+    /// The model of the link `from -> to`, built now if it is a link and was not yet.
+    pub fn link_mut(&mut self, from: PeerId, to: PeerId) -> Option<&mut LinkModel> {
+        use std::collections::btree_map::Entry;
+        match self.links.entry((from, to)) {
+            Entry::Occupied(e) => Some(e.into_mut()),
+            Entry::Vacant(e) => {
+                let book = self.book.as_mut().filter(|b| b.is_link(from, to))?;
+                // Every specification was built once in `Relay::new`: a second build cannot fail.
+                Some(e.insert(book.build(from, to).expect("a link specification checked when the relay was made")))
+            }
+        }
     }
 
-    /// The directed links, in (source, destination) order.
-    pub fn links(&self) -> impl Iterator<Item = (PeerId, PeerId)> + '_ {
-        self.links.keys().copied()
+    /// The directed links (built or not), in (source, destination) order.
+    pub fn links(&self) -> Vec<(PeerId, PeerId)> {
+        let mut all: Vec<(PeerId, PeerId)> = match &self.book {
+            Some(book) => book.pairs().collect(),
+            None => self.links.keys().copied().collect(),
+        };
+        all.sort();
+        all
     }
 
     /// Decides the fate of `env` on the link `env.src -> dst` and queues it if it is delivered.
@@ -187,13 +211,14 @@ impl Relay {
             self.tally.count(env.sent_at, Tally::ToLostPeer);
             return Submitted::Rejected;
         }
-        let Some(link) = self.links.get_mut(&(env.src, dst)) else {
+        let faults = self.faults.on_send(env.src, dst, env.sent_at, env.seq);
+        let Some(link) = self.link_mut(env.src, dst) else {
             self.rejected += 1;
             return Submitted::Rejected;
         };
+        let fate = link.fate_under(env.sent_at, env.seq, faults);
         self.tally.count(env.sent_at, Tally::Sent);
-        let faults = self.faults.on_send(env.src, dst, env.sent_at, env.seq);
-        match link.fate_under(env.sent_at, env.seq, faults) {
+        match fate {
             Fate::Lost => {
                 self.tally.count(env.sent_at, Tally::Lost);
                 Submitted::Lost
@@ -217,6 +242,7 @@ impl Relay {
         if !self.lost.insert(peer) {
             return;
         }
+        self.control.remove(&peer);
         for Reverse(q) in self.queue.remove(&peer).unwrap_or_default() {
             self.tally.count(q.env.sent_at, Tally::ToLostPeer);
             self.to_lost += 1;
@@ -287,6 +313,11 @@ impl Relay {
             return None;
         }
         let Reverse(Queued { key, dst, env }) = heap.pop().expect("peeked");
+        if env.body.is_control()
+            && let Some(keys) = self.control.get_mut(&dst)
+        {
+            keys.remove(&key);
+        }
         let delay = SimTime::from_nanos(key.1 - env.sent_at.as_nanos());
         // netem's own notices cross no link.
         if let Some(link) = self.links.get_mut(&(env.src, dst)) {
@@ -305,6 +336,11 @@ impl Relay {
         self.queue.get(&dst)?.peek().map(|Reverse(q)| SimTime::from_nanos(q.key.0))
     }
 
+    /// The earliest delivery instant of a control message ([`Body::is_control`]) on its way to `dst`.
+    pub fn next_control_due_for(&self, dst: PeerId) -> Option<SimTime> {
+        self.control.get(&dst)?.first().map(|k| SimTime::from_nanos(k.0))
+    }
+
     /// Envelopes queued and not yet delivered.
     pub fn in_flight(&self) -> usize {
         self.queue.values().map(BinaryHeap::len).sum()
@@ -315,8 +351,10 @@ impl Relay {
         self.rejected
     }
 
-    /// Every link's account, in (source, destination) order.
+    /// The account of every link a message was sent on, in (source, destination) order. A
+    /// link that carried nothing has nothing to say, and whether its model was built (the
+    /// lookahead builds the links it asks) depends on the windows, which change nothing else.
     pub fn stats(&self) -> Vec<(PeerId, PeerId, LinkStats)> {
-        self.links.iter().map(|(&(from, to), l)| (from, to, l.stats())).collect()
+        self.links.iter().map(|(&(from, to), l)| (from, to, l.stats())).filter(|(_, _, st)| st.sent > 0).collect()
     }
 }

@@ -3,32 +3,49 @@
 //! tallies and query counts, over random delay processes (0, exactly one step, sub-step holds,
 //! truncated normals), losses, link faults and kills. The peers are toys whose sends depend on
 //! what they receive (a peer answers some deliveries at once, and every negotiation request), so
-//! a delivery moved by one step would change everything after it.
+//! a delivery moved by one step would change everything after it. Toys that declare their
+//! destinations and control instants get the same deliveries again, and a toy that breaks its
+//! declaration is refused.
 
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use teleswarm_config::{DelayProcess, Fault, LinkOverride, LossModel, Scenario, default_scenario};
 use teleswarm_netem::Relay;
-use teleswarm_netem::conductor::{Conductor, ConductorError, Kill, Next, Sent, Window};
+use teleswarm_netem::conductor::{Conductor, ConductorError, Declared, Kill, Next, Sent, Window};
 use teleswarm_netem::proxy::{Delivery, MessageKey, Route};
-use teleswarm_proto::{Body, Envelope, PROTOCOL_VERSION, PeerId, SimTime, TopologyPrepare, TopologyVote, UavState};
+use teleswarm_proto::{
+    Body, Destinations, Envelope, PROTOCOL_VERSION, PeerId, SimTime, TopologyPrepare, TopologyVote, UavState,
+};
 
 const H: SimTime = SimTime::from_millis(1);
 
+/// How a toy breaks its word, if it does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Lie {
+    /// It announces its next send 50 steps later than it is.
+    NextSend,
+    /// It declares its destinations, and sometimes sends to a peer it did not declare.
+    Destination,
+    /// It announces its next control message 50 steps later than it is.
+    Control,
+}
+
 /// A deterministic peer: it sends on its own every `period` steps (at `phase`), answers a
-/// delivery at once when the delivery's key hashes so, and votes on every prepare.
+/// delivery at once when the delivery's key hashes so, and votes on every prepare. It sends only
+/// to `declared`, which a control message widens by its source (and a lost peer's notice by a
+/// peer chosen by hash), as a real peer's destinations grow with the negotiation.
 struct Toy {
     id: PeerId,
     others: Vec<PeerId>,
+    declared: Vec<PeerId>,
     period: u64,
     phase: u64,
     next_seq: u64,
     /// Every delivery: (instant, source, sequence).
     log: Vec<(SimTime, PeerId, u64)>,
     last: SimTime,
-    /// Announce a next send later than the real one (to show the conductor catches it).
-    lie: bool,
+    lie: Option<Lie>,
 }
 
 fn mix(a: u64, b: u64) -> u64 {
@@ -61,12 +78,21 @@ impl Toy {
         };
         for env in inbox {
             self.log.push((now, env.src, env.seq));
+            if env.body.is_control() {
+                let widen = match &env.body {
+                    Body::PeerLost(_) => self.others[(mix(env.seq, 3) % self.others.len() as u64) as usize],
+                    _ => env.src,
+                };
+                if !self.declared.contains(&widen) {
+                    self.declared.push(widen);
+                }
+            }
             match &env.body {
                 Body::TopologyPrepare(p) if env.src != PeerId::Netem => out.push((
                     env.src,
                     Body::TopologyVote(TopologyVote { epoch: p.epoch, id, accept: mix(p.epoch, id as u64) % 2 == 0 }),
                 )),
-                _ if env.src != PeerId::Netem && mix(env.src.order_key() as u64, env.seq) % 4 == 0 => {
+                _ if self.declared.contains(&env.src) && mix(env.src.order_key() as u64, env.seq) % 4 == 0 => {
                     out.push((env.src, state(id)))
                 }
                 _ => {}
@@ -74,27 +100,45 @@ impl Toy {
         }
         let k = now.as_nanos() / H.as_nanos();
         if self.spontaneous(k) {
-            for &o in &self.others {
+            for &o in &self.declared {
                 if mix(k, o.order_key() as u64) % 2 == 0 {
                     out.push((o, state(id)));
                 }
             }
-            if mix(k, 77) % 5 == 0 && !self.others.is_empty() {
-                let o = self.others[(mix(k, 5) % self.others.len() as u64) as usize];
+            if self.lie == Some(Lie::Destination) && mix(k, 99) % 3 == 0 {
+                out.extend(self.others.iter().find(|o| !self.declared.contains(o)).map(|&o| (o, state(id))));
+            }
+            if self.prepares_at(k) {
+                let o = self.declared[(mix(k, 5) % self.declared.len() as u64) as usize];
                 let prepare = TopologyPrepare { epoch: k, switch_at: now, arcs: Vec::new() };
                 out.push((o, Body::TopologyPrepare(prepare)));
             }
         }
     }
 
-    /// The next instant it sends on its own.
-    fn next_send(&self) -> SimTime {
-        let mut k = self.last.as_nanos() / H.as_nanos() + 1;
-        while !self.spontaneous(k) {
-            k += 1;
+    fn prepares_at(&self, k: u64) -> bool {
+        self.spontaneous(k) && mix(k, 77) % 5 == 0 && !self.declared.is_empty()
+    }
+
+    /// The next instant after its last step for which `sends` holds (far ahead if none comes).
+    fn next(&self, sends: impl Fn(u64) -> bool, lie: bool) -> SimTime {
+        let first = self.last.as_nanos() / H.as_nanos() + 1;
+        let k = (first..first + 100_000).find(|&k| sends(k)).unwrap_or(first + 100_000);
+        SimTime::from_nanos(if lie { k + 50 } else { k } * H.as_nanos())
+    }
+
+    /// What it says after a window: its next send, with `declare` its destinations and next
+    /// prepare too.
+    fn declared(&self, declare: bool) -> Declared {
+        let next_send = self.next(|k| self.spontaneous(k), self.lie == Some(Lie::NextSend));
+        if !declare {
+            return Declared::next_send(next_send);
         }
-        let k = if self.lie { k + 50 } else { k };
-        SimTime::from_nanos(k * H.as_nanos())
+        Declared {
+            next_send,
+            next_control_send: self.next(|k| self.prepares_at(k), self.lie == Some(Lie::Control)),
+            destinations: Destinations::only(self.declared.iter().copied()),
+        }
     }
 }
 
@@ -104,21 +148,40 @@ struct Outcome {
     rounds: u64,
 }
 
-fn run(s: &Scenario, window: Window, periods: &[(u64, u64)], liar: Option<usize>) -> Result<Outcome, ConductorError> {
+/// Runs the toys over `s`; with `declare` they declare their destinations and control instants,
+/// and `liar` breaks its word as it says.
+fn run(
+    s: &Scenario,
+    window: Window,
+    periods: &[(u64, u64)],
+    declare: bool,
+    liar: Option<(usize, Lie)>,
+) -> Result<Outcome, ConductorError> {
     let ids: Vec<PeerId> = std::iter::once(PeerId::Operator).chain(s.uav_ids().into_iter().map(PeerId::Uav)).collect();
     let relay = Relay::new(s).expect("a valid network");
     let mut toys: Vec<Toy> = ids
         .iter()
         .enumerate()
-        .map(|(i, &id)| Toy {
+        .map(|(i, &id)| {
+            let others: Vec<PeerId> = ids.iter().copied().filter(|&o| o != id && relay.is_link(id, o)).collect();
+            // Without declarations a toy may send to every peer; with them, to about half.
+            let mut declared: Vec<PeerId> =
+                others.iter().copied().filter(|o| !declare || mix(o.order_key() as u64, i as u64) % 2 == 0).collect();
+            if declared.is_empty() {
+                declared.extend(others.first());
+            }
+            (id, others, declared, i)
+        })
+        .map(|(id, others, declared, i)| Toy {
             id,
-            others: ids.iter().copied().filter(|&o| o != id && relay.is_link(id, o)).collect(),
+            others,
+            declared,
             period: periods[i].0,
             phase: periods[i].1,
             next_seq: 0,
             log: Vec::new(),
             last: SimTime::ZERO,
-            lie: liar == Some(i),
+            lie: liar.filter(|&(l, _)| l == i).map(|(_, lie)| lie),
         })
         .collect();
     let mut c: Conductor<()> = Conductor::new(relay, &ids, 7, H, s.end_time(), Kill::of_scenario(s), window);
@@ -181,8 +244,7 @@ fn run(s: &Scenario, window: Window, periods: &[(u64, u64)], liar: Option<usize>
                 now = now + H;
             }
             assert!(deliveries.next().is_none(), "a delivery outside its grant");
-            let next = toy.next_send();
-            c.done(g.peer, sent, next)?;
+            c.done(g.peer, sent, toy.declared(declare))?;
         }
     }
     let f = c.finish();
@@ -266,8 +328,8 @@ proptest! {
     fn windows_deliver_what_the_lockstep_delivers(seed in any::<u64>(), uavs in 2u16..=4) {
         let s = scenario(seed, uavs, 1.5);
         let p = periods(seed, uavs as usize + 1);
-        let step = run(&s, Window::Step, &p, None).expect("the lockstep is never refused");
-        let windowed = run(&s, Window::Lookahead, &p, None).expect("honest peers are never refused");
+        let step = run(&s, Window::Step, &p, false, None).expect("the lockstep is never refused");
+        let windowed = run(&s, Window::Lookahead, &p, false, None).expect("honest peers are never refused");
         // A rare draw (seed 11579289919249503512, 2 UAVs) carries too little to tell the two
         // apart: it is drawn again rather than passed or failed.
         prop_assume!(step.logs.iter().map(Vec::len).sum::<usize>() > 100, "too little traffic to tell");
@@ -276,6 +338,19 @@ proptest! {
         }
         prop_assert_eq!(&step.finished, &windowed.finished);
         prop_assert!(windowed.rounds <= step.rounds);
+    }
+
+    #[test]
+    fn declared_windows_deliver_what_the_lockstep_delivers(seed in any::<u64>(), uavs in 2u16..=5) {
+        let s = scenario(seed, uavs, 1.5);
+        let p = periods(seed, uavs as usize + 1);
+        let step = run(&s, Window::Step, &p, true, None).expect("the lockstep is never refused");
+        let declared = run(&s, Window::Lookahead, &p, true, None).expect("honest declarations are never refused");
+        prop_assume!(step.logs.iter().map(Vec::len).sum::<usize>() > 100, "too little traffic to tell");
+        for (i, (a, b)) in step.logs.iter().zip(&declared.logs).enumerate() {
+            prop_assert_eq!(a, b, "peer {}'s deliveries differ", i);
+        }
+        prop_assert_eq!(&step.finished, &declared.finished);
     }
 }
 
@@ -288,8 +363,8 @@ fn windows_are_longer_than_a_step_on_slow_links() {
         l.delay_bound_s = 0.05;
     }
     let p = periods(3, 4);
-    let step = run(&s, Window::Step, &p, None).unwrap();
-    let windowed = run(&s, Window::Lookahead, &p, None).unwrap();
+    let step = run(&s, Window::Step, &p, false, None).unwrap();
+    let windowed = run(&s, Window::Lookahead, &p, false, None).unwrap();
     assert_eq!(step.logs, windowed.logs);
     assert_eq!(step.rounds, 2001);
     // 50 ms of lookahead: about 2000 / 50 rounds.
@@ -308,11 +383,60 @@ fn a_peer_that_sends_before_it_announced_is_caught() {
     // uav1 sends every 5 steps but says it will not for 50 more: a window granted on that word
     // ends after one of its messages arrives.
     let p = vec![(33, 0), (5, 0), (33, 7)];
-    match run(&s, Window::Lookahead, &p, Some(1)) {
+    match run(&s, Window::Lookahead, &p, false, Some((1, Lie::NextSend))) {
         Err(ConductorError::Lookahead { src, .. }) => assert_eq!(src, PeerId::Uav(1)),
         Err(e) => panic!("another error: {e}"),
         Ok(_) => panic!("the lie went unnoticed"),
     }
     // The lockstep never trusts an announcement, so it is not fooled.
-    run(&s, Window::Step, &p, Some(1)).expect("the lockstep needs no announcement");
+    run(&s, Window::Step, &p, false, Some((1, Lie::NextSend))).expect("the lockstep needs no announcement");
+}
+
+/// Constant delays everywhere: `declared_s` on the links the toys declare, 1 ms on the others.
+fn fast_undeclared_links(seed: u64, uavs: u16, declared_s: f64) -> (Scenario, Vec<(u64, u64)>) {
+    let mut s = scenario(seed, uavs, 1.0);
+    s.faults.clear();
+    let p = periods(seed, uavs as usize + 1);
+    let ids: Vec<String> =
+        std::iter::once("operator".to_string()).chain((1..=uavs).map(|i| format!("uav{i}"))).collect();
+    for l in &mut s.network.links {
+        let (from, to) = (ids.iter().position(|x| *x == l.from).unwrap(), ids.iter().position(|x| *x == l.to).unwrap());
+        let to_id: PeerId = ids[to].parse().unwrap();
+        // The toys' own rule for their first declared set (`run`).
+        let d = if mix(to_id.order_key() as u64, from as u64) % 2 == 0 { declared_s } else { 0.001 };
+        l.delay = DelayProcess::Constant { value_s: d };
+        l.delay_bound_s = d;
+        l.loss = LossModel::None;
+    }
+    (s, p)
+}
+
+#[test]
+fn declared_destinations_lengthen_windows_over_fast_undeclared_links() {
+    let (s, p) = fast_undeclared_links(5, 4, 0.04);
+    let dense = run(&s, Window::Lookahead, &p, false, None).unwrap();
+    let declared = run(&s, Window::Lookahead, &p, true, None).unwrap();
+    let step = run(&s, Window::Step, &p, true, None).unwrap();
+    assert_eq!(step.logs, declared.logs);
+    // Undeclared 1 ms links bound every dense window to a step or two; declared 40 ms ones far
+    // less, but for the toys' frequent prepares (each widening ends every window a step later).
+    assert!(declared.rounds * 2 < dense.rounds, "{} rounds declared, {} dense", declared.rounds, dense.rounds);
+}
+
+#[test]
+fn a_peer_that_breaks_its_declaration_is_caught() {
+    let (s, p) = fast_undeclared_links(5, 4, 0.04);
+    for lie in [Lie::Destination, Lie::Control] {
+        let liar = (1..p.len()).find(|&i| run(&s, Window::Lookahead, &p, true, Some((i, lie))).is_err());
+        let Some(i) = liar else { panic!("no toy's {lie:?} lie was noticed") };
+        match run(&s, Window::Lookahead, &p, true, Some((i, lie))) {
+            Err(ConductorError::Undeclared { peer, what, .. }) => {
+                assert_eq!(peer, PeerId::Uav(i as u16));
+                assert_eq!(what.contains("control"), lie == Lie::Control, "{what}");
+            }
+            other => panic!("{lie:?}: another outcome: {:?}", other.err()),
+        }
+        // The lockstep trusts no declaration.
+        run(&s, Window::Step, &p, true, Some((i, lie))).expect("the lockstep needs no declaration");
+    }
 }

@@ -66,16 +66,26 @@ fn run_in_lockstep(relay: &mut Relay, ticks: &[(SimTime, Vec<(PeerId, Envelope)>
 #[test]
 fn a_relay_has_exactly_the_scenarios_directed_links() {
     let s = default_scenario();
-    let relay = Relay::new(&s).unwrap();
+    let mut relay = Relay::new(&s).unwrap();
     let n = s.uavs.len();
-    let links: Vec<(PeerId, PeerId)> = relay.links().collect();
+    let links: Vec<(PeerId, PeerId)> = relay.links();
     let leader = PeerId::Uav(s.formation.leader);
     // The operator has a link to every UAV (a hand-over makes another UAV its leader).
     assert_eq!(links.len(), 2 * n + n * (n - 1));
     assert!((1..=n as u16).all(|i| relay.is_link(PeerId::Operator, PeerId::Uav(i))));
     assert!((1..=n as u16).all(|i| relay.is_link(PeerId::Uav(i), PeerId::Operator)));
     assert!((1..=n as u16).all(|i| !relay.is_link(PeerId::Uav(i), PeerId::Uav(i))));
-    // Stats in a stable (source, destination) order.
+    // Every link's model can be built; only links that carried something have stats, in a
+    // stable (source, destination) order.
+    for &(a, b) in links.iter().rev() {
+        relay.link_mut(a, b).expect("a link");
+    }
+    assert!(relay.link_mut(PeerId::Uav(1), PeerId::Uav(1)).is_none());
+    assert!(relay.stats().is_empty());
+    for (i, &(a, b)) in links.iter().rev().enumerate() {
+        relay.submit(b, envelope(a, i as u64, SimTime::from_millis(1)));
+    }
+    assert_eq!(relay.stats().len(), links.len());
     let order: Vec<(PeerId, PeerId)> = relay.stats().into_iter().map(|(a, b, _)| (a, b)).collect();
     let mut sorted = order.clone();
     sorted.sort();

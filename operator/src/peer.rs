@@ -296,6 +296,16 @@ impl Peer for OperatorPeer {
         PeerId::Operator
     }
 
+    /// Its commands go to its leader only; a hand-over offer (a control message) changes it.
+    fn destinations(&self) -> teleswarm_proto::Destinations {
+        teleswarm_proto::Destinations::only([self.leader])
+    }
+
+    /// Its only control message, the hand-over's accept, answers an offer.
+    fn next_control_send(&self) -> SimTime {
+        SimTime::MAX
+    }
+
     fn step(&mut self, now: SimTime, inbox: &[Envelope], out: &mut Vec<Outgoing>) {
         let first_sent = out.len();
         if now > self.last_tick {

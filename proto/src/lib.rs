@@ -39,7 +39,7 @@ pub use message::{
     Arc, Body, Envelope, EnvironmentReport, Handover, LeaderFeedback, MasterCommand, Observation, PROTOCOL_VERSION,
     PeerLost, TopologyCommit, TopologyPrepare, TopologyReport, TopologyVote, UavState,
 };
-pub use peer::{Outgoing, Peer, PeerEvent};
+pub use peer::{Destinations, Outgoing, Peer, PeerEvent};
 pub use schedule::RateSchedule;
 pub use seed::{run_id, stream_seed};
 pub use time::SimTime;

@@ -47,6 +47,23 @@ impl Body {
         matches!(self, Body::TopologyPrepare(_) | Body::TopologyCommit(_))
     }
 
+    /// A control message: one whose delivery may make its receiver send to a peer it did not
+    /// declare ([`crate::Peer::destinations`]) or send a control message before the instant it
+    /// declared ([`crate::Peer::next_control_send`]). The negotiation's prepare, vote and
+    /// commit, a lost peer's notice and the hand-over's offer and accept. A report is not one: the
+    /// coordinator decides on its own schedule, never at a report's arrival.
+    pub fn is_control(&self) -> bool {
+        matches!(
+            self,
+            Body::TopologyPrepare(_)
+                | Body::TopologyVote(_)
+                | Body::TopologyCommit(_)
+                | Body::PeerLost(_)
+                | Body::HandoverOffer(_)
+                | Body::HandoverAccept(_)
+        )
+    }
+
     /// Whether this body is the reply to `request`: a vote answers the prepare of its epoch. A
     /// commit has no reply (its query ends without one).
     pub fn answers(&self, request: &Body) -> bool {

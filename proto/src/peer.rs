@@ -17,6 +17,34 @@ pub struct PeerEvent {
     pub detail: String,
 }
 
+/// The peers a peer may send to ([`Peer::destinations`]).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum Destinations {
+    /// Any peer: always correct, never the longest window.
+    #[default]
+    Any,
+    /// Only these, ascending by [`PeerId::order_key`] and without repeats.
+    Only(Vec<PeerId>),
+}
+
+impl Destinations {
+    /// Exactly `peers` (any order, repeats allowed).
+    pub fn only(peers: impl IntoIterator<Item = PeerId>) -> Self {
+        let mut v: Vec<PeerId> = peers.into_iter().collect();
+        v.sort_by_key(|p| p.order_key());
+        v.dedup();
+        Destinations::Only(v)
+    }
+
+    /// Whether a message to `peer` is declared.
+    pub fn contains(&self, peer: PeerId) -> bool {
+        match self {
+            Destinations::Any => true,
+            Destinations::Only(v) => v.binary_search_by_key(&peer.order_key(), |p| p.order_key()).is_ok(),
+        }
+    }
+}
+
 /// A deterministic state machine: no sockets, threads, clocks or global randomness inside.
 ///
 /// The driver calls [`Peer::step`] at every physics tick t = k h, in increasing order, with the
@@ -40,6 +68,23 @@ pub trait Peer {
     /// netem/src/conductor.rs); sending earlier than announced is a protocol error it reports.
     /// The default, `SimTime::ZERO`, means "at any step": always correct, never the longest window.
     fn next_send(&self) -> SimTime {
+        SimTime::ZERO
+    }
+    /// The peers this one may send to from its next step on, until it is handed a control message
+    /// ([`Body::is_control`]): from the instant of that delivery it may send to any peer, until
+    /// it declares again after its window. The conductor walks only declared links to bound the
+    /// other peers' windows, and refuses a message to an undeclared peer. The default, any peer,
+    /// is always correct.
+    fn destinations(&self) -> Destinations {
+        Destinations::Any
+    }
+    /// The earliest instant after the last step at which the peer may send a control message
+    /// with no control message handed to it (it may also send one at any instant a control
+    /// message is delivered to it). The conductor bounds when a peer's destinations may widen by
+    /// it; sending a control message earlier is a protocol error it reports. It is never before
+    /// [`Peer::next_send`] (a control message is a message); the default, `SimTime::ZERO`, means
+    /// "whenever it may send anything".
+    fn next_control_send(&self) -> SimTime {
         SimTime::ZERO
     }
     /// How old the samples this peer's controller used were, per source, over the run so far

@@ -12,6 +12,8 @@ pub struct SimTime(pub u64);
 
 impl SimTime {
     pub const ZERO: SimTime = SimTime(0);
+    /// Later than any run ("never"): compare with it, never add to it.
+    pub const MAX: SimTime = SimTime(u64::MAX);
     pub const NANOS_PER_SEC: u64 = 1_000_000_000;
 
     pub const fn from_nanos(ns: u64) -> Self {

@@ -14,7 +14,7 @@ use teleswarm_agents::{AgentPeer, SwarmSetup};
 use teleswarm_config::Scenario;
 use teleswarm_live::LiveSink;
 use teleswarm_netem::Relay;
-use teleswarm_netem::conductor::{Conductor, Grant, Kill, Next, Sent, Window};
+use teleswarm_netem::conductor::{Conductor, Declared, Grant, Kill, Next, Sent, Window};
 use teleswarm_netem::proxy::{Delivery, MessageKey, Route};
 use teleswarm_operator::OperatorPeer;
 use teleswarm_proto::reject::Rejects;
@@ -160,7 +160,7 @@ impl InProcessDriver {
                 for (t, obs) in outcome.samples {
                     pending.entry(t).or_insert_with(|| vec![None; ids.len()])[i] = Some(obs);
                 }
-                conductor.done(ids[i], outcome.sent, outcome.next_send)?;
+                conductor.done(ids[i], outcome.sent, outcome.declared)?;
             }
             let low = conductor.low_water();
             while pending.first_key_value().is_some_and(|(&t, _)| t < low) {
@@ -235,7 +235,8 @@ struct Outcome {
     unanswered: Vec<MessageKey>,
     /// Its observations at the metric instants of the window.
     samples: Vec<(SimTime, Observation)>,
-    next_send: SimTime,
+    /// What it may send next (the conductor's windows).
+    declared: Declared,
 }
 
 /// Steps every granted peer through its window, on as many threads as rayon's pool has: a
@@ -304,5 +305,10 @@ fn run_grant(r: &mut Running, grant: Grant<()>, run_id: u64, h: SimTime) -> Resu
         now = now + h;
     }
     debug_assert!(deliveries.next().is_none(), "a delivery outside the grant");
-    Ok(Outcome { sent, unanswered, samples, next_send: r.peer.next_send() })
+    let declared = Declared {
+        next_send: r.peer.next_send(),
+        next_control_send: r.peer.next_control_send(),
+        destinations: r.peer.destinations(),
+    };
+    Ok(Outcome { sent, unanswered, samples, declared })
 }

@@ -314,6 +314,12 @@ impl Coordinator {
         self.decide(now, out);
     }
 
+    /// The earliest instant `step` may send a prepare or commit with no vote or loss notice
+    /// arriving first: the open round's vote timeout, else the next decision.
+    pub fn next_control_send(&self) -> SimTime {
+        self.round.as_ref().map_or(self.next_decision, |r| r.sent + self.vote_timeout)
+    }
+
     pub fn drain_events(&mut self, events: &mut Vec<PeerEvent>) {
         events.append(&mut self.events);
     }
