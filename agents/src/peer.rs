@@ -505,7 +505,7 @@ impl Peer for AgentPeer {
             for &dst in &self.listeners {
                 out.push(Outgoing { dst, body: Body::UavState(state.clone()) });
             }
-            let pending = self.member.as_ref().map(|m| m.pending_listeners()).unwrap_or_default();
+            let pending = self.member.as_ref().map(|m| m.pending_listeners().to_vec()).unwrap_or_default();
             for dst in pending.iter().map(|&j| PeerId::Uav(j)) {
                 if !self.listeners.contains(&dst) {
                     out.push(Outgoing { dst, body: Body::UavState(state.clone()) });

@@ -335,8 +335,8 @@ fn member_votes_switches_at_the_agreed_time_and_reports_silent_sources() {
     assert!(m.on_prepare(&prep, s(0.5)).accept);
     assert!(m.on_prepare(&prep, s(0.6)).accept, "a prepare sent again gets the same answer");
     m.on_commit(&TopologyCommit { epoch: 1, switch_at: s(3.8), arcs });
-    assert_eq!(m.pending_listeners(), vec![3], "make-before-break: send to the new listener from the commit on");
-    assert_eq!(m.pending_sources(), vec![1]);
+    assert_eq!(m.pending_listeners(), [3], "make-before-break: send to the new listener from the commit on");
+    assert_eq!(m.pending_sources(), [1]);
     assert!(!m.advance(s(3.799)));
     assert_eq!(m.epoch().number, 0);
     m.heard(1, s(3.7));

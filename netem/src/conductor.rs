@@ -213,6 +213,8 @@ pub struct Conductor<Q> {
     window: Window,
     kills: VecDeque<Kill>,
     slots: Vec<Slot>,
+    /// The slot of each peer, by [`PeerId::order_key`] (a lookup per envelope, not a search).
+    slot_of: Vec<Option<usize>>,
     all: Vec<PeerId>,
     dying: BTreeSet<PeerId>,
     outstanding: usize,
@@ -244,6 +246,14 @@ impl<Q> Conductor<Q> {
                 alive: true,
             })
             .collect();
+        let mut slot_of = Vec::new();
+        for (i, p) in peers.iter().enumerate().filter(|(_, p)| **p != PeerId::Netem) {
+            let k = p.order_key() as usize;
+            if slot_of.len() <= k {
+                slot_of.resize(k + 1, None);
+            }
+            slot_of[k] = Some(i);
+        }
         let mut kills = kills;
         kills.sort();
         // The last instant stepped is the last one of the grid at or before `end`.
@@ -258,6 +268,7 @@ impl<Q> Conductor<Q> {
             window,
             kills: kills.into(),
             slots,
+            slot_of,
             all: peers.to_vec(),
             dying: BTreeSet::new(),
             outstanding: 0,
@@ -365,7 +376,7 @@ impl<Q> Conductor<Q> {
         mut sent: Vec<Sent<Q>>,
         declared: Declared,
     ) -> Result<Vec<Route<()>>, ConductorError> {
-        let i = self.slots.iter().position(|s| s.peer == peer).ok_or(ConductorError::NotGranted { peer })?;
+        let i = self.slot(peer).ok_or(ConductorError::NotGranted { peer })?;
         let (from, to) = match self.slots[i].granted {
             Some(to) => (self.slots[i].at, to),
             None => return Err(ConductorError::NotGranted { peer }),
@@ -393,7 +404,7 @@ impl<Q> Conductor<Q> {
             match self.relay.submit(dst, env) {
                 Submitted::Queued { due } => {
                     let at = self.relay.delivery_instant(sent_at, due);
-                    if let Some(r) = self.slots.iter().find(|s| s.peer == dst && s.peer != peer) {
+                    if let Some(r) = self.slot(dst).filter(|_| dst != peer).map(|r| &self.slots[r]) {
                         let open = r.open_from(self.step);
                         if at < open {
                             return Err(ConductorError::Lookahead {
@@ -423,6 +434,10 @@ impl<Q> Conductor<Q> {
         slot.widened_at = None;
         self.outstanding -= 1;
         Ok(refused)
+    }
+
+    fn slot(&self, peer: PeerId) -> Option<usize> {
+        (peer != PeerId::Netem).then(|| self.slot_of.get(peer.order_key() as usize).copied().flatten()).flatten()
     }
 
     /// Every message of `sent` within what slot `i` declared before its window (see `done`).

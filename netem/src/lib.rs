@@ -22,7 +22,9 @@ mod link;
 mod link_book;
 pub mod lookahead;
 mod loss;
+mod pair_hash;
 pub mod proxy;
+mod queue;
 mod relay;
 mod stream;
 

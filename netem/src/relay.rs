@@ -12,9 +12,10 @@
 //! time, in exactly the order and with exactly the link statistics of the lockstep.
 
 use crate::link_book::LinkBook;
+use crate::pair_hash::PairHash;
+use crate::queue::{DeliveryQueues, OrderKey};
 use crate::{Fate, FaultTally, LinkFaults, LinkModel, LinkStats, NetemError, Tally, WindowMessages};
-use std::cmp::{Ordering, Reverse};
-use std::collections::{BTreeMap, BTreeSet, BinaryHeap};
+use std::collections::{BTreeSet, HashMap};
 use teleswarm_config::{Fault, Scenario};
 use teleswarm_proto::{Body, Envelope, PROTOCOL_VERSION, PeerEvent, PeerId, PeerLost, SimTime};
 
@@ -34,15 +35,13 @@ pub enum Submitted {
 #[derive(Debug)]
 pub struct Relay {
     /// The links' models built so far (netem/src/link_book.rs): on first use.
-    links: BTreeMap<(PeerId, PeerId), LinkModel>,
+    links: HashMap<(PeerId, PeerId), LinkModel, PairHash>,
     /// The scenario's links, for a relay of a scenario; `None`: exactly the links given.
     book: Option<LinkBook>,
     /// The scenario's link faults (netem/src/faults.rs).
     faults: LinkFaults,
     /// Per destination: what is on its way there, by [`OrderKey`].
-    queue: BTreeMap<PeerId, BinaryHeap<Reverse<Queued>>>,
-    /// Per destination: the keys of the control messages ([`Body::is_control`]) among them.
-    control: BTreeMap<PeerId, BTreeSet<OrderKey>>,
+    queue: DeliveryQueues,
     /// The physics step when deliveries happen on its grid (virtual time), else `None` (wall time).
     grid: Option<u64>,
     rejected: u64,
@@ -56,34 +55,6 @@ pub struct Relay {
     notices: u64,
     /// Messages per fault window (netem/src/fault_tally.rs).
     tally: FaultTally,
-}
-
-/// (delivery instant ns, due ns, source order key, sequence, destination order key, submission
-/// index). Off the grid the delivery instant is the due time.
-type OrderKey = (u64, u64, u32, u64, u32, u64);
-
-#[derive(Debug)]
-struct Queued {
-    key: OrderKey,
-    dst: PeerId,
-    env: Envelope,
-}
-
-impl PartialEq for Queued {
-    fn eq(&self, other: &Self) -> bool {
-        self.key == other.key
-    }
-}
-impl Eq for Queued {}
-impl PartialOrd for Queued {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Queued {
-    fn cmp(&self, other: &Self) -> Ordering {
-        self.key.cmp(&other.key)
-    }
 }
 
 impl Relay {
@@ -108,8 +79,7 @@ impl Relay {
             links,
             book: None,
             faults: LinkFaults::default(),
-            queue: BTreeMap::new(),
-            control: BTreeMap::new(),
+            queue: DeliveryQueues::default(),
             grid: None,
             rejected: 0,
             submissions: 0,
@@ -144,10 +114,7 @@ impl Relay {
         let at = self.delivery_instant(env.sent_at, due);
         let key = (at.as_nanos(), due.as_nanos(), env.src.order_key(), env.seq, dst.order_key(), self.submissions);
         self.submissions += 1;
-        if env.body.is_control() {
-            self.control.entry(dst).or_default().insert(key);
-        }
-        self.queue.entry(dst).or_default().push(Reverse(Queued { key, dst, env }));
+        self.queue.push(key, dst, env);
     }
 
     /// The relay with the link faults among `faults` (process faults are left to the driver),
@@ -155,7 +122,7 @@ impl Relay {
     pub fn with_faults(mut self, faults: &[Fault], scenario_seed: u64) -> Result<Self, NetemError> {
         self.faults = match &self.book {
             Some(book) => LinkFaults::new(faults, book.pairs(), scenario_seed)?,
-            None => LinkFaults::new(faults, self.links.keys().copied(), scenario_seed)?,
+            None => LinkFaults::new(faults, self.links(), scenario_seed)?,
         };
         self.tally = FaultTally::new(faults);
         Ok(self)
@@ -182,7 +149,7 @@ impl Relay {
 
     /// The model of the link `from -> to`, built now if it is a link and was not yet.
     pub fn link_mut(&mut self, from: PeerId, to: PeerId) -> Option<&mut LinkModel> {
-        use std::collections::btree_map::Entry;
+        use std::collections::hash_map::Entry;
         match self.links.entry((from, to)) {
             Entry::Occupied(e) => Some(e.into_mut()),
             Entry::Vacant(e) => {
@@ -199,7 +166,7 @@ impl Relay {
             Some(book) => book.pairs().collect(),
             None => self.links.keys().copied().collect(),
         };
-        all.sort();
+        all.sort_unstable();
         all
     }
 
@@ -242,9 +209,8 @@ impl Relay {
         if !self.lost.insert(peer) {
             return;
         }
-        self.control.remove(&peer);
-        for Reverse(q) in self.queue.remove(&peer).unwrap_or_default() {
-            self.tally.count(q.env.sent_at, Tally::ToLostPeer);
+        for env in self.queue.take_all(peer) {
+            self.tally.count(env.sent_at, Tally::ToLostPeer);
             self.to_lost += 1;
         }
         let told: Vec<PeerId> = notify.iter().copied().filter(|&d| d != peer && !self.lost.contains(&d)).collect();
@@ -295,29 +261,17 @@ impl Relay {
 
     fn pop_due(&mut self, now: SimTime) -> Option<(PeerId, Envelope, SimTime)> {
         // The destination whose next delivery comes first, of those due by `now`.
-        let dst = self
-            .queue
-            .iter()
-            .filter_map(|(&dst, q)| q.peek().map(|Reverse(q)| (q.key, dst)))
-            .filter(|(key, _)| key.0 <= now.as_nanos())
-            .min()?
-            .1;
+        let (key, dst) = self.queue.first()?;
+        if key.0 > now.as_nanos() {
+            return None;
+        }
         self.pop_due_for(dst, now)
     }
 
     /// The next envelope for `dst` delivered at or before `until`, with its due time, counted as
     /// delivered on its link.
     pub fn pop_due_for(&mut self, dst: PeerId, until: SimTime) -> Option<(PeerId, Envelope, SimTime)> {
-        let heap = self.queue.get_mut(&dst)?;
-        if heap.peek().is_none_or(|Reverse(q)| q.key.0 > until.as_nanos()) {
-            return None;
-        }
-        let Reverse(Queued { key, dst, env }) = heap.pop().expect("peeked");
-        if env.body.is_control()
-            && let Some(keys) = self.control.get_mut(&dst)
-        {
-            keys.remove(&key);
-        }
+        let (key, env): (OrderKey, Envelope) = self.queue.pop_until(dst, until.as_nanos())?;
         let delay = SimTime::from_nanos(key.1 - env.sent_at.as_nanos());
         // netem's own notices cross no link.
         if let Some(link) = self.links.get_mut(&(env.src, dst)) {
@@ -328,22 +282,22 @@ impl Relay {
 
     /// The earliest delivery instant in the queue: a conductor may skip idle time up to it.
     pub fn next_due(&self) -> Option<SimTime> {
-        self.queue.values().filter_map(|q| q.peek()).map(|Reverse(q)| SimTime::from_nanos(q.key.0)).min()
+        self.queue.first().map(|(k, _)| SimTime::from_nanos(k.0))
     }
 
     /// The earliest delivery instant of what is on its way to `dst`.
     pub fn next_due_for(&self, dst: PeerId) -> Option<SimTime> {
-        self.queue.get(&dst)?.peek().map(|Reverse(q)| SimTime::from_nanos(q.key.0))
+        self.queue.peek(dst).map(|k| SimTime::from_nanos(k.0))
     }
 
     /// The earliest delivery instant of a control message ([`Body::is_control`]) on its way to `dst`.
     pub fn next_control_due_for(&self, dst: PeerId) -> Option<SimTime> {
-        self.control.get(&dst)?.first().map(|k| SimTime::from_nanos(k.0))
+        self.queue.first_control(dst).map(|k| SimTime::from_nanos(k.0))
     }
 
     /// Envelopes queued and not yet delivered.
     pub fn in_flight(&self) -> usize {
-        self.queue.values().map(BinaryHeap::len).sum()
+        self.queue.len()
     }
 
     /// Envelopes submitted to a destination that is not on a known link from their source.
@@ -355,6 +309,9 @@ impl Relay {
     /// link that carried nothing has nothing to say, and whether its model was built (the
     /// lookahead builds the links it asks) depends on the windows, which change nothing else.
     pub fn stats(&self) -> Vec<(PeerId, PeerId, LinkStats)> {
-        self.links.iter().map(|(&(from, to), l)| (from, to, l.stats())).filter(|(_, _, st)| st.sent > 0).collect()
+        let mut all: Vec<_> =
+            self.links.iter().map(|(&(from, to), l)| (from, to, l.stats())).filter(|(_, _, st)| st.sent > 0).collect();
+        all.sort_by_key(|&(from, to, _)| (from, to));
+        all
     }
 }

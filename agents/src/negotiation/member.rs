@@ -19,6 +19,9 @@ pub struct Member {
     current: Epoch,
     /// A committed epoch waiting for its switch time.
     pending: Option<(u64, SimTime, BTreeSet<Arc>)>,
+    /// Its listeners and sources, kept with it (asked at every control instant and message).
+    pending_listeners: Vec<u16>,
+    pending_sources: Vec<u16>,
     /// The highest epoch this member voted on: a late or repeated prepare of an older epoch is refused.
     voted: u64,
     /// The answer given on epoch `voted`: a prepare sent again (the vote was lost) gets it again.
@@ -35,6 +38,8 @@ impl Member {
             id,
             current: Epoch { number: 0, arcs: bootstrap, since: SimTime::ZERO },
             pending: None,
+            pending_listeners: Vec::new(),
+            pending_sources: Vec::new(),
             voted: 0,
             last_accept: false,
             last_heard: BTreeMap::new(),
@@ -59,18 +64,12 @@ impl Member {
     /// Make-before-break: the listeners and sources of a committed epoch not yet in force. A member
     /// transmits to its pending listeners from the commit on, so that at the switch every listener
     /// already holds a fresh sample of each new source instead of flying blind for a link delay.
-    pub fn pending_listeners(&self) -> Vec<u16> {
-        self.pending
-            .iter()
-            .flat_map(|(_, _, arcs)| arcs.iter().filter(|a| a.source == self.id).map(|a| a.listener))
-            .collect()
+    pub fn pending_listeners(&self) -> &[u16] {
+        &self.pending_listeners
     }
 
-    pub fn pending_sources(&self) -> Vec<u16> {
-        self.pending
-            .iter()
-            .flat_map(|(_, _, arcs)| arcs.iter().filter(|a| a.listener == self.id).map(|a| a.source))
-            .collect()
+    pub fn pending_sources(&self) -> &[u16] {
+        &self.pending_sources
     }
 
     /// A newer sample of `source` arrived at `now`.
@@ -126,6 +125,11 @@ impl Member {
     pub fn on_commit(&mut self, c: &TopologyCommit) {
         let newest_pending = self.pending.as_ref().map_or(self.current.number, |p| p.0);
         if c.epoch > self.current.number && c.epoch > newest_pending {
+            let id = self.id;
+            self.pending_listeners = c.arcs.iter().filter(|a| a.source == id).map(|a| a.listener).collect();
+            self.pending_sources = c.arcs.iter().filter(|a| a.listener == id).map(|a| a.source).collect();
+            self.pending_listeners.sort_unstable();
+            self.pending_sources.sort_unstable();
             self.pending = Some((c.epoch, c.switch_at, c.arcs.iter().copied().collect()));
         }
     }
@@ -135,6 +139,8 @@ impl Member {
         match &self.pending {
             Some((_, at, _)) if *at <= now => {
                 let (number, _, arcs) = self.pending.take().expect("checked above");
+                self.pending_listeners.clear();
+                self.pending_sources.clear();
                 self.current = Epoch { number, arcs, since: now };
                 true
             }

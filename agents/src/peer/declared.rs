@@ -16,7 +16,7 @@ impl AgentPeer {
         }
         let mut peers: Vec<PeerId> = self.listeners.clone();
         if let Some(m) = &self.member {
-            peers.extend(m.pending_listeners().into_iter().map(PeerId::Uav));
+            peers.extend(m.pending_listeners().iter().map(|&j| PeerId::Uav(j)));
         }
         if self.leader != self.id {
             peers.push(PeerId::Uav(self.leader));
