@@ -106,7 +106,9 @@ impl LinkFaults {
         scenario_seed: u64,
     ) -> Result<Self, NetemError> {
         let mut out = LinkFaults::default();
-        for (from, to) in links {
+        // Without a link fault no link needs a look (a large swarm has a million of them).
+        let any_link_fault = faults.iter().any(|f| f.process_peer().is_none());
+        for (from, to) in links.into_iter().filter(|_| any_link_fault) {
             let (f_name, t_name) = (from.to_string(), to.to_string());
             let mut on = OnLink::default();
             let mut bursts = 0;
