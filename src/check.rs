@@ -52,7 +52,7 @@ pub fn flown_graphs(s: &Scenario) -> Result<Vec<(String, Graph)>, String> {
     if s.formation.topology == TopologyMode::Full {
         return Ok(vec![("full".into(), full)]);
     }
-    let first = initial_graph(s)?;
+    let (first, certified) = initial_topology(s)?;
     let arcs = teleswarm_config::bootstrap_arcs(s);
     let boot: Graph = s
         .uav_ids()
@@ -64,26 +64,38 @@ pub fn flown_graphs(s: &Scenario) -> Result<Vec<(String, Graph)>, String> {
     } else {
         "bootstrap (nearest, until the first switch)"
     };
+    // The large-swarm computation can return a rigid graph it cannot certify is the lightest.
+    let note = if certified { "" } else { "; rigid, not certified minimal" };
     let mut graphs = vec![(label.to_string(), boot.clone())];
     if first != boot {
-        graphs.push((format!("initial {} (from the first switch)", s.formation.topology.name()), first));
+        graphs.push((format!("initial {} (from the first switch{note})", s.formation.topology.name()), first));
+    } else if !certified {
+        graphs[0].0 = format!("{label}, also the initial {} graph{note}", s.formation.topology.name());
     }
     Ok(graphs)
 }
 
 /// The graph the formation starts with: for each UAV, the UAVs it hears. `full`: everyone; the
 /// negotiated modes: the coordinator's first graph, computed from the planned initial positions
-/// screened by the obstacles, as the leader computes it at t = 0.
+/// screened by the obstacles and the radio range, as the leader computes it at t = 0.
 pub fn initial_graph(s: &Scenario) -> Result<Vec<(u16, Vec<u16>)>, String> {
+    initial_topology(s).map(|(g, _)| g)
+}
+
+/// [`initial_graph`], and whether it is certified minimal (`full`: always).
+fn initial_topology(s: &Scenario) -> Result<(Vec<(u16, Vec<u16>)>, bool), String> {
     if s.formation.topology == TopologyMode::Full {
-        return Ok(full_graph(s));
+        return Ok((full_graph(s), true));
     }
     let world = ObstacleWorld::new(&s.obstacles).map_err(|e| e.to_string())?;
     let positions: Vec<_> = s.uavs.iter().map(|u| (u.id, nalgebra::Vector3::from(u.initial_position_m))).collect();
     let (none, nobody) = (BTreeSet::new(), BTreeSet::new());
-    let screen = Screen { world: &world, range_m: None, silent_pairs: &none, down: &nobody };
-    let at = |id: u16| positions.iter().find(|p| p.0 == id).map(|p| p.1).expect("an id of the scenario");
-    let t = Topology::compute(&positions, s.formation.leader, |a, b| screen.check(a, &at(a), b, &at(b)).is_none())
+    let range_m = s.radio.range_m;
+    let screen = Screen { world: &world, range_m, silent_pairs: &none, down: &nobody };
+    // By id, not by a search of the list: above 100 UAVs the graph is near linear in n.
+    let at: std::collections::BTreeMap<u16, nalgebra::Vector3<f64>> = positions.iter().copied().collect();
+    let usable = |a: u16, b: u16| screen.check(a, &at[&a], b, &at[&b]).is_none();
+    let t = Topology::compute(&positions, s.formation.leader, range_m, usable)
         .map_err(|e| format!("no initial {} graph: {e}", s.formation.topology.name()))?;
     let hears = |i: u16| -> Vec<u16> {
         let mut v: Vec<u16> = t
@@ -99,7 +111,7 @@ pub fn initial_graph(s: &Scenario) -> Result<Vec<(u16, Vec<u16>)>, String> {
         v.sort_unstable();
         v
     };
-    Ok(s.uav_ids().into_iter().map(|i| (i, hears(i))).collect())
+    Ok((s.uav_ids().into_iter().map(|i| (i, hears(i))).collect(), t.candidates.certified))
 }
 
 /// Theorem 1 for `s` (named `source` in the text): the master conditions, every graph's vertex

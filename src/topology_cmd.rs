@@ -20,7 +20,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use teleswarm_agents::obstacles::ObstacleWorld;
 use teleswarm_agents::topology::{
-    Topology, TopologyError, min_weight_rigid_graph_large, min_weight_rigid_graph_reporting, orient, pairs_farther_than,
+    CandidateSet, DENSE_MAX_UAVS, Refusals, Topology, TopologyError, chosen_rigid_graph, orient, pairs_farther_than,
 };
 use teleswarm_config::Scenario;
 
@@ -153,36 +153,36 @@ pub struct TopologyJson {
     /// Candidate edges the rank tolerance refused although rounding does not explain it
     /// (docs/topology.md); `null` above [`DENSE_MAX_UAVS`], where the rank is exact and has no tolerance.
     pub refused_by_tolerance: Option<RefusedByTolerance>,
-    pub candidates: Candidates,
+    /// The candidate edges the greedy chose from, and whether the graph is certified to be the
+    /// greedy's over every usable pair (`nearest`, `radius_m`: `null` when every pair was a candidate).
+    #[serde(serialize_with = "candidates_json")]
+    pub candidates: CandidateSet,
 }
 
-/// The candidate edges the greedy chose from.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct Candidates {
-    pub count: usize,
-    /// Every UAV's this many nearest neighbours were candidates; `null`: every pair was.
-    pub nearest: Option<usize>,
-    /// Every pair at most this far apart (m) was a candidate; `null`: every pair was.
-    pub radius_m: Option<f64>,
-    /// Whether the graph is certified to be the greedy's over every usable pair.
-    pub certified: bool,
+/// [`CandidateSet`] as JSON, in its field order: `{"count", "nearest", "radius_m", "certified"}`.
+fn candidates_json<S: serde::Serializer>(c: &CandidateSet, s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeStruct;
+    let mut j = s.serialize_struct("Candidates", 4)?;
+    j.serialize_field("count", &c.count)?;
+    j.serialize_field("nearest", &c.nearest)?;
+    j.serialize_field("radius_m", &c.radius_m)?;
+    j.serialize_field("certified", &c.certified)?;
+    j.end()
 }
 
-impl Candidates {
-    /// The text line of a large swarm's candidates (empty when every pair was a candidate).
-    fn line(&self, n: usize) -> String {
-        let (Some(nearest), radius) = (self.nearest, self.radius_m) else { return String::new() };
-        let within = radius.map_or("every pair".to_string(), |r| format!("every pair within {r:.3} m"));
-        let verdict = if self.certified {
-            "the same graph as the greedy over every usable pair (its longest edge is within that radius)"
-        } else {
-            "rigid, but not certified minimal: the pairs needed to certify it are more than the budget"
-        };
-        format!(
-            "  {n} UAVs: exact sparse rank (modulo 2^61 - 1) over {} candidate edges ({nearest} nearest of every UAV, {within}): {verdict}\n",
-            self.count
-        )
-    }
+/// The text line of a large swarm's candidates (empty when every pair was a candidate).
+fn candidates_line(c: &CandidateSet, n: usize) -> String {
+    let (Some(nearest), radius) = (c.nearest, c.radius_m) else { return String::new() };
+    let within = radius.map_or("every pair".to_string(), |r| format!("every pair within {r:.3} m"));
+    let verdict = if c.certified {
+        "the same graph as the greedy over every usable pair (its longest edge is within that radius)"
+    } else {
+        "rigid, but not certified minimal: the pairs needed to certify it are more than the budget"
+    };
+    format!(
+        "  {n} UAVs: exact sparse rank (modulo 2^61 - 1) over {} candidate edges ({nearest} nearest of every UAV, {within}): {verdict}\n",
+        c.count
+    )
 }
 
 /// [`teleswarm_agents::topology::ToleranceRefusals`] as JSON.
@@ -217,12 +217,6 @@ pub struct Screened {
 /// computation still answers within a minute on the project's 2-core machine (docs/topology.md, "The
 /// rigid graph at scale").
 pub const MAX_TOPOLOGY_UAVS: usize = 20_000;
-
-/// Up to this many UAVs the graph is today's dense greedy over every pair ([`min_weight_rigid_graph_reporting`],
-/// with its rank tolerance and the count of rows it refused); above, the large-swarm computation
-/// ([`min_weight_rigid_graph_large`]: near candidates, exact sparse rank), which gives the same graph
-/// on generic swarms (docs/topology.md).
-pub const DENSE_MAX_UAVS: usize = 100;
 
 /// Computes and formats the topology of `positions` (see the module documentation).
 pub fn topology(positions: &[(u16, Vector3<f64>)], scenario: Option<&Scenario>, json: bool) -> Result<Outcome> {
@@ -274,27 +268,13 @@ pub fn topology_with_progress(
             true
         }
     };
-    let (computed, candidates) = if positions.len() <= DENSE_MAX_UAVS {
-        let n = positions.len();
-        let candidates =
-            Candidates { count: n * n.saturating_sub(1) / 2, nearest: None, radius_m: None, certified: true };
-        (min_weight_rigid_graph_reporting(positions, usable, progress), candidates)
-    } else {
-        let large = min_weight_rigid_graph_large(positions, range, usable, progress);
-        // Never candidates, so the predicate did not count them.
+    // Dense up to DENSE_MAX_UAVS, with the count of rows the rank tolerance refused.
+    let chosen = chosen_rigid_graph(positions, range, usable, Refusals::Count, progress);
+    if positions.len() > DENSE_MAX_UAVS {
+        // Never candidates above it, so the predicate did not count them.
         screened.beyond_range = range.map_or(0, |r| pairs_farther_than(positions, r));
-        let candidates = match &large {
-            Ok(g) => Candidates {
-                count: g.candidates,
-                nearest: Some(g.rule.nearest),
-                radius_m: g.rule.radius_m.is_finite().then_some(g.rule.radius_m),
-                certified: g.certified,
-            },
-            Err(_) => Candidates { count: 0, nearest: None, radius_m: None, certified: false },
-        };
-        (large.map(|g| g.graph), candidates)
-    };
-    let computed = computed.and_then(|rigid| Ok(Topology::from_parts(&rigid, &orient(&rigid, leader)?)));
+    }
+    let computed = chosen.and_then(|g| Ok(Topology::from_parts(&g.graph, &orient(&g.graph, leader)?, g.candidates)));
     let t = match computed {
         Ok(t) => t,
         Err(
@@ -329,7 +309,7 @@ pub fn topology_with_progress(
             refused_by_tolerance: t
                 .refused_by_tolerance
                 .map(|r| RefusedByTolerance { count: r.count, smallest_sine: r.smallest_sine }),
-            candidates,
+            candidates: t.candidates,
         };
         serde_json::to_string_pretty(&j)? + "\n"
     } else {
@@ -337,7 +317,7 @@ pub fn topology_with_progress(
             "{t}\n  screened out: {} edges through obstacles, {} beyond the range\n{}",
             screened.through_obstacle,
             screened.beyond_range,
-            candidates.line(positions.len())
+            candidates_line(&t.candidates, positions.len())
         )
     };
     Ok(Outcome { text, exit_code: 0 })

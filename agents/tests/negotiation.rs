@@ -258,7 +258,7 @@ fn hysteresis_keeps_the_graph_until_the_new_one_is_clearly_lighter() {
     let mut skewed = pyramid(V::new(1.0, 0.0, 0.0), 1.0);
     let (a, b) = (skewed[kept.0 as usize - 1].1, skewed[kept.1 as usize - 1].1);
     skewed[kept.0 as usize - 1].1 = a + 0.2 * (a - b).normalize();
-    let candidate = teleswarm_agents::topology::Topology::compute(&skewed, 1, |_, _| true).unwrap();
+    let candidate = teleswarm_agents::topology::Topology::compute(&skewed, 1, None, |_, _| true).unwrap();
     let has = |t: &teleswarm_agents::topology::Topology, (x, y): (u16, u16)| {
         t.edges.iter().any(|e| (e.listener, e.source) == (x, y) || (e.listener, e.source) == (y, x))
     };

@@ -391,14 +391,14 @@ fn paper_every_leader_gets_a_valid_acyclic_orientation() {
 
 #[test]
 fn topology_summary_joins_graph_and_orientation() {
-    let t = Topology::compute(&paper(), 1, all_usable).unwrap();
+    let t = Topology::compute(&paper(), 1, None, all_usable).unwrap();
     assert_eq!((t.rank, t.required_rank, t.edges.len()), (9, 9, 9));
     assert!((t.total_weight_m - 45.934).abs() < 1e-3);
     assert!(t.edges.iter().all(|e| e.listener != 1), "the leader hears nobody");
     assert_eq!(t.out_degree.values().sum::<usize>(), 9);
     let text = t.to_string();
     assert!(text.contains("rank 9 of 9") && text.contains("uav5     hears uav1"), "{text}");
-    assert_eq!(Topology::compute(&paper(), 7, all_usable), Err(TopologyError::UnknownLeader(7)));
+    assert_eq!(Topology::compute(&paper(), 7, None, all_usable), Err(TopologyError::UnknownLeader(7)));
 }
 
 // ---------------------------------------------------------------------------------------------------

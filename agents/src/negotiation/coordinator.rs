@@ -1,8 +1,9 @@
 //! The coordinator side of the negotiation, run by the leader (DESIGN.md "Topology").
 //!
 //! Every report period it takes the newest report of every member, screens the edges by the
-//! environment, computes the minimum-weight minimally rigid graph (oriented into the minimally
-//! persistent one in `persistent` mode) and decides whether to switch:
+//! environment, computes the minimum-weight minimally rigid graph ([`Topology::compute`]: dense up
+//! to [`crate::topology::DENSE_MAX_UAVS`] UAVs, the large-swarm computation above; oriented into
+//! the minimally persistent one in `persistent` mode) and decides whether to switch:
 //!
 //! - `initial`: no graph yet (the first decision, at t = 0, uses the planned initial positions);
 //! - `peer-loss`: a member of the current graph stopped reporting or did not vote in time;
@@ -51,6 +52,8 @@ struct Round {
     members: BTreeSet<u16>,
     votes: BTreeSet<u16>,
     weight_m: f64,
+    /// Whether the graph is certified minimal ([`crate::topology::CandidateSet::certified`]).
+    certified: bool,
 }
 
 /// The graph the coordinator last committed.
@@ -243,13 +246,15 @@ impl Coordinator {
                 time: now,
                 kind: "topology_epoch".to_string(),
                 detail: format!(
-                    "epoch={} reason={} links={} weight_m={:.3} agreement_s={} switch_at_s={} arcs={}",
+                    "epoch={} reason={} links={} weight_m={:.3} agreement_s={} switch_at_s={} {}arcs={}",
                     round.epoch,
                     round.reason.name(),
                     round.arcs.len(),
                     round.weight_m,
                     now - round.started,
                     round.switch_at,
+                    // Rigid, but the large-swarm computation could not certify it is the lightest.
+                    if round.certified { "" } else { "minimal=not-certified " },
                     arcs_text(&round.arcs)
                 ),
             });
@@ -380,7 +385,7 @@ impl Coordinator {
             }
         };
         let usable = |a: u16, b: u16| screen.check(a, &position(a), b, &position(b)).is_none();
-        let candidate = match Topology::compute(&positions, self.leader, usable) {
+        let candidate = match Topology::compute(&positions, self.leader, self.range_m, usable) {
             Ok(t) => {
                 self.last_unavailable = None;
                 t
@@ -425,6 +430,7 @@ impl Coordinator {
             members: alive,
             votes: BTreeSet::new(),
             weight_m: candidate.total_weight_m,
+            certified: candidate.candidates.certified,
         };
         round.votes.insert(self.leader);
         self.round = Some(round);

@@ -11,9 +11,13 @@
 //!   statement; in 3D the out-degrees are 0 (leader), 1, 2, 3, 3, ... (ERRATA), found exactly by
 //!   Hakimi's max-flow, acyclic whenever a vertex-addition order from the leader exists.
 //!
-//! [`Topology::compute`] chains the two for the coordinator and the CLI.
+//! - [`choice`]: which of the two computations of the rigid graph (dense, or the large-swarm one of
+//!   [`large_swarm`]) a swarm gets, by its size.
+//!
+//! [`Topology::compute`] chains the choice and the orientation for the coordinator and `check`.
 
 pub mod candidates;
+pub mod choice;
 pub mod error;
 pub mod large_swarm;
 pub mod neighbours;
@@ -24,6 +28,7 @@ pub mod screening;
 pub mod sparse_rank;
 
 pub use candidates::pairs_farther_than;
+pub use choice::{CandidateSet, ChosenGraph, DENSE_MAX_UAVS, Refusals, chosen_rigid_graph};
 pub use error::{Degeneracy, TopologyError};
 pub use large_swarm::{LargeSwarmGraph, min_weight_rigid_graph_large};
 pub use persistence::{PersistentGraph, hakimi_orientation, orient};
@@ -69,26 +74,30 @@ pub struct Topology {
     pub acyclic: bool,
     /// Candidate edges the rank tolerance refused, when counted (see [`RigidGraph::refused_by_tolerance`]).
     pub refused_by_tolerance: Option<ToleranceRefusals>,
+    /// What the rigid graph was chosen from, and whether it is certified minimal.
+    pub candidates: CandidateSet,
 }
 
 impl Topology {
-    /// The minimum-weight minimally rigid graph over the usable edges, oriented from `leader`.
-    /// See [`min_weight_rigid_graph`] for `usable` and [`orient`] for the orientation rule.
+    /// The minimum-weight minimally rigid graph over the usable edges, computed as [`chosen_rigid_graph`]
+    /// chooses (without counting the tolerance's refusals), oriented from `leader`. `usable` must
+    /// refuse every pair farther apart than `range_m`; see [`orient`] for the orientation rule.
     pub fn compute(
         positions: &[(u16, Vector3<f64>)],
         leader: u16,
+        range_m: Option<f64>,
         usable: impl FnMut(u16, u16) -> bool,
     ) -> Result<Self, TopologyError> {
         if !positions.iter().any(|&(id, _)| id == leader) {
             return Err(TopologyError::UnknownLeader(leader));
         }
-        let rigid = min_weight_rigid_graph(positions, usable)?;
-        let persistent = orient(&rigid, leader)?;
-        Ok(Self::from_parts(&rigid, &persistent))
+        let chosen = chosen_rigid_graph(positions, range_m, usable, Refusals::Skip, |_, _| {})?;
+        let persistent = orient(&chosen.graph, leader)?;
+        Ok(Self::from_parts(&chosen.graph, &persistent, chosen.candidates))
     }
 
-    /// Joins a rigid graph and its orientation.
-    pub fn from_parts(rigid: &RigidGraph, persistent: &PersistentGraph) -> Self {
+    /// Joins a rigid graph, its orientation and what the graph was chosen from.
+    pub fn from_parts(rigid: &RigidGraph, persistent: &PersistentGraph, candidates: CandidateSet) -> Self {
         let edges = rigid
             .edges
             .iter()
@@ -109,6 +118,7 @@ impl Topology {
             total_weight_m: rigid.total_weight,
             acyclic: persistent.acyclic,
             refused_by_tolerance: rigid.refused_by_tolerance,
+            candidates,
         }
     }
 }
