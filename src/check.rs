@@ -83,7 +83,7 @@ pub fn initial_graph(s: &Scenario) -> Result<Vec<(u16, Vec<u16>)>, String> {
 }
 
 /// [`initial_graph`], and whether it is certified minimal (`full`: always).
-fn initial_topology(s: &Scenario) -> Result<(Vec<(u16, Vec<u16>)>, bool), String> {
+fn initial_topology(s: &Scenario) -> Result<(Graph, bool), String> {
     if s.formation.topology == TopologyMode::Full {
         return Ok((full_graph(s), true));
     }
