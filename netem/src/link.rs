@@ -135,6 +135,11 @@ impl LinkModel {
         }
     }
 
+    /// Messages handed to this link so far.
+    pub fn sent(&self) -> u64 {
+        self.sent
+    }
+
     pub fn stats(&self) -> LinkStats {
         let s = |t: Option<SimTime>| t.map(SimTime::as_secs_f64);
         let h = &self.delays;

@@ -12,10 +12,10 @@
 //! time, in exactly the order and with exactly the link statistics of the lockstep.
 
 use crate::link_book::LinkBook;
-use crate::pair_hash::PairHash;
+use crate::link_table::LinkTable;
 use crate::queue::{DeliveryQueues, OrderKey};
 use crate::{Fate, FaultTally, LinkFaults, LinkModel, LinkStats, NetemError, Tally, WindowMessages};
-use std::collections::{BTreeSet, HashMap};
+use std::collections::BTreeSet;
 use teleswarm_config::{Fault, Scenario};
 use teleswarm_proto::{Body, Envelope, PROTOCOL_VERSION, PeerEvent, PeerId, PeerLost, SimTime};
 
@@ -35,7 +35,7 @@ pub enum Submitted {
 #[derive(Debug)]
 pub struct Relay {
     /// The links' models built so far (netem/src/link_book.rs): on first use.
-    links: HashMap<(PeerId, PeerId), LinkModel, PairHash>,
+    links: LinkTable,
     /// The scenario's links, for a relay of a scenario; `None`: exactly the links given.
     book: Option<LinkBook>,
     /// The scenario's link faults (netem/src/faults.rs).
@@ -74,9 +74,12 @@ impl Relay {
 
     /// A relay over the given links only (each keyed by its own endpoints).
     pub fn from_links(links: impl IntoIterator<Item = LinkModel>) -> Self {
-        let links = links.into_iter().map(|l| ((l.from(), l.to()), l)).collect();
+        let mut table = LinkTable::default();
+        for l in links {
+            table.insert(l);
+        }
         Relay {
-            links,
+            links: table,
             book: None,
             faults: LinkFaults::default(),
             queue: DeliveryQueues::default(),
@@ -138,33 +141,30 @@ impl Relay {
     pub fn is_link(&self, from: PeerId, to: PeerId) -> bool {
         match &self.book {
             Some(book) => book.is_link(from, to),
-            None => self.links.contains_key(&(from, to)),
+            None => self.links.get(from, to).is_some(),
         }
     }
 
     /// The model of the link `from -> to` if it was built (by a message or the lookahead).
     pub fn link(&self, from: PeerId, to: PeerId) -> Option<&LinkModel> {
-        self.links.get(&(from, to))
+        self.links.get(from, to)
     }
 
     /// The model of the link `from -> to`, built now if it is a link and was not yet.
     pub fn link_mut(&mut self, from: PeerId, to: PeerId) -> Option<&mut LinkModel> {
-        use std::collections::hash_map::Entry;
-        match self.links.entry((from, to)) {
-            Entry::Occupied(e) => Some(e.into_mut()),
-            Entry::Vacant(e) => {
-                let book = self.book.as_mut().filter(|b| b.is_link(from, to))?;
-                // Every specification was built once in `Relay::new`: a second build cannot fail.
-                Some(e.insert(book.build(from, to).expect("a link specification checked when the relay was made")))
-            }
-        }
+        let book = &mut self.book;
+        self.links.get_or_insert_with(from, to, || {
+            let book = book.as_mut().filter(|b| b.is_link(from, to))?;
+            // Every specification was built once in `Relay::new`: a second build cannot fail.
+            Some(book.build(from, to).expect("a link specification checked when the relay was made"))
+        })
     }
 
     /// The directed links (built or not), in (source, destination) order.
     pub fn links(&self) -> Vec<(PeerId, PeerId)> {
         let mut all: Vec<(PeerId, PeerId)> = match &self.book {
             Some(book) => book.pairs().collect(),
-            None => self.links.keys().copied().collect(),
+            None => self.links.iter().map(|l| (l.from(), l.to())).collect(),
         };
         all.sort_unstable();
         all
@@ -274,7 +274,7 @@ impl Relay {
         let (key, env): (OrderKey, Envelope) = self.queue.pop_until(dst, until.as_nanos())?;
         let delay = SimTime::from_nanos(key.1 - env.sent_at.as_nanos());
         // netem's own notices cross no link.
-        if let Some(link) = self.links.get_mut(&(env.src, dst)) {
+        if let Some(link) = self.links.get_mut(env.src, dst) {
             link.record_delivery(env.seq, delay);
         }
         Some((dst, env, SimTime::from_nanos(key.1)))
@@ -309,9 +309,6 @@ impl Relay {
     /// link that carried nothing has nothing to say, and whether its model was built (the
     /// lookahead builds the links it asks) depends on the windows, which change nothing else.
     pub fn stats(&self) -> Vec<(PeerId, PeerId, LinkStats)> {
-        let mut all: Vec<_> =
-            self.links.iter().map(|(&(from, to), l)| (from, to, l.stats())).filter(|(_, _, st)| st.sent > 0).collect();
-        all.sort_by_key(|&(from, to, _)| (from, to));
-        all
+        self.links.iter().filter(|l| l.sent() > 0).map(|l| (l.from(), l.to(), l.stats())).collect()
     }
 }
