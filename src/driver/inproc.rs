@@ -7,7 +7,6 @@
 use crate::metrics::MetricsRecorder;
 pub use crate::run_result::RunResult;
 use anyhow::{Context, Result};
-use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
 use teleswarm_agents::{AgentPeer, SwarmSetup};
@@ -150,9 +149,7 @@ impl InProcessDriver {
                 conductor.peer_gone(kill.peer)?;
             }
             let order: Vec<usize> = round.grants.iter().map(|g| index[&g.peer]).collect();
-            let outcomes = run_grants(&mut running, &order, round.grants, self.run_id, h);
-            for (i, outcome) in order.into_iter().zip(outcomes) {
-                let outcome = outcome?;
+            run_grants(&mut running, &order, round.grants, self.run_id, h, |i, outcome| {
                 // The conductor hears each peer's window in grant order, as if stepped one by one.
                 for key in outcome.unanswered {
                     conductor.forward_ended(key, false);
@@ -161,7 +158,8 @@ impl InProcessDriver {
                     pending.entry(t).or_insert_with(|| vec![None; ids.len()])[i] = Some(obs);
                 }
                 conductor.done(ids[i], outcome.sent, outcome.declared)?;
-            }
+                Ok(())
+            })?;
             let low = conductor.low_water();
             while pending.first_key_value().is_some_and(|(&t, _)| t < low) {
                 let (t, samples) = pending.pop_first().expect("checked");
@@ -239,25 +237,72 @@ struct Outcome {
     declared: Declared,
 }
 
-/// Steps every granted peer through its window, on as many threads as rayon's pool has: a
-/// window depends only on its own grant, so the peers of a round are independent. The outcomes
-/// come back in grant order, and the caller hands them to the conductor in that order, so the
-/// run is the same on any number of threads.
-/// `order[k]` is the index in `running` of the peer of `grants[k]`.
+/// Steps every granted peer through its window on rayon's threads, and hands each outcome to
+/// `take` on this thread, in grant order, as soon as it and every one before it are done: a
+/// window depends only on its own grant, so the peers of a round are independent, and the
+/// conductor's work on one outcome overlaps the stepping of the next ones. The order makes the
+/// run the same on any number of threads. `order[k]` is the index in `running` of the peer of
+/// `grants[k]`; `take` gets that index. The first error stops the handing over (the windows
+/// still running finish, and their outcomes are dropped).
 fn run_grants(
     running: &mut [Running],
     order: &[usize],
     grants: Vec<Grant<()>>,
     run_id: u64,
     h: SimTime,
-) -> Vec<Result<Outcome>> {
+    mut take: impl FnMut(usize, Outcome) -> Result<()>,
+) -> Result<()> {
     let mut slots: Vec<Option<&mut Running>> = running.iter_mut().map(Some).collect();
     let granted: Vec<(&mut Running, Grant<()>)> = order
         .iter()
         .zip(grants)
         .map(|(&i, grant)| (slots[i].take().expect("one grant per peer and round"), grant))
         .collect();
-    granted.into_par_iter().with_max_len(1).map(|(r, grant)| run_grant(r, grant, run_id, h)).collect()
+    let (tx, rx) = std::sync::mpsc::channel();
+    rayon::in_place_scope(|scope| {
+        for (k, (r, grant)) in granted.into_iter().enumerate() {
+            let tx = tx.clone();
+            // A closed channel means the caller stopped on an error: the outcome is not wanted.
+            scope.spawn(move |_| drop(tx.send((k, run_grant(r, grant, run_id, h)))));
+        }
+        drop(tx);
+        let mut early: BTreeMap<usize, Result<Outcome>> = BTreeMap::new();
+        let mut next = 0;
+        while next < order.len() {
+            let Some((k, outcome)) = next_outcome(&rx) else { break };
+            early.insert(k, outcome);
+            while let Some(outcome) = early.remove(&next) {
+                take(order[next], outcome?)?;
+                next += 1;
+            }
+        }
+        Ok(())
+    })
+}
+
+/// The next outcome a window sends, without ever blocking a thread of rayon's pool (a driver
+/// run inside a pool, as tests/threads.rs runs it, would wait for work only it can do): a pool
+/// thread runs pending windows while it waits. `None`: every window is gone (one panicked).
+fn next_outcome<T>(rx: &std::sync::mpsc::Receiver<T>) -> Option<T> {
+    use std::sync::mpsc::{RecvTimeoutError, TryRecvError};
+    loop {
+        match rx.try_recv() {
+            Ok(m) => return Some(m),
+            Err(TryRecvError::Disconnected) => return None,
+            Err(TryRecvError::Empty) => {}
+        }
+        match rayon::yield_now() {
+            // Not a pool thread: the pool does the work.
+            None => return rx.recv().ok(),
+            Some(rayon::Yield::Executed) => {}
+            // The other pool threads hold the remaining windows.
+            Some(rayon::Yield::Idle) => match rx.recv_timeout(std::time::Duration::from_micros(100)) {
+                Ok(m) => return Some(m),
+                Err(RecvTimeoutError::Disconnected) => return None,
+                Err(RecvTimeoutError::Timeout) => {}
+            },
+        }
+    }
 }
 
 /// Steps one peer through its grant: deliveries at their instants, what it sends stamped and
