@@ -121,6 +121,7 @@ fn plan_launch_and_record_across_four_hosts_give_the_in_process_run() {
         let o = s.as_object_mut().unwrap();
         o.remove("wall_time_s");
         o.remove("transport");
+        common::summary_json::without_rounds(s);
     }
     assert_eq!(recorded, reference, "every figure of summary.json");
     // Each peer ran on its own host, and said so.

@@ -11,13 +11,26 @@ pub fn summary(dir: &Path) -> Value {
 }
 
 /// The summary without what may differ between a clean in-process run and a Zenoh run of the
-/// same scenario: the transport, the wall time and the rejects.
+/// same scenario: the transport, the wall time and the rejects, and how the conductor cut the
+/// run into rounds (`windows`).
 pub fn figures(mut s: Value) -> Value {
     let o = s.as_object_mut().unwrap();
     for key in ["transport", "wall_time_s", "rejected"] {
         assert!(o.remove(key).is_some(), "summary.json has no `{key}`");
     }
+    without_rounds(&mut s);
     s
+}
+
+/// `windows` without its `rounds` and `grants`: in process the peers declare their destinations
+/// and the windows are longer than over Zenoh (docs/architecture.md, "Windows"); the physics
+/// steps, deliveries and envelopes sent are the same.
+pub fn without_rounds(s: &mut Value) {
+    if let Some(w) = s.get_mut("windows").and_then(Value::as_object_mut) {
+        for key in ["rounds", "grants"] {
+            assert!(w.remove(key).is_some(), "summary.json's windows have no `{key}`");
+        }
+    }
 }
 
 /// What `peer` rejected on the key `family` for `cause` (`rejected.peers.<peer>.by_key`).
