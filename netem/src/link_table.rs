@@ -10,7 +10,15 @@ use teleswarm_proto::PeerId;
 
 #[derive(Debug, Default)]
 pub(crate) struct LinkTable {
-    rows: Vec<Vec<LinkModel>>,
+    rows: Vec<Row>,
+}
+
+/// One source's links, and their destinations' keys apart: a search reads only the keys, not
+/// the (large) models.
+#[derive(Debug, Default)]
+struct Row {
+    to: Vec<usize>,
+    links: Vec<LinkModel>,
 }
 
 fn key(p: PeerId) -> Option<usize> {
@@ -20,18 +28,18 @@ fn key(p: PeerId) -> Option<usize> {
 impl LinkTable {
     fn find(&self, from: PeerId, to: PeerId) -> Option<(usize, Result<usize, usize>)> {
         let (f, t) = (key(from)?, key(to)?);
-        let row = self.rows.get(f).map_or(&[][..], Vec::as_slice);
-        Some((f, row.binary_search_by_key(&t, |l| l.to().order_key() as usize)))
+        let keys = self.rows.get(f).map_or(&[][..], |r| r.to.as_slice());
+        Some((f, keys.binary_search(&t)))
     }
 
     pub(crate) fn get(&self, from: PeerId, to: PeerId) -> Option<&LinkModel> {
         let (f, i) = self.find(from, to)?;
-        i.ok().map(|i| &self.rows[f][i])
+        i.ok().map(|i| &self.rows[f].links[i])
     }
 
     pub(crate) fn get_mut(&mut self, from: PeerId, to: PeerId) -> Option<&mut LinkModel> {
         let (f, i) = self.find(from, to)?;
-        i.ok().map(|i| &mut self.rows[f][i])
+        i.ok().map(|i| &mut self.rows[f].links[i])
     }
 
     /// The link `from -> to`, made by `make` if the table does not hold it (and it is not netem's).
@@ -47,13 +55,15 @@ impl LinkTable {
             Err(i) => {
                 let link = make()?;
                 if self.rows.len() <= f {
-                    self.rows.resize_with(f + 1, Vec::new);
+                    self.rows.resize_with(f + 1, Row::default);
                 }
-                self.rows[f].insert(i, link);
+                let row = &mut self.rows[f];
+                row.to.insert(i, link.to().order_key() as usize);
+                row.links.insert(i, link);
                 i
             }
         };
-        Some(&mut self.rows[f][i])
+        Some(&mut self.rows[f].links[i])
     }
 
     pub(crate) fn insert(&mut self, link: LinkModel) {
@@ -68,7 +78,7 @@ impl LinkTable {
 
     /// Every link held, in (source, destination) order.
     pub(crate) fn iter(&self) -> impl Iterator<Item = &LinkModel> + '_ {
-        self.rows.iter().flatten()
+        self.rows.iter().flat_map(|r| &r.links)
     }
 }
 
