@@ -34,6 +34,12 @@
 //! sequence) ([`Relay::on_grid`]), whatever the windows. [`Conductor::done`] checks it: a message
 //! that would reach a peer at an instant it was already granted is an error, never a silent change.
 
+mod declared;
+mod kill;
+
+pub use declared::Declared;
+pub use kill::Kill;
+
 use crate::lookahead::{Lookahead, Sender};
 use crate::proxy::{Delivery, MessageKey, Proxies, QueryCounts, Route};
 use crate::{LinkStats, Relay, Submitted, WindowMessages};
@@ -48,37 +54,6 @@ pub enum Window {
     Lookahead,
     /// One physics step per grant: the lockstep.
     Step,
-}
-
-/// A scheduled kill of a peer process, on the physics grid.
-#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub struct Kill {
-    pub at: SimTime,
-    pub peer: PeerId,
-    /// The fault as the scenario states it (for events.csv).
-    pub what: String,
-}
-
-impl Kill {
-    /// The scenario's kills of peers other than netem, each on the first physics instant at or
-    /// after its time, in time order.
-    pub fn of_scenario(scenario: &teleswarm_config::Scenario) -> Vec<Kill> {
-        let h = scenario.physics_step().as_nanos();
-        let mut kills: Vec<Kill> = scenario
-            .faults
-            .iter()
-            .filter_map(|f| match f {
-                teleswarm_config::Fault::Kill { peer, at_s } => {
-                    let peer: PeerId = peer.parse().ok()?;
-                    let at = SimTime::from_nanos(SimTime::from_secs_f64(*at_s).as_nanos().div_ceil(h) * h);
-                    (peer != PeerId::Netem).then(|| Kill { at, peer, what: f.describe() })
-                }
-                _ => None,
-            })
-            .collect();
-        kills.sort();
-        kills
-    }
 }
 
 /// One envelope handed to a peer at the physics instant `at`.
@@ -162,23 +137,6 @@ pub struct Finished {
     pub stats: WindowStats,
     /// Envelopes still on their links at the end.
     pub in_flight: usize,
-}
-
-/// What a peer says at the end of a window about what it may send next (see
-/// [`teleswarm_proto::Peer::next_send`], [`teleswarm_proto::Peer::next_control_send`] and
-/// [`teleswarm_proto::Peer::destinations`]).
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Declared {
-    pub next_send: SimTime,
-    pub next_control_send: SimTime,
-    pub destinations: Destinations,
-}
-
-impl Declared {
-    /// Only the next spontaneous send: a control message from then on, to any peer.
-    pub fn next_send(next_send: SimTime) -> Self {
-        Declared { next_send, next_control_send: next_send, destinations: Destinations::Any }
-    }
 }
 
 struct Slot {
