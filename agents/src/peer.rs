@@ -8,6 +8,11 @@
 //! its avoidance-field force to the operator at `operator.swarm_force.report_rate_hz`.
 
 mod declared;
+mod handover;
+mod setup;
+
+pub use setup::SwarmSetup;
+use setup::initial_quadrotor;
 
 use crate::attitude::AttitudeController;
 use crate::avoidance::Proximity;
@@ -15,15 +20,15 @@ use crate::command::LeaderChannel;
 use crate::formation::{ControlInput, FormationController, NeighbourSample};
 use crate::negotiation::{Coordinator, Member};
 use crate::obstacles::{AvoidanceField, ObstacleWorld};
-use crate::quadrotor::{QuadState, Quadrotor};
+use crate::quadrotor::Quadrotor;
 use crate::yaw::{YawLaw, environment_torque};
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use std::collections::{BTreeMap, BTreeSet};
 use teleswarm_config::{Scenario, TopologyMode};
 use teleswarm_proto::energy::EnergyMeter;
 use teleswarm_proto::{
-    Arc, Body, Envelope, EnvironmentReport, InformationAge, LeaderFeedback, Observation, Outgoing, Peer, PeerEvent,
-    PeerId, RateSchedule, SimTime, UavState,
+    Body, Envelope, EnvironmentReport, InformationAge, LeaderFeedback, Observation, Outgoing, Peer, PeerEvent, PeerId,
+    RateSchedule, SimTime, UavState,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -109,32 +114,6 @@ struct Handover {
     accepted: bool,
 }
 
-/// What every UAV of a run builds alike from the scenario: built once and shared by the UAVs of
-/// one process (in process, a swarm of N would otherwise sample the obstacles' surfaces and
-/// compute the bootstrap graph N times).
-pub struct SwarmSetup {
-    field: std::sync::Arc<AvoidanceField>,
-    /// Epoch 0's arcs, flown until the first commit (config's bootstrap.rs); with topology
-    /// `full`, every UAV hears every other for the whole run.
-    bootstrap: BTreeSet<Arc>,
-}
-
-impl SwarmSetup {
-    pub fn new(scenario: &Scenario) -> Result<Self, AgentError> {
-        let field =
-            AvoidanceField::from_config(&scenario.obstacles).map_err(|e| AgentError::Obstacles(e.to_string()))?;
-        let ids = scenario.uav_ids();
-        let bootstrap = if scenario.formation.topology != TopologyMode::Full {
-            teleswarm_config::bootstrap_arcs(scenario)
-        } else {
-            ids.iter()
-                .flat_map(|&l| ids.iter().filter(move |&&s| s != l).map(move |&s| Arc { listener: l, source: s }))
-                .collect()
-        };
-        Ok(SwarmSetup { field: std::sync::Arc::new(field), bootstrap })
-    }
-}
-
 impl AgentPeer {
     pub fn new(scenario: &Scenario, id: u16) -> Result<Self, AgentError> {
         Self::with_setup(scenario, id, &SwarmSetup::new(scenario)?)
@@ -211,78 +190,6 @@ impl AgentPeer {
     /// The UAV this one takes as leader.
     pub fn leader(&self) -> u16 {
         self.leader
-    }
-
-    /// netem says `peer`'s liveliness token is gone. A lost neighbour stops steering at once; the
-    /// coordinator recomputes without it; a lost leader is replaced by the smallest id alive,
-    /// which takes the operator over (offer / accept) and the coordination.
-    fn on_peer_lost(&mut self, peer: PeerId, now: SimTime, out: &mut Vec<Outgoing>) {
-        let PeerId::Uav(j) = peer else {
-            if peer == PeerId::Operator {
-                self.events.push(PeerEvent { time: now, kind: "peer_lost".into(), detail: "peer=operator".into() });
-            }
-            return;
-        };
-        if j == self.id || !self.lost.insert(j) {
-            return;
-        }
-        self.events.push(PeerEvent { time: now, kind: "peer_lost".into(), detail: format!("peer=uav{j}") });
-        self.neighbours.remove(&j);
-        self.proximity.forget(j);
-        self.hears.retain(|&x| x != j);
-        self.listeners.retain(|&p| p != peer);
-        if let Some(c) = self.coordinator.as_mut() {
-            c.lose(j, now);
-        }
-        if j != self.leader {
-            return;
-        }
-        let Some(next) = self.uav_ids.iter().copied().find(|id| !self.lost.contains(id)) else { return };
-        self.leader = next;
-        if next == self.id {
-            self.take_lead(now);
-        } else if let Some(m) = &self.member {
-            // Report to the new coordinator now rather than at the next period: it decides soon.
-            let report = m.report(now, self.quad.position().into());
-            out.push(Outgoing { dst: PeerId::Uav(next), body: Body::TopologyReport(report) });
-        }
-    }
-
-    /// This UAV leads from now on: the leader law, the coordination (negotiated topologies), and
-    /// an offer to the operator.
-    fn take_lead(&mut self, now: SimTime) {
-        self.controller.set_leader(true);
-        self.yaw.set_leader(true, self.leader_yaw_rad);
-        self.command.reset();
-        self.handover = Some(Handover { since: now, next_offer: now, accepted: false });
-        self.events.push(PeerEvent {
-            time: now,
-            kind: "handover_start".into(),
-            detail: format!("leader=uav{}", self.id),
-        });
-        if let Some(m) = &self.member {
-            let mut known: Vec<(u16, Vector3<f64>)> = self.neighbours.iter().map(|(&j, s)| (j, s.position)).collect();
-            known.push((self.id, self.quad.position()));
-            let cfg = &self.negotiation_cfg;
-            // Members report to the new leader as soon as they learn of the loss; the first
-            // decision waits for those reports (member timeout minus report period exceeds the
-            // members' delay bound, by validation).
-            let wait = SimTime::from_secs_f64((cfg.member_timeout_s - cfg.report_period_s).max(0.0));
-            let world = ObstacleWorld::new(&self.obstacles).expect("the obstacles were built once already");
-            self.coordinator = Some(Coordinator::take_over(
-                self.id,
-                self.mode,
-                world,
-                self.range_m,
-                cfg,
-                &known,
-                m.epoch().arcs.clone(),
-                &self.lost,
-                m.highest_epoch(),
-                now,
-                now + wait,
-            ));
-        }
     }
 
     /// Neighbour samples fresh enough to steer by (failsafe: a UAV without any hovers).
@@ -607,15 +514,4 @@ impl Peer for AgentPeer {
         row.push(self.member.as_ref().map_or(0, |m| m.epoch().number) as f64);
         row.push(self.listeners.iter().filter(|l| matches!(l, PeerId::Uav(_))).count() as f64);
     }
-}
-
-/// UAV `spec` at rest and level at its initial position, yawed to its initial yaw.
-fn initial_quadrotor(scenario: &Scenario, spec: &teleswarm_config::UavSpec) -> Quadrotor {
-    let level = Quadrotor::new(&scenario.airframe, Vector3::from(spec.initial_position_m));
-    if spec.initial_yaw_rad == 0.0 {
-        return level;
-    }
-    let state =
-        QuadState { attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, spec.initial_yaw_rad), ..*level.state() };
-    Quadrotor::with_state(&scenario.airframe, state)
 }
