@@ -237,13 +237,18 @@ struct Outcome {
     declared: Declared,
 }
 
+/// Below this many physics steps in all, a round's windows are stepped on the driver's own
+/// thread, one after the other: the default scenario's lockstep has 6 a round.
+const SMALL_ROUND_STEPS: u64 = 32;
+
 /// Steps every granted peer through its window on rayon's threads, and hands each outcome to
 /// `take` on this thread, in grant order, as soon as it and every one before it are done: a
 /// window depends only on its own grant, so the peers of a round are independent, and the
 /// conductor's work on one outcome overlaps the stepping of the next ones. The order makes the
 /// run the same on any number of threads. `order[k]` is the index in `running` of the peer of
 /// `grants[k]`; `take` gets that index. The first error stops the handing over (the windows
-/// still running finish, and their outcomes are dropped).
+/// still running finish, and their outcomes are dropped). A round of few steps is stepped here
+/// instead, in the same order.
 fn run_grants(
     running: &mut [Running],
     order: &[usize],
@@ -258,6 +263,15 @@ fn run_grants(
         .zip(grants)
         .map(|(&i, grant)| (slots[i].take().expect("one grant per peer and round"), grant))
         .collect();
+    // A round of few physics steps (the lockstep of a small swarm) costs less here than handed to
+    // other threads.
+    let steps: u64 = granted.iter().map(|(_, g)| (g.to - g.from).as_nanos() / h.as_nanos() + 1).sum();
+    if steps < SMALL_ROUND_STEPS {
+        for (k, (r, grant)) in granted.into_iter().enumerate() {
+            take(order[k], run_grant(r, grant, run_id, h)?)?;
+        }
+        return Ok(());
+    }
     let (tx, rx) = std::sync::mpsc::channel();
     rayon::in_place_scope(|scope| {
         for (k, (r, grant)) in granted.into_iter().enumerate() {
