@@ -322,35 +322,34 @@ fn periods(seed: u64, n: usize) -> Vec<(u64, u64)> {
         .collect()
 }
 
+/// The windows deliver what the lockstep delivers, peer by peer, with the same link statistics,
+/// fault tallies and query counts; with `declare` the toys declare their destinations.
+fn same_as_lockstep(seed: u64, uavs: u16, declare: bool) -> Result<(), TestCaseError> {
+    let s = scenario(seed, uavs, 1.5);
+    let p = periods(seed, uavs as usize + 1);
+    let step = run(&s, Window::Step, &p, declare, None).expect("the lockstep is never refused");
+    let windowed = run(&s, Window::Lookahead, &p, declare, None).expect("honest peers are never refused");
+    // A rare draw (seed 11579289919249503512, 2 UAVs) carries too little to tell the two
+    // apart: it is drawn again rather than passed or failed.
+    prop_assume!(step.logs.iter().map(Vec::len).sum::<usize>() > 100, "too little traffic to tell");
+    for (i, (a, b)) in step.logs.iter().zip(&windowed.logs).enumerate() {
+        prop_assert_eq!(a, b, "peer {}'s deliveries differ", i);
+    }
+    prop_assert_eq!(&step.finished, &windowed.finished);
+    prop_assert!(windowed.rounds <= step.rounds);
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
     #[test]
     fn windows_deliver_what_the_lockstep_delivers(seed in any::<u64>(), uavs in 2u16..=4) {
-        let s = scenario(seed, uavs, 1.5);
-        let p = periods(seed, uavs as usize + 1);
-        let step = run(&s, Window::Step, &p, false, None).expect("the lockstep is never refused");
-        let windowed = run(&s, Window::Lookahead, &p, false, None).expect("honest peers are never refused");
-        // A rare draw (seed 11579289919249503512, 2 UAVs) carries too little to tell the two
-        // apart: it is drawn again rather than passed or failed.
-        prop_assume!(step.logs.iter().map(Vec::len).sum::<usize>() > 100, "too little traffic to tell");
-        for (i, (a, b)) in step.logs.iter().zip(&windowed.logs).enumerate() {
-            prop_assert_eq!(a, b, "peer {}'s deliveries differ", i);
-        }
-        prop_assert_eq!(&step.finished, &windowed.finished);
-        prop_assert!(windowed.rounds <= step.rounds);
+        same_as_lockstep(seed, uavs, false)?;
     }
 
     #[test]
     fn declared_windows_deliver_what_the_lockstep_delivers(seed in any::<u64>(), uavs in 2u16..=5) {
-        let s = scenario(seed, uavs, 1.5);
-        let p = periods(seed, uavs as usize + 1);
-        let step = run(&s, Window::Step, &p, true, None).expect("the lockstep is never refused");
-        let declared = run(&s, Window::Lookahead, &p, true, None).expect("honest declarations are never refused");
-        prop_assume!(step.logs.iter().map(Vec::len).sum::<usize>() > 100, "too little traffic to tell");
-        for (i, (a, b)) in step.logs.iter().zip(&declared.logs).enumerate() {
-            prop_assert_eq!(a, b, "peer {}'s deliveries differ", i);
-        }
-        prop_assert_eq!(&step.finished, &declared.finished);
+        same_as_lockstep(seed, uavs, true)?;
     }
 }
 
