@@ -20,6 +20,9 @@ pub struct ScaleOptions {
     pub sim_s: Option<f64>,
     /// The executable whose `run` is measured.
     pub exe: PathBuf,
+    /// `KEY=VALUE` overrides of every generated scenario (as `run --set`), e.g. the flux field's
+    /// `obstacles.flux_field.far_field_tolerance_n`.
+    pub sets: Vec<String>,
 }
 
 /// One agent count's run.
@@ -41,6 +44,8 @@ pub struct ScaleRow {
 /// Every row, with the fitted growth of the cost.
 #[derive(Clone, Debug, Serialize)]
 pub struct ScaleReport {
+    /// The overrides every run was measured with.
+    pub sets: Vec<String>,
     pub rows: Vec<ScaleRow>,
     /// d ln(wall s per simulated s) / d ln N, least squares over the rows (`None` below two).
     pub wall_exponent: Option<f64>,
@@ -83,13 +88,20 @@ pub fn scale(opts: &ScaleOptions, mut say: impl FnMut(&str)) -> Result<ScaleRepo
     if opts.sim_s.is_some_and(|s| !(s.is_finite() && s > 0.0)) {
         bail!("--sim-s must be a positive number of seconds");
     }
+    // Every override is checked on a first lattice, so a bad key fails before anything runs.
+    let with_sets = |n: usize, sim_s: f64| {
+        let s = lattice_scenario(n, sim_s);
+        teleswarm_config::load_str_with(&s.to_toml(), &format!("<bench {}>", s.name), Path::new("."), &opts.sets)
+            .map_err(|e| anyhow::anyhow!("{e}"))
+    };
+    with_sets(opts.agents[0], 1.0)?;
     let tmp = std::env::temp_dir().join(format!("teleswarm-bench-scale-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
     let mut rows = Vec::new();
     for &n in &opts.agents {
         let sim_s = opts.sim_s.unwrap_or(default_scale_sim_s(n));
         say(&format!("{n} agents, {sim_s} s simulated, in process"));
-        let row = measure(&opts.exe, &lattice_scenario(n, sim_s), &tmp);
+        let row = with_sets(n, sim_s).and_then(|s| measure(&opts.exe, &s, &tmp));
         // Only this bench's own directory, whatever happened.
         let _ = std::fs::remove_dir_all(tmp.join(format!("run{n}")));
         let _ = std::fs::remove_file(tmp.join(format!("run{n}.stderr")));
@@ -98,6 +110,7 @@ pub fn scale(opts: &ScaleOptions, mut say: impl FnMut(&str)) -> Result<ScaleRepo
     let _ = std::fs::remove_dir_all(&tmp);
     let ln = |f: fn(&ScaleRow) -> f64| rows.iter().map(|r| ((r.agents as f64).ln(), f(r).ln())).collect::<Vec<_>>();
     Ok(ScaleReport {
+        sets: opts.sets.clone(),
         wall_exponent: slope(&ln(|r| r.wall_s_per_sim_s)),
         envelope_exponent: slope(&ln(|r| r.envelopes_per_sim_s)),
         rows,
@@ -185,6 +198,9 @@ pub fn scale_table(r: &ScaleReport) -> String {
         );
     }
     let exp = |e: Option<f64>| e.map_or("n/a".to_string(), |e| format!("{e:.2}"));
+    if !r.sets.is_empty() {
+        t += &format!("every scenario with --set {}\n", r.sets.join(" --set "));
+    }
     t += &format!(
         "growth exponent (least squares over ln N): wall time per simulated s {}, envelopes per simulated s {}\n",
         exp(r.wall_exponent),

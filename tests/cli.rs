@@ -302,3 +302,31 @@ fn topology_with_a_scenario_screens_edges_through_obstacles_and_beyond_the_range
     assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("flexible") && err.contains("beyond the range"), "{err}");
 }
+
+/// `bench scale --set` flies every generated lattice with the override and says so; a bad
+/// override is named before anything runs.
+#[test]
+fn bench_scale_applies_its_overrides_and_names_a_bad_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out_json = tmp.path().join("scale.json");
+    let far = "obstacles.flux_field.far_field_tolerance_n=1e-4";
+    let out = teleswarm()
+        .args(["bench", "scale", "--agents", "3", "--sim-s", "0.2", "--set", far, "--out"])
+        .arg(&out_json)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains(&format!("every scenario with --set {far}")), "{text}");
+    let report = json(&std::fs::read_to_string(&out_json).unwrap());
+    assert_eq!(report["sets"][0], far);
+    assert_eq!(report["rows"][0]["agents"], 3);
+    assert!(report["rows"][0]["envelopes_per_sim_s"].as_f64().unwrap() > 0.0);
+
+    let bad = "obstacles.flux_field.far_field_tolerance_n=0";
+    let out = teleswarm().args(["bench", "scale", "--agents", "3", "--set", bad]).output().unwrap();
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(said.contains("far_field_tolerance_n") && said.contains("> 0 N"), "{said}");
+    assert!(!said.contains("3 agents"), "it ran before refusing: {said}");
+}

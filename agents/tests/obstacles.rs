@@ -56,7 +56,8 @@ fn world(specs: Vec<ObstacleSpec>) -> ObstacleWorld {
 }
 
 fn flux(w: &ObstacleWorld, spacing: f64, softening: f64) -> FluxField {
-    let p = cfg::FluxField { k_obs: 60.0, charge_spacing_m: spacing, softening_m: softening };
+    let p =
+        cfg::FluxField { k_obs: 60.0, charge_spacing_m: spacing, softening_m: softening, far_field_tolerance_n: None };
     FluxField::new(w, &p).expect("valid field")
 }
 
@@ -242,7 +243,7 @@ fn invalid_geometry_and_parameters_are_errors_not_panics() {
     assert!(ObstacleWorld::from_specs(&[obstacle("flat", 1.0, vec![cuboid([0.0; 3], [1.0, 0.0, 1.0])])]).is_err());
     assert!(ObstacleWorld::from_specs(&[obstacle("nan", 1.0, vec![ball([f64::NAN, 0.0, 0.0], 1.0)])]).is_err());
     let w = world(vec![wall(1.0)]);
-    let p = cfg::FluxField { k_obs: 60.0, charge_spacing_m: 1e-4, softening_m: 0.25 };
+    let p = cfg::FluxField { k_obs: 60.0, charge_spacing_m: 1e-4, softening_m: 0.25, far_field_tolerance_n: None };
     assert!(matches!(FluxField::new(&w, &p), Err(teleswarm_agents::obstacles::ObstacleError::TooManyCharges { .. })));
     let p = cfg::PotentialField { eta: 1.0, influence_m: 2.0, min_clearance_m: 3.0 };
     assert!(PotentialField::new(&w, &p).is_err());

@@ -20,11 +20,15 @@ pub struct FluxField {
     pub charge_spacing_m: f64,
     /// Plummer softening of each surface charge, so the field stays finite at the surface.
     pub softening_m: f64,
+    /// Sum distant cells of charges as one multipole each, with the force kept within this many
+    /// newtons of the exact sum everywhere (agents/src/obstacles/far_field.rs); absent: the exact sum.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub far_field_tolerance_n: Option<f64>,
 }
 
 impl Default for FluxField {
     fn default() -> Self {
-        FluxField { k_obs: 60.0, charge_spacing_m: 0.25, softening_m: 0.25 }
+        FluxField { k_obs: 60.0, charge_spacing_m: 0.25, softening_m: 0.25, far_field_tolerance_n: None }
     }
 }
 

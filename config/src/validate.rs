@@ -290,6 +290,12 @@ fn obstacles(s: &Scenario) -> Check {
     positive("obstacles.flux_field.k_obs", o.flux_field.k_obs)?;
     positive("obstacles.flux_field.charge_spacing_m", o.flux_field.charge_spacing_m)?;
     positive("obstacles.flux_field.softening_m", o.flux_field.softening_m)?;
+    if let Some(t) = o.flux_field.far_field_tolerance_n.filter(|t| !(t.is_finite() && *t > 0.0)) {
+        return fail(
+            "obstacles.flux_field.far_field_tolerance_n",
+            format!("must be a force > 0 N (got {t}); leave it out for the exact sum"),
+        );
+    }
     positive("obstacles.potential_field.eta", o.potential_field.eta)?;
     positive("obstacles.potential_field.influence_m", o.potential_field.influence_m)?;
     positive("obstacles.potential_field.min_clearance_m", o.potential_field.min_clearance_m)?;

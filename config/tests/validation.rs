@@ -423,3 +423,19 @@ fn yaw_keys_are_validated() {
     );
     assert_eq!(load_str(&text, "ok.toml", Path::new(".")).unwrap().uavs[1].initial_yaw_rad, 3.0);
 }
+
+#[test]
+fn the_far_field_tolerance_is_optional_and_must_be_a_positive_force() {
+    // Absent by default, and then not written: the resolved default scenario is unchanged.
+    assert_eq!(default_scenario().obstacles.flux_field.far_field_tolerance_n, None);
+    assert!(!default_scenario().to_toml().contains("far_field_tolerance_n"));
+    for bad in ["0.0", "-1e-4"] {
+        let msg = error_after("softening_m = 0.25", &format!("softening_m = 0.25\nfar_field_tolerance_n = {bad}"));
+        assert_mentions(&msg, &["obstacles.flux_field.far_field_tolerance_n", "> 0 N", "leave it out"]);
+    }
+    let text =
+        DEFAULT_SCENARIO_TOML.replacen("softening_m = 0.25", "softening_m = 0.25\nfar_field_tolerance_n = 1e-4", 1);
+    let s = load_str(&text, "far.toml", Path::new(".")).unwrap();
+    assert_eq!(s.obstacles.flux_field.far_field_tolerance_n, Some(1e-4));
+    assert_eq!(load_str(&s.to_toml(), "resolved.toml", Path::new(".")).unwrap(), s);
+}

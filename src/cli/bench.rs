@@ -14,7 +14,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
 }
 
 fn swarm_scale(args: &BenchScaleArgs) -> Result<()> {
-    let opts = ScaleOptions { agents: args.agents.clone(), sim_s: args.sim_s, exe: std::env::current_exe()? };
+    let opts = ScaleOptions {
+        agents: args.agents.clone(),
+        sim_s: args.sim_s,
+        exe: std::env::current_exe()?,
+        sets: args.set.clone(),
+    };
     let report = scale(&opts, |what| eprintln!("bench: {what}"))?;
     print!("{}", scale_table(&report));
     if let Some(path) = &args.out {

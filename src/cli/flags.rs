@@ -351,6 +351,10 @@ pub struct BenchScaleArgs {
     /// Simulated seconds of every run [default: 200 / N, in 1..=10].
     #[arg(long)]
     pub sim_s: Option<f64>,
+    /// Override a key of every generated scenario, as `run --set` does, e.g.
+    /// --set obstacles.flux_field.far_field_tolerance_n=1e-4 (repeatable)
+    #[arg(long, value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Write the figures as JSON here.
     #[arg(long)]
     pub out: Option<PathBuf>,

@@ -24,6 +24,8 @@
 
 use crate::obstacles::ObstacleError;
 use crate::obstacles::charge_sum::ChargeColumns;
+use crate::obstacles::far_field::FarField;
+pub use crate::obstacles::far_field::Terms;
 use crate::obstacles::world::{ObstacleWorld, Part};
 use nalgebra::{Matrix3, Vector3};
 use std::f64::consts::PI;
@@ -50,6 +52,8 @@ pub struct FluxField {
     scale: f64,
     softening_m: f64,
     softening_sq: f64,
+    /// The tree that [`FluxField::force`] sums with when `far_field_tolerance_n` is set.
+    far: Option<FarField>,
 }
 
 /// One surface panel before it becomes a charge.
@@ -70,6 +74,9 @@ impl FluxField {
         check("flux_field.k_obs", params.k_obs, true)?;
         check("flux_field.charge_spacing_m", params.charge_spacing_m, params.charge_spacing_m > 0.0)?;
         check("flux_field.softening_m", params.softening_m, params.softening_m >= 0.0)?;
+        if let Some(t) = params.far_field_tolerance_n {
+            check("flux_field.far_field_tolerance_n", t, t > 0.0)?;
+        }
         let h = params.charge_spacing_m;
 
         // Count first, so an absurd spacing fails before it allocates.
@@ -111,15 +118,9 @@ impl FluxField {
             areas.push(area);
         }
         let s = params.softening_m;
-        Ok(FluxField {
-            charges,
-            ranges,
-            areas,
-            k_obs: params.k_obs,
-            scale: params.k_obs / (4.0 * PI),
-            softening_m: s,
-            softening_sq: s * s,
-        })
+        let scale = params.k_obs / (4.0 * PI);
+        let far = params.far_field_tolerance_n.map(|t| FarField::new(&charges, scale, t));
+        Ok(FluxField { far, charges, ranges, areas, k_obs: params.k_obs, scale, softening_m: s, softening_sq: s * s })
     }
 
     pub fn k_obs(&self) -> f64 {
@@ -151,9 +152,24 @@ impl FluxField {
         self.areas[obstacle]
     }
 
-    /// The force on a UAV at `q` (N), the sum over all obstacles.
+    /// The force on a UAV at `q` (N), the sum over all obstacles: exact, or within
+    /// `far_field_tolerance_n` of it when that is set.
     pub fn force(&self, q: &Vector3<f64>) -> Vector3<f64> {
+        match &self.far {
+            Some(far) => Vector3::from(far.force_sum([q.x, q.y, q.z], self.softening_sq)) * self.scale,
+            None => self.force_of(0..self.charges.len(), q),
+        }
+    }
+
+    /// The force at `q` summed charge by charge, whatever `far_field_tolerance_n` says.
+    pub fn exact_force(&self, q: &Vector3<f64>) -> Vector3<f64> {
         self.force_of(0..self.charges.len(), q)
+    }
+
+    /// What [`FluxField::force`] adds up at `q` with the far field (`None` when the sum is exact):
+    /// to see that the tree is used and what it saves.
+    pub fn far_field_terms(&self, q: &Vector3<f64>) -> Option<Terms> {
+        self.far.as_ref().map(|far| far.force_sum_counted([q.x, q.y, q.z], self.softening_sq).1)
     }
 
     /// The force on a UAV at `q` due to one obstacle.

@@ -3,13 +3,15 @@
 //! - [`world`]: the obstacle geometry (parry shapes) and its queries: clearance, closest point,
 //!   line of sight, extents.
 //! - [`flux_field`]: the flux-conserved field of eqs (46-47) as corrected in ERRATA: the flux W_o of
-//!   every obstacle is a charge spread uniformly over its surface.
+//!   every obstacle is a charge spread uniformly over its surface; `far_field` (opt-in) sums its
+//!   distant charges as multipoles within a stated force tolerance.
 //! - [`potential_field`]: Khatib's artificial potential field (1986), the baseline.
 //! - [`AvoidanceField`]: the one selected by `obstacles.field`.
 //!
 //! Our math is nalgebra; parry 0.31 speaks glam. The two conversions below are the only boundary.
 
 mod charge_sum;
+mod far_field;
 pub mod flux_field;
 pub mod potential_field;
 pub mod world;
