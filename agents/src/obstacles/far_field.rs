@@ -233,11 +233,16 @@ fn whole_from_r2(b: f64, accept: f64) -> f64 {
     hi * hi
 }
 
-/// Adds the cell of the charges `order` (tree positions from `first`) and its halves; returns its index.
+/// Adds the cell of the charges `order` (tree positions from `first`) and its halves; returns its
+/// index. The halves are the charges below and above the median, ties broken by index: the same
+/// sets whatever selection algorithm finds them.
 fn split(charges: &ChargeColumns, order: &mut [u32], first: u32, accept: f64, cells: &mut Vec<Cell>) -> u32 {
     let id = cells.len() as u32;
     cells.push(moments(charges, order, first, accept));
-    if order.len() > LEAF {
+    if order.len() <= LEAF {
+        // A leaf sums its charges in their own order, whatever order the selection left them in.
+        order.sort_unstable();
+    } else {
         let axis = longest_side(charges, order);
         let coordinate = |j: &u32| charges.get(*j as usize).0[axis];
         let mid = order.len() / 2;
@@ -266,6 +271,11 @@ fn longest_side(charges: &ChargeColumns, order: &[u32]) -> usize {
 
 /// A cell's moments about the |w|-weighted centre of its charges, and where it may be taken whole.
 fn moments(charges: &ChargeColumns, order: &[u32], first: u32, accept: f64) -> Cell {
+    // Summed in the charges' own order, so that the moments' bits depend on the set alone (the
+    // selection's order within a half is the standard library's business).
+    let mut order = order.to_vec();
+    order.sort_unstable();
+    let order = &order[..];
     let mut weight = 0.0;
     let mut centre = [0.0; 3];
     for &j in order {
