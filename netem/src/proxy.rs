@@ -17,7 +17,7 @@
 //! it) is teleswarm-netem-peer's `zenoh_proxy.rs`, which holds `Box<zenoh::query::Query>` as the handle.
 
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 use teleswarm_proto::PeerId;
 
 /// A message by its source and sequence number, as the relay and the ticks name it.
@@ -59,22 +59,25 @@ pub struct QueryCounts {
     pub dropped: u64,
 }
 
+/// Ordered maps, not hash maps: the conductor asks [`Proxies::deliver`] for every delivery, and
+/// the maps are empty but for the few negotiation messages on their way, so a lookup that finds
+/// an empty tree at once beats hashing the key.
 pub struct Proxies<Q> {
     /// Requests on their link: the sender's open query.
-    in_flight: HashMap<MessageKey, Q>,
+    in_flight: BTreeMap<MessageKey, Q>,
     /// Requests forwarded to their receiver: the sender's query, waiting for the reply.
-    forwarded: HashMap<MessageKey, Q>,
+    forwarded: BTreeMap<MessageKey, Q>,
     /// Replies on their link: the request each answers.
-    replies: HashMap<MessageKey, MessageKey>,
+    replies: BTreeMap<MessageKey, MessageKey>,
     counts: QueryCounts,
 }
 
 impl<Q> Default for Proxies<Q> {
     fn default() -> Self {
         Proxies {
-            in_flight: HashMap::new(),
-            forwarded: HashMap::new(),
-            replies: HashMap::new(),
+            in_flight: BTreeMap::new(),
+            forwarded: BTreeMap::new(),
+            replies: BTreeMap::new(),
             counts: QueryCounts::default(),
         }
     }
