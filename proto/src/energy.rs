@@ -30,7 +30,6 @@
 use crate::layout::{ENVELOPE_HEADER_LEN, body_encoded_len, envelope_encoded_len};
 use crate::{Body, Envelope, Outgoing, PeerId};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
 
 /// The constants of the first-order radio model, SI units.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -125,7 +124,7 @@ pub struct LinkTally {
 }
 
 /// A peer's radio account since the start of the run: totals, and per (other peer, direction).
-/// Ordered (BTreeMap), so that equal histories give equal ledgers and equal encodings.
+/// Ordered by (peer, direction), so that equal histories give equal ledgers and equal encodings.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EnergyLedger {
     pub tx: Tally,
@@ -135,19 +134,24 @@ pub struct EnergyLedger {
     /// Messages sent to a destination whose distance was not known (see the module documentation).
     pub unknown_distance: u64,
     /// Serialized as a list of [`LinkTally`] (a map with non-string keys has no JSON form).
-    #[serde(with = "link_list")]
-    links: BTreeMap<(PeerId, Direction), Tally>,
+    #[serde(deserialize_with = "link_list::deserialize")]
+    links: Vec<LinkTally>,
 }
 
 impl EnergyLedger {
+    /// The position of (peer, direction) among the links, or where it would go.
+    fn find(&self, peer: PeerId, direction: Direction) -> Result<usize, usize> {
+        self.links.binary_search_by(|l| (l.peer, l.direction).cmp(&(peer, direction)))
+    }
+
     /// The tally of one link and direction (zero if nothing went over it).
     pub fn link(&self, peer: PeerId, direction: Direction) -> Tally {
-        self.links.get(&(peer, direction)).copied().unwrap_or_default()
+        self.find(peer, direction).map_or_else(|_| Tally::default(), |i| self.links[i].tally)
     }
 
     /// Every link and direction with traffic, in (peer, direction) order.
     pub fn links(&self) -> impl Iterator<Item = LinkTally> + '_ {
-        self.links.iter().map(|(&(peer, direction), &tally)| LinkTally { peer, direction, tally })
+        self.links.iter().copied()
     }
 
     /// Number of (peer, direction) entries.
@@ -160,7 +164,8 @@ impl EnergyLedger {
         self.tx.joules + self.rx.joules
     }
 
-    /// Rebuilds a ledger from its parts (the wire decoder); the totals are taken as given.
+    /// Rebuilds a ledger from its parts (the wire decoder); the totals are taken as given. Links
+    /// are put in order; of several tallies of one link and direction, the last is kept.
     pub fn from_parts(
         tx: Tally,
         rx: Tally,
@@ -168,30 +173,43 @@ impl EnergyLedger {
         unknown_distance: u64,
         links: impl IntoIterator<Item = LinkTally>,
     ) -> Self {
-        let links = links.into_iter().map(|l| ((l.peer, l.direction), l.tally)).collect();
-        EnergyLedger { tx, rx, transmissions, unknown_distance, links }
+        EnergyLedger { tx, rx, transmissions, unknown_distance, links: link_list::ordered(links) }
     }
 
     fn charge(&mut self, peer: PeerId, direction: Direction, bits: u64, joules: f64) {
-        self.links.entry((peer, direction)).or_default().add(1, bits, joules);
+        let i = self.find(peer, direction).unwrap_or_else(|i| {
+            self.links.insert(i, LinkTally { peer, direction, tally: Tally::default() });
+            i
+        });
+        self.links[i].tally.add(1, bits, joules);
     }
 }
 
+/// The links of a ledger: a sorted list rather than a tree, so that a ledger, copied into every
+/// observation a peer gives the recorder (200 a second per peer), is cloned and dropped as one
+/// allocation.
 mod link_list {
-    use super::{Direction, LinkTally, Tally};
-    use crate::PeerId;
-    use serde::{Deserialize, Deserializer, Serialize, Serializer};
-    use std::collections::BTreeMap;
+    use super::LinkTally;
+    use serde::{Deserialize, Deserializer};
 
-    pub fn serialize<S: Serializer>(map: &BTreeMap<(PeerId, Direction), Tally>, s: S) -> Result<S::Ok, S::Error> {
-        let list: Vec<LinkTally> =
-            map.iter().map(|(&(peer, direction), &tally)| LinkTally { peer, direction, tally }).collect();
-        list.serialize(s)
+    /// In (peer, direction) order, the last tally of a link and direction kept (as collecting
+    /// them into a map would).
+    pub fn ordered(links: impl IntoIterator<Item = LinkTally>) -> Vec<LinkTally> {
+        let mut list: Vec<LinkTally> = links.into_iter().collect();
+        // Stable: of equal keys, the last given stays last.
+        list.sort_by_key(|l| (l.peer, l.direction));
+        let mut out: Vec<LinkTally> = Vec::with_capacity(list.len());
+        for l in list {
+            match out.last_mut() {
+                Some(last) if (last.peer, last.direction) == (l.peer, l.direction) => *last = l,
+                _ => out.push(l),
+            }
+        }
+        out
     }
 
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<BTreeMap<(PeerId, Direction), Tally>, D::Error> {
-        let list = Vec::<LinkTally>::deserialize(d)?;
-        Ok(list.into_iter().map(|l| ((l.peer, l.direction), l.tally)).collect())
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<LinkTally>, D::Error> {
+        Ok(ordered(Vec::<LinkTally>::deserialize(d)?))
     }
 }
 
@@ -330,5 +348,61 @@ mod tests {
         let back: EnergyLedger = serde_json::from_str(&json).unwrap();
         assert_eq!(&back, m.ledger(), "{json}");
         assert_eq!(m.ledger().link_count(), 2);
+    }
+
+    #[test]
+    fn a_ledger_rebuilt_from_parts_keeps_link_order_and_the_last_tally_of_a_link() {
+        // What collecting the links into a map, as the ledger once held them, gives.
+        let t = |m: u64| Tally { messages: m, bits: 8 * m, joules: m as f64 * 1e-6 };
+        let link = |p: u16, d: Direction, m: u64| LinkTally { peer: PeerId::Uav(p), direction: d, tally: t(m) };
+        let given = [
+            link(3, Direction::Rx, 1),
+            link(1, Direction::Tx, 2),
+            link(3, Direction::Tx, 3),
+            link(1, Direction::Tx, 4),
+            link(2, Direction::Rx, 5),
+            link(3, Direction::Rx, 6),
+            link(1, Direction::Rx, 7),
+        ];
+        let map: std::collections::BTreeMap<(PeerId, Direction), Tally> =
+            given.iter().map(|l| ((l.peer, l.direction), l.tally)).collect();
+        let ledger = EnergyLedger::from_parts(t(0), t(0), 0, 0, given);
+        let from_map: Vec<LinkTally> =
+            map.iter().map(|(&(peer, direction), &tally)| LinkTally { peer, direction, tally }).collect();
+        assert_eq!(ledger.links().collect::<Vec<_>>(), from_map);
+        assert_eq!(ledger.link(PeerId::Uav(1), Direction::Tx), t(4));
+        assert_eq!(ledger.link(PeerId::Uav(2), Direction::Tx), Tally::default());
+        // And the JSON form reads back the same way, duplicates and all.
+        let json = serde_json::to_string(&given.to_vec()).unwrap();
+        let back: EnergyLedger = serde_json::from_str(&format!(
+            r#"{{"tx":{0},"rx":{0},"transmissions":0,"unknown_distance":0,"links":{json}}}"#,
+            serde_json::to_string(&t(0)).unwrap()
+        ))
+        .unwrap();
+        assert_eq!(back, ledger);
+    }
+
+    #[test]
+    fn charges_keep_the_links_in_peer_then_direction_order() {
+        let mut m = EnergyMeter::new(Radio { message_bits: Some(400), ..Radio::default() });
+        let body = Body::LeaderFeedback(LeaderFeedback { velocity_m_s: [1.0, 2.0, 3.0] });
+        let env = |src: PeerId| Envelope {
+            version: PROTOCOL_VERSION,
+            run_id: 1,
+            src,
+            seq: 0,
+            sent_at: SimTime::ZERO,
+            body: body.clone(),
+        };
+        let out = |dst: u16| Outgoing { dst: PeerId::Uav(dst), body: body.clone() };
+        m.account(&[env(PeerId::Uav(5)), env(PeerId::Operator)], &[out(9), out(2), out(5)], |_| Some(3.0));
+        m.account(&[env(PeerId::Uav(2))], &[out(5)], |_| Some(3.0));
+        let keys: Vec<(PeerId, Direction)> = m.ledger().links().map(|l| (l.peer, l.direction)).collect();
+        let mut sorted = keys.clone();
+        sorted.sort();
+        sorted.dedup();
+        assert_eq!(keys, sorted);
+        assert_eq!(keys.len(), 6);
+        assert_eq!(m.ledger().link(PeerId::Uav(5), Direction::Tx).messages, 2);
     }
 }
