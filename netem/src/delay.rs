@@ -116,6 +116,21 @@ impl DelayModel {
         d
     }
 
+    /// [`Self::delay_at`] through `cache`: a held random process draws each hold interval once
+    /// per link, however many messages are sent in it and however often the lookahead asks it.
+    /// The value in force is a function of the interval alone, so the cache changes no value.
+    /// Draws of intervals before `t`'s are dropped: a link's messages are sent in time order.
+    pub fn delay_at_cached(&self, t: SimTime, cache: &mut DrawCache) -> SimTime {
+        match &self.kind {
+            Kind::Uniform { hold_ns, .. } | Kind::TruncatedNormal { hold_ns, .. } => {
+                let k = t.as_nanos() / hold_ns;
+                cache.forget_before(k);
+                cache.draw(k, || self.delay_at(t))
+            }
+            Kind::Constant(_) | Kind::Trace(_) => self.delay_at(t),
+        }
+    }
+
     /// The earliest delivery instant, on the physics grid of step `h`, of a message sent at a grid
     /// instant at or after `from` (itself on the grid), or `until` if none can be delivered before
     /// it. A message sent at t is delivered at `max(t + h, ceil_h(t + delay_at(t)))` (the relay's
@@ -389,7 +404,8 @@ impl DrawCache {
         self.last = Some(answer);
     }
 
-    /// Intervals are asked in increasing order from a start that only moves forward.
+    /// Intervals are asked in increasing order from a start that only moves forward (an interval
+    /// asked again after it was forgotten is drawn again, to the same value).
     fn forget_before(&mut self, k: u64) {
         while self.draws.front().is_some_and(|&(i, _)| i < k) {
             self.draws.pop_front();

@@ -1,6 +1,6 @@
 //! One directed link: its delay process, its loss model and its counters.
 
-use crate::delay::TraceCache;
+use crate::delay::{DrawCache, TraceCache};
 use crate::faults::FaultEffect;
 use crate::{DelayModel, LinkLoss, LossModel, NetemError};
 use serde::{Deserialize, Serialize};
@@ -33,6 +33,8 @@ pub struct LinkModel {
     reordered: u64,
     highest_delivered_seq: Option<u64>,
     delays: DelayHistogram,
+    /// The delay process's draws, shared by the fates of the messages and the lookahead.
+    draws: DrawCache,
 }
 
 /// The label of a link's delay stream, `"<src>-><dst>"`, e.g. `"uav1->uav2"`.
@@ -80,6 +82,7 @@ impl LinkModel {
             reordered: 0,
             highest_delivered_seq: None,
             delays: DelayHistogram::default(),
+            draws: DrawCache::default(),
         }
     }
 
@@ -120,8 +123,15 @@ impl LinkModel {
             self.lost += 1;
             return Fate::Lost;
         }
-        let delay = self.delay.delay_at(sent_at).as_nanos().saturating_add(faults.extra_delay.as_nanos());
+        let delay = self.delay.delay_at_cached(sent_at, &mut self.draws);
+        let delay = delay.as_nanos().saturating_add(faults.extra_delay.as_nanos());
         Fate::Delivered { due: SimTime::from_nanos(sent_at.as_nanos().saturating_add(delay)) }
+    }
+
+    /// The earliest delivery on the grid of step `h` of a message sent at or after `from`, or
+    /// `until` if none arrives before it ([`DelayModel::earliest_delivery`], with the link's draws).
+    pub fn earliest_delivery(&mut self, from: SimTime, h: SimTime, until: SimTime) -> SimTime {
+        self.delay.earliest_delivery(from, h, until, &mut self.draws)
     }
 
     /// Counts the delivery of message `seq` after `delay`; a delivery that follows one of a

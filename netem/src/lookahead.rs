@@ -42,7 +42,6 @@
 //! them keeps the bound conservative; peers no longer in the run send nothing.
 
 use crate::Relay;
-use crate::delay::DrawCache;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use teleswarm_proto::{Destinations, PeerId, SimTime};
@@ -59,11 +58,12 @@ pub struct Sender<'a> {
     pub destinations: &'a Destinations,
 }
 
-/// The per-link draw caches of the arrival functions, by source then destination
-/// ([`PeerId::order_key`]), grown as links are first asked.
+/// The lookahead's working memory, kept from round to round so that a round allocates nothing.
+/// (The arrival functions' draws are the links' own: [`crate::LinkModel::earliest_delivery`].)
 #[derive(Debug, Default)]
 pub struct Lookahead {
-    caches: Vec<Vec<DrawCache>>,
+    search: Search,
+    slots: SenderSlots,
 }
 
 /// The three instants of a peer (module documentation).
@@ -80,6 +80,7 @@ enum Layer {
 const LAYERS: [Layer; 3] = [Layer::Any, Layer::Control, Layer::Widened];
 
 /// The Dijkstra's state over the 3N nodes.
+#[derive(Debug, Default)]
 struct Search {
     /// `at[3 q + layer]`: the node's instant so far.
     at: Vec<SimTime>,
@@ -89,6 +90,17 @@ struct Search {
 }
 
 impl Search {
+    /// Every node at `cap`, nothing settled, for `n` senders.
+    fn reset(&mut self, n: usize, cap: SimTime) {
+        self.at.clear();
+        self.at.resize(3 * n, cap);
+        self.settled.clear();
+        self.settled.resize(3 * n, false);
+        self.bound.clear();
+        self.bound.resize(n, cap);
+        self.heap.clear();
+    }
+
     /// Lowers node (q, l) and the layers it implies below it (a control delivery is a control
     /// send opportunity and a send opportunity).
     fn lower(&mut self, q: usize, top: Layer, t: SimTime) {
@@ -122,13 +134,9 @@ impl Lookahead {
     pub fn bounds(&mut self, relay: &mut Relay, senders: &[Sender<'_>], cap: SimTime) -> Vec<SimTime> {
         let h = relay.grid().expect("the lookahead needs a relay on the physics grid");
         let n = senders.len();
-        let slot = SenderSlots::new(senders);
-        let mut s = Search {
-            at: vec![cap; 3 * n],
-            settled: vec![false; 3 * n],
-            bound: vec![cap; n],
-            heap: BinaryHeap::with_capacity(3 * n),
-        };
+        self.slots.fill(senders);
+        let (s, slot) = (&mut self.search, &self.slots);
+        s.reset(n, cap);
         for (q, x) in senders.iter().enumerate() {
             let queued = |d: Option<SimTime>| d.unwrap_or(cap).min(cap);
             s.lower(q, Layer::Widened, queued(relay.next_control_due_for(x.peer)));
@@ -179,7 +187,7 @@ impl Lookahead {
                 }
                 let to = senders[r].peer;
                 let Some(link) = relay.link_mut(from, to) else { continue };
-                let arrival = link.delay_model().earliest_delivery(t, h, limit, self.cache(from, to));
+                let arrival = link.earliest_delivery(t, h, limit);
                 if layer == Layer::Any {
                     s.bound[r] = s.bound[r].min(arrival);
                     s.lower(r, Layer::Any, arrival);
@@ -188,36 +196,25 @@ impl Lookahead {
                 }
             }
         }
-        s.bound
-    }
-
-    fn cache(&mut self, from: PeerId, to: PeerId) -> &mut DrawCache {
-        let (f, t) = (from.order_key() as usize, to.order_key() as usize);
-        if self.caches.len() <= f {
-            self.caches.resize_with(f + 1, Vec::new);
-        }
-        let row = &mut self.caches[f];
-        if row.len() <= t {
-            row.resize_with(t + 1, DrawCache::default);
-        }
-        &mut row[t]
+        s.bound.clone()
     }
 }
 
 /// Which sender a peer is, by [`PeerId::order_key`] (netem itself sends nothing here).
+#[derive(Debug, Default)]
 struct SenderSlots(Vec<Option<usize>>);
 
 impl SenderSlots {
-    fn new(senders: &[Sender<'_>]) -> Self {
+    fn fill(&mut self, senders: &[Sender<'_>]) {
         let key = |p: PeerId| (p != PeerId::Netem).then(|| p.order_key() as usize);
         let len = senders.iter().filter_map(|s| key(s.peer)).max().map_or(0, |k| k + 1);
-        let mut slots = vec![None; len];
+        self.0.clear();
+        self.0.resize(len, None);
         for (i, s) in senders.iter().enumerate() {
             if let Some(k) = key(s.peer) {
-                slots[k] = Some(i);
+                self.0[k] = Some(i);
             }
         }
-        SenderSlots(slots)
     }
 
     fn of(&self, peer: PeerId) -> Option<usize> {

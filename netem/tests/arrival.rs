@@ -1,6 +1,7 @@
 //! The links' arrival function arr(t), the earliest delivery of a message sent at or after t,
 //! against a brute force over every physics instant, with its draw cache kept across queries as
-//! the lookahead keeps it (its last answer decides later ones where it can).
+//! the lookahead keeps it (its last answer decides later ones where it can), and the delays of
+//! the messages sent drawn through the same cache (a link shares it between the two).
 
 use proptest::prelude::*;
 use teleswarm_config::DelayProcess;
@@ -52,6 +53,36 @@ proptest! {
             let until = from + cap_ms * H_NS;
             let got = m.earliest_delivery(SimTime::from_nanos(from), h, SimTime::from_nanos(until), &mut cache);
             prop_assert_eq!(got.as_nanos(), brute_force(&m, from, until), "from {} ns, until {} ns", from, until);
+        }
+    }
+
+    /// The lookahead's queries and the delays of the messages the peer then sends, interleaved on
+    /// one cache as a link interleaves them: every delay is the process's own value at its send
+    /// time, and every arrival still the brute force's.
+    #[test]
+    fn delays_drawn_through_the_cache_are_the_process_values(
+        uniform: bool,
+        hold_ms in 1u64..30,
+        seed in 0u64..1000,
+        rounds in prop::collection::vec((0u64..40, 1u64..400, prop::collection::vec(0u64..25, 0..6)), 1..40),
+    ) {
+        let m = model(uniform, hold_ms, seed);
+        let h = SimTime::from_nanos(H_NS);
+        let mut cache = DrawCache::default();
+        let mut from = 0;
+        for (advance_ms, cap_ms, sends) in rounds {
+            from += advance_ms * H_NS;
+            let until = from + cap_ms * H_NS;
+            let got = m.earliest_delivery(SimTime::from_nanos(from), h, SimTime::from_nanos(until), &mut cache);
+            prop_assert_eq!(got.as_nanos(), brute_force(&m, from, until), "from {} ns, until {} ns", from, until);
+            // The window's sends, in time order from the window's start.
+            let mut t = from;
+            for gap_ms in sends {
+                t += gap_ms * H_NS;
+                let at = SimTime::from_nanos(t);
+                prop_assert_eq!(m.delay_at_cached(at, &mut cache), m.delay_at(at), "sent at {} ns", t);
+            }
+            from = t;
         }
     }
 }
