@@ -413,6 +413,19 @@ impl DrawCache {
     }
 
     fn draw(&mut self, k: u64, value: impl FnOnce() -> SimTime) -> SimTime {
+        // The usual cases first, without a search: the intervals held are consecutive (a hold of
+        // at least a step), so interval k sits k - first places in; or k is past them all.
+        let place = self.draws.front().map_or(usize::MAX, |&(first, _)| k.wrapping_sub(first) as usize);
+        if let Some(&(i, d)) = self.draws.get(place)
+            && i == k
+        {
+            return d;
+        }
+        if self.draws.back().is_none_or(|&(last, _)| last < k) {
+            let d = value();
+            self.draws.push_back((k, d));
+            return d;
+        }
         match self.draws.binary_search_by_key(&k, |&(i, _)| i) {
             Ok(i) => self.draws[i].1,
             Err(i) => {
