@@ -1,24 +1,31 @@
 //! The links' models by (source, destination): one row per source, indexed by
 //! [`PeerId::order_key`], each row sorted by destination. The relay looks a link up for every
-//! envelope sent and delivered and the lookahead for every declared link of every round; a row
-//! holds the few links a peer uses (its listeners, its leader, the operator), so a lookup is a
-//! short binary search, with no hashing and no tree. Rows come out in (source, destination)
-//! order, the order every report lists links in.
+//! envelope sent and the lookahead for every declared link of every round; a row holds the few
+//! links a peer uses (its listeners, its leader, the operator), so a lookup is a short binary
+//! search, with no hashing and no tree. Rows come out in (source, destination) order, the order
+//! every report lists links in.
+//!
+//! Each model also has an id, the place it was first stored at, which never changes: the relay
+//! keeps a queued envelope's link id with it and counts its delivery there without a search.
 
 use crate::LinkModel;
 use teleswarm_proto::PeerId;
 
+/// A link's place in its table, for as long as the table lives.
+pub(crate) type LinkId = u32;
+
 #[derive(Debug, Default)]
 pub(crate) struct LinkTable {
     rows: Vec<Row>,
+    /// Every model, by [`LinkId`].
+    links: Vec<LinkModel>,
 }
 
-/// One source's links, and their destinations' keys apart: a search reads only the keys, not
-/// the (large) models.
+/// One source's links, and their destinations' keys apart: a search reads only the keys.
 #[derive(Debug, Default)]
 struct Row {
     to: Vec<usize>,
-    links: Vec<LinkModel>,
+    ids: Vec<LinkId>,
 }
 
 fn key(p: PeerId) -> Option<usize> {
@@ -32,44 +39,51 @@ impl LinkTable {
         Some((f, keys.binary_search(&t)))
     }
 
+    fn id(&self, from: PeerId, to: PeerId) -> Option<LinkId> {
+        let (f, i) = self.find(from, to)?;
+        i.ok().map(|i| self.rows[f].ids[i])
+    }
+
     pub(crate) fn get(&self, from: PeerId, to: PeerId) -> Option<&LinkModel> {
-        let (f, i) = self.find(from, to)?;
-        i.ok().map(|i| &self.rows[f].links[i])
+        self.id(from, to).map(|id| &self.links[id as usize])
     }
 
-    pub(crate) fn get_mut(&mut self, from: PeerId, to: PeerId) -> Option<&mut LinkModel> {
-        let (f, i) = self.find(from, to)?;
-        i.ok().map(|i| &mut self.rows[f].links[i])
+    /// The link of id `id` (an id this table gave).
+    pub(crate) fn by_id_mut(&mut self, id: LinkId) -> &mut LinkModel {
+        &mut self.links[id as usize]
     }
 
-    /// The link `from -> to`, made by `make` if the table does not hold it (and it is not netem's).
+    /// The link `from -> to` and its id, made by `make` if the table does not hold it (and it is
+    /// not netem's).
     pub(crate) fn get_or_insert_with(
         &mut self,
         from: PeerId,
         to: PeerId,
         make: impl FnOnce() -> Option<LinkModel>,
-    ) -> Option<&mut LinkModel> {
+    ) -> Option<(LinkId, &mut LinkModel)> {
         let (f, i) = self.find(from, to)?;
-        let i = match i {
-            Ok(i) => i,
+        let id = match i {
+            Ok(i) => self.rows[f].ids[i],
             Err(i) => {
                 let link = make()?;
                 if self.rows.len() <= f {
                     self.rows.resize_with(f + 1, Row::default);
                 }
+                let id = LinkId::try_from(self.links.len()).expect("fewer than 2^32 links");
                 let row = &mut self.rows[f];
                 row.to.insert(i, link.to().order_key() as usize);
-                row.links.insert(i, link);
-                i
+                row.ids.insert(i, id);
+                self.links.push(link);
+                id
             }
         };
-        Some(&mut self.rows[f].links[i])
+        Some((id, &mut self.links[id as usize]))
     }
 
     pub(crate) fn insert(&mut self, link: LinkModel) {
         let (from, to) = (link.from(), link.to());
         let mut link = Some(link);
-        if let Some(slot) = self.get_or_insert_with(from, to, || link.take()) {
+        if let Some((_, slot)) = self.get_or_insert_with(from, to, || link.take()) {
             if let Some(l) = link {
                 *slot = l;
             }
@@ -78,7 +92,7 @@ impl LinkTable {
 
     /// Every link held, in (source, destination) order.
     pub(crate) fn iter(&self) -> impl Iterator<Item = &LinkModel> + '_ {
-        self.rows.iter().flat_map(|r| &r.links)
+        self.rows.iter().flat_map(|r| r.ids.iter().map(|&id| &self.links[id as usize]))
     }
 }
 
@@ -108,5 +122,10 @@ mod tests {
         assert!(pairs.iter().all(|&(a, b)| t.get(id(a), id(b)).is_some_and(|l| l.to() == id(b))));
         assert!(t.get(id(2), id(5)).is_none() && t.get(PeerId::Netem, id(1)).is_none());
         assert!(t.get_or_insert_with(id(3), id(4), || None).is_none());
+        // Ids stay with their links whatever was inserted before them in their row.
+        for &(a, b) in &pairs {
+            let (k, _) = t.get_or_insert_with(id(a), id(b), || None).expect("held");
+            assert_eq!((t.by_id_mut(k).from(), t.by_id_mut(k).to()), (id(a), id(b)));
+        }
     }
 }

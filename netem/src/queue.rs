@@ -4,6 +4,7 @@
 
 use std::cmp::Reverse;
 use std::collections::{BTreeSet, BinaryHeap};
+use crate::link_table::LinkId;
 use teleswarm_proto::{Envelope, PeerId};
 
 /// (delivery instant ns, due ns, source order key, sequence, destination order key, submission
@@ -21,7 +22,8 @@ struct ForOne {
 #[derive(Debug, Default)]
 pub(crate) struct DeliveryQueues {
     by_dst: Vec<ForOne>,
-    slab: Vec<Option<Envelope>>,
+    /// Each envelope with the id of the link it crosses (any value for netem's own notices).
+    slab: Vec<Option<(Envelope, LinkId)>>,
     free: Vec<u32>,
     len: usize,
 }
@@ -32,7 +34,7 @@ fn index(dst: PeerId) -> usize {
 }
 
 impl DeliveryQueues {
-    pub(crate) fn push(&mut self, key: OrderKey, dst: PeerId, env: Envelope) {
+    pub(crate) fn push(&mut self, key: OrderKey, dst: PeerId, env: Envelope, link: LinkId) {
         let i = index(dst);
         if self.by_dst.len() <= i {
             self.by_dst.resize_with(i + 1, ForOne::default);
@@ -43,11 +45,11 @@ impl DeliveryQueues {
         }
         let slot = match self.free.pop() {
             Some(s) => {
-                self.slab[s as usize] = Some(env);
+                self.slab[s as usize] = Some((env, link));
                 s
             }
             None => {
-                self.slab.push(Some(env));
+                self.slab.push(Some((env, link)));
                 (self.slab.len() - 1) as u32
             }
         };
@@ -69,20 +71,21 @@ impl DeliveryQueues {
         self.of(dst)?.control.first().copied()
     }
 
-    /// The next envelope for `dst` if its delivery instant is at or before `until_ns`.
-    pub(crate) fn pop_until(&mut self, dst: PeerId, until_ns: u64) -> Option<(OrderKey, Envelope)> {
+    /// The next envelope for `dst`, with its link's id, if its delivery instant is at or before
+    /// `until_ns`.
+    pub(crate) fn pop_until(&mut self, dst: PeerId, until_ns: u64) -> Option<(OrderKey, Envelope, LinkId)> {
         let q = self.by_dst.get_mut(index(dst))?;
         if q.heap.peek().is_none_or(|Reverse((k, _))| k.0 > until_ns) {
             return None;
         }
         let Reverse((key, slot)) = q.heap.pop().expect("peeked");
-        let env = self.slab[slot as usize].take().expect("a queued slot holds its envelope");
+        let (env, link) = self.slab[slot as usize].take().expect("a queued slot holds its envelope");
         self.free.push(slot);
         if env.body.is_control() {
             q.control.remove(&key);
         }
         self.len -= 1;
-        Some((key, env))
+        Some((key, env, link))
     }
 
     /// Everything queued for `dst`, taken out.
@@ -91,7 +94,7 @@ impl DeliveryQueues {
         let q = std::mem::take(q);
         let mut out = Vec::with_capacity(q.heap.len());
         for Reverse((_, slot)) in q.heap {
-            out.push(self.slab[slot as usize].take().expect("a queued slot holds its envelope"));
+            out.push(self.slab[slot as usize].take().expect("a queued slot holds its envelope").0);
             self.free.push(slot);
         }
         self.len -= out.len();

@@ -12,12 +12,15 @@
 //! time, in exactly the order and with exactly the link statistics of the lockstep.
 
 use crate::link_book::LinkBook;
-use crate::link_table::LinkTable;
+use crate::link_table::{LinkId, LinkTable};
 use crate::queue::{DeliveryQueues, OrderKey};
 use crate::{Fate, FaultTally, LinkFaults, LinkModel, LinkStats, NetemError, Tally, WindowMessages};
 use std::collections::BTreeSet;
 use teleswarm_config::{Fault, Scenario};
 use teleswarm_proto::{Body, Envelope, PROTOCOL_VERSION, PeerEvent, PeerId, PeerLost, SimTime};
+
+/// The link id queued with netem's own notices, which cross no link.
+const NO_LINK: LinkId = LinkId::MAX;
 
 /// What became of a submitted envelope.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -113,11 +116,12 @@ impl Relay {
         }
     }
 
-    fn enqueue(&mut self, due: SimTime, dst: PeerId, env: Envelope) {
+    /// Queues `env` for `dst`; `link` is the id of the link it crosses, `None` for netem's own.
+    fn enqueue(&mut self, due: SimTime, dst: PeerId, env: Envelope, link: Option<LinkId>) {
         let at = self.delivery_instant(env.sent_at, due);
         let key = (at.as_nanos(), due.as_nanos(), env.src.order_key(), env.seq, dst.order_key(), self.submissions);
         self.submissions += 1;
-        self.queue.push(key, dst, env);
+        self.queue.push(key, dst, env, link.unwrap_or(NO_LINK));
     }
 
     /// The relay with the link faults among `faults` (process faults are left to the driver),
@@ -152,6 +156,11 @@ impl Relay {
 
     /// The model of the link `from -> to`, built now if it is a link and was not yet.
     pub fn link_mut(&mut self, from: PeerId, to: PeerId) -> Option<&mut LinkModel> {
+        self.link_entry(from, to).map(|(_, link)| link)
+    }
+
+    /// [`Self::link_mut`], with the link's id in the table.
+    fn link_entry(&mut self, from: PeerId, to: PeerId) -> Option<(LinkId, &mut LinkModel)> {
         let book = &mut self.book;
         self.links.get_or_insert_with(from, to, || {
             let book = book.as_mut().filter(|b| b.is_link(from, to))?;
@@ -179,7 +188,7 @@ impl Relay {
             return Submitted::Rejected;
         }
         let faults = self.faults.on_send(env.src, dst, env.sent_at, env.seq);
-        let Some(link) = self.link_mut(env.src, dst) else {
+        let Some((id, link)) = self.link_entry(env.src, dst) else {
             self.rejected += 1;
             return Submitted::Rejected;
         };
@@ -195,7 +204,7 @@ impl Relay {
                 Submitted::DroppedByFault
             }
             Fate::Delivered { due } => {
-                self.enqueue(due, dst, env);
+                self.enqueue(due, dst, env, Some(id));
                 Submitted::Queued { due }
             }
         }
@@ -224,7 +233,7 @@ impl Relay {
                 body: Body::PeerLost(PeerLost { peer }),
             };
             self.notices += 1;
-            self.enqueue(due, dst, env);
+            self.enqueue(due, dst, env, None);
         }
     }
 
@@ -271,11 +280,11 @@ impl Relay {
     /// The next envelope for `dst` delivered at or before `until`, with its due time, counted as
     /// delivered on its link.
     pub fn pop_due_for(&mut self, dst: PeerId, until: SimTime) -> Option<(PeerId, Envelope, SimTime)> {
-        let (key, env): (OrderKey, Envelope) = self.queue.pop_until(dst, until.as_nanos())?;
+        let (key, env, link): (OrderKey, Envelope, LinkId) = self.queue.pop_until(dst, until.as_nanos())?;
         let delay = SimTime::from_nanos(key.1 - env.sent_at.as_nanos());
         // netem's own notices cross no link.
-        if let Some(link) = self.links.get_mut(env.src, dst) {
-            link.record_delivery(env.seq, delay);
+        if link != NO_LINK {
+            self.links.by_id_mut(link).record_delivery(env.seq, delay);
         }
         Some((dst, env, SimTime::from_nanos(key.1)))
     }
