@@ -150,6 +150,9 @@ struct Slot {
     widened_at: Option<SimTime>,
     /// The last instant of its outstanding grant.
     granted: Option<SimTime>,
+    /// How many deliveries its last grant had: the next one's first guess, so that a grant's
+    /// list is not regrown from nothing.
+    last_deliveries: usize,
     alive: bool,
 }
 
@@ -201,6 +204,7 @@ impl<Q> Conductor<Q> {
                 destinations: Destinations::Any,
                 widened_at: None,
                 granted: None,
+                last_deliveries: 0,
                 alive: true,
             })
             .collect();
@@ -309,7 +313,7 @@ impl<Q> Conductor<Q> {
 
     fn grant(&mut self, i: usize, to: SimTime) -> Grant<Q> {
         let (peer, from) = (self.slots[i].peer, self.slots[i].at);
-        let mut deliveries = Vec::new();
+        let mut deliveries = Vec::with_capacity(self.slots[i].last_deliveries + 4);
         while let Some((_, env, due)) = self.relay.pop_due_for(peer, to) {
             let at = self.relay.delivery_instant(env.sent_at, due);
             debug_assert!(at >= from, "a delivery to {peer} at {at} s before its window from {from} s");
@@ -317,6 +321,7 @@ impl<Q> Conductor<Q> {
             deliveries.push(Delivered { at, env, how });
         }
         self.slots[i].granted = Some(to);
+        self.slots[i].last_deliveries = deliveries.len();
         self.slots[i].widened_at = deliveries.iter().find(|d| d.env.body.is_control()).map(|d| d.at);
         self.stats.steps += (to - from).as_nanos() / self.step.as_nanos() + 1;
         self.stats.deliveries += deliveries.len() as u64;
