@@ -173,20 +173,7 @@ impl MetricsRecorder {
                 }
             }
         }
-        let (mut sq, mut n) = (0.0, 0u32);
-        for &(a, b, d) in &self.pairs {
-            if !(self.alive(a, now) && self.alive(b, now)) {
-                continue;
-            }
-            let dist = (self.positions[a] - self.positions[b]).norm();
-            self.min_pair = self.min_pair.min(dist);
-            sq += (dist - d).powi(2);
-            n += 1;
-            if now >= self.hover_start {
-                self.sq_err_sum += (dist - d).powi(2);
-                self.sq_err_n += 1;
-            }
-        }
+        let (sq, n) = self.record_pairs(now);
         let clearance = if self.world.is_empty() {
             f64::INFINITY
         } else {
@@ -202,6 +189,36 @@ impl MetricsRecorder {
             min_clearance_m: clearance,
             energy_j: self.energy.values().map(|l| l.total_joules()).sum(),
         });
+    }
+
+    /// Over the pairs of live UAVs, in template order: the sum of (|q_i - q_j| - |d_ij|)^2 and
+    /// the count, with the least distance and, in the final hover, the run's sums updated. The
+    /// checks that hold for the whole sample (nobody lost yet, the hover begun) are made once,
+    /// not per pair (1,225 pairs at 50 UAVs, 200 samples a second).
+    fn record_pairs(&mut self, now: SimTime) -> (f64, u32) {
+        let everyone = self.gone.iter().all(Option::is_none);
+        let hover = now >= self.hover_start;
+        let (mut sq, mut n) = (0.0, 0u32);
+        let (mut min_pair, mut hover_sq) = (self.min_pair, self.sq_err_sum);
+        for &(a, b, d) in &self.pairs {
+            if !everyone && !(self.alive(a, now) && self.alive(b, now)) {
+                continue;
+            }
+            let dist = (self.positions[a] - self.positions[b]).norm();
+            min_pair = min_pair.min(dist);
+            let e2 = (dist - d).powi(2);
+            sq += e2;
+            n += 1;
+            if hover {
+                hover_sq += e2;
+            }
+        }
+        self.min_pair = min_pair;
+        self.sq_err_sum = hover_sq;
+        if hover {
+            self.sq_err_n += n as u64;
+        }
+        (sq, n)
     }
 
     pub fn take_events(&mut self) -> Vec<PeerEvent> {
