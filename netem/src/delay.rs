@@ -8,6 +8,7 @@
 //! asserted in debug builds at every query).
 
 use crate::NetemError;
+use crate::draw_cache::{Answer, DrawCache};
 use crate::stream::CounterStreams;
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, Normal};
@@ -363,77 +364,6 @@ impl TraceData {
         let max = delays.iter().copied().max().expect("at least one sample");
         let min = delays.iter().copied().min().expect("at least one sample");
         Ok(TraceData { times, delays, end, max, min })
-    }
-}
-
-/// The draws of a held random process, by hold interval, for [`DelayModel::earliest_delivery`],
-/// and its last answer.
-#[derive(Clone, Debug, Default)]
-pub struct DrawCache {
-    draws: std::collections::VecDeque<(u64, SimTime)>,
-    last: Option<Answer>,
-}
-
-/// One answer of [`DelayModel::earliest_delivery`] (nanoseconds): `best` is the least of `until`
-/// and arr(`from`), the earliest delivery of a message sent at or after `from`; `sent_at` is the
-/// send instant that achieves it when it is below `until`.
-#[derive(Clone, Copy, Debug)]
-struct Answer {
-    from: u64,
-    h: u64,
-    until: u64,
-    best: u64,
-    sent_at: Option<u64>,
-}
-
-impl DrawCache {
-    /// The answer for (`from`, `h`, `until`) when the last one decides it. arr is non-decreasing,
-    /// so for `from` in [last from, last sent_at] arr(`from`) is the last arr: it is no less than
-    /// arr(last from) and the send at `sent_at` is still allowed. And when nothing arrived before
-    /// the last `until`, nothing sent later arrives before it either.
-    fn recall(&self, from: u64, h: u64, until: u64) -> Option<u64> {
-        let a = self.last.filter(|a| a.h == h && from >= a.from)?;
-        match a.sent_at {
-            Some(t) if from <= t => Some(a.best.min(until)),
-            None if until <= a.until => Some(until),
-            _ => None,
-        }
-    }
-
-    fn remember(&mut self, answer: Answer) {
-        self.last = Some(answer);
-    }
-
-    /// Intervals are asked in increasing order from a start that only moves forward (an interval
-    /// asked again after it was forgotten is drawn again, to the same value).
-    fn forget_before(&mut self, k: u64) {
-        while self.draws.front().is_some_and(|&(i, _)| i < k) {
-            self.draws.pop_front();
-        }
-    }
-
-    fn draw(&mut self, k: u64, value: impl FnOnce() -> SimTime) -> SimTime {
-        // The usual cases first, without a search: the intervals held are consecutive (a hold of
-        // at least a step), so interval k sits k - first places in; or k is past them all.
-        let place = self.draws.front().map_or(usize::MAX, |&(first, _)| k.wrapping_sub(first) as usize);
-        if let Some(&(i, d)) = self.draws.get(place)
-            && i == k
-        {
-            return d;
-        }
-        if self.draws.back().is_none_or(|&(last, _)| last < k) {
-            let d = value();
-            self.draws.push_back((k, d));
-            return d;
-        }
-        match self.draws.binary_search_by_key(&k, |&(i, _)| i) {
-            Ok(i) => self.draws[i].1,
-            Err(i) => {
-                let d = value();
-                self.draws.insert(i, (k, d));
-                d
-            }
-        }
     }
 }
 

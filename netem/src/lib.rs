@@ -15,6 +15,7 @@
 
 pub mod conductor;
 mod delay;
+mod draw_cache;
 mod error;
 mod fault_tally;
 mod faults;
@@ -28,7 +29,8 @@ mod queue;
 mod relay;
 mod stream;
 
-pub use delay::{DelayModel, DrawCache};
+pub use delay::DelayModel;
+pub use draw_cache::DrawCache;
 pub use error::NetemError;
 pub use fault_tally::{FaultTally, Tally, WindowMessages};
 pub use faults::{FaultEffect, LinkFaults, burst_stream_label};

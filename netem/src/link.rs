@@ -1,6 +1,7 @@
 //! One directed link: its delay process, its loss model and its counters.
 
-use crate::delay::{DrawCache, TraceCache};
+use crate::delay::TraceCache;
+use crate::draw_cache::DrawCache;
 use crate::faults::FaultEffect;
 use crate::{DelayModel, LinkLoss, LossModel, NetemError};
 use serde::{Deserialize, Serialize};

@@ -2,9 +2,9 @@
 //! (key, slot) pairs, the envelopes themselves in a slab. A heap of whole envelopes moved every
 //! envelope several times per push and pop; a relay of 200 UAVs queues about 100 000 of them.
 
+use crate::link_table::LinkId;
 use std::cmp::Reverse;
 use std::collections::{BTreeSet, BinaryHeap};
-use crate::link_table::LinkId;
 use teleswarm_proto::{Envelope, PeerId};
 
 /// (delivery instant ns, due ns, source order key, sequence, destination order key, submission
