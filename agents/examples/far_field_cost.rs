@@ -1,6 +1,7 @@
 //! What one flux-field force costs, summed exactly and with the far field at several tolerances,
-//! at the 50 UAV positions of `teleswarm bench scale --agents 50` (a lattice 2 m apart from the
-//! origin, among the default scenario's obstacles), with the largest error found there.
+//! at the 50 UAV positions of `teleswarm bench scale --agents 50` without their 0.1 m jitter (a
+//! lattice 2 m apart from the origin, 6 m or more from the default scenario's obstacles), with the
+//! largest error found there.
 //!
 //! `cargo run --release -p teleswarm-agents --example far_field_cost`. This prints figures;
 //! nothing asserts them (DESIGN: speed is measured).
