@@ -6,11 +6,31 @@ use std::path::Path;
 use teleswarm::run::{RunMode, run_scenario};
 use teleswarm::summary::Summary;
 use teleswarm_config::{DEFAULT_SCENARIO_TOML, load_str_with};
+use teleswarm_runner::ClockMode;
 
 fn run(sets: &[&str], dir: &Path) -> Summary {
+    run_with(sets, dir, RunMode::INPROC)
+}
+
+fn run_with(sets: &[&str], dir: &Path, mode: RunMode) -> Summary {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let s = load_str_with(DEFAULT_SCENARIO_TOML, "far_field.toml", Path::new("."), &sets).unwrap();
-    run_scenario(&s, dir, RunMode::INPROC, |_| {}).expect("the run succeeds").0
+    run_scenario(&s, dir, mode, |_| {}).expect("the run succeeds").0
+}
+
+/// Every UAV process builds its own tree from the scenario: over Zenoh, one process per peer, the
+/// trace is the in-process one bit for bit.
+#[test]
+fn over_zenoh_the_far_field_gives_the_in_process_trace() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sets = ["obstacles.flux_field.far_field_tolerance_n=1e-4", "duration_s=30.0"];
+    let inproc = run(&sets, &tmp.path().join("inproc"));
+    // The peers are the CLI's subcommands (this test binary has none).
+    let mode = RunMode { peer_exe: Some(env!("CARGO_BIN_EXE_teleswarm").into()), ..RunMode::zenoh(ClockMode::Virtual) };
+    let zenoh = run_with(&sets, &tmp.path().join("zenoh"), mode);
+    assert_eq!(zenoh.transport, "zenoh");
+    assert_eq!(inproc.trace_sha256, zenoh.trace_sha256, "the drivers disagree with the far field on");
+    assert_eq!(inproc.min_obstacle_clearance_m, zenoh.min_obstacle_clearance_m);
 }
 
 #[test]
