@@ -13,6 +13,11 @@
 //!    and calls [`Conductor::peer_gone`] once it is gone), then one [`Grant`] per peer that may
 //!    advance: step every physics instant from `from` to `to` (both included), handing the
 //!    peer each of the grant's deliveries at its instant `at`, in the grant's order.
+//!    Or, to start stepping some peers before every grant is built: [`Conductor::poll_plan`], whose
+//!    [`Plan`] has the kills and one [`Opening`] per grant, and [`Conductor::open`] on each opening
+//!    to take its grant. Openings may be opened in any order, before or after the `done` of other
+//!    grants of the round: a grant's deliveries were all sent before the round, so the order
+//!    cannot change them (nothing sent in a round reaches a peer within its window).
 //! 2. For every grant, [`Conductor::done`] with everything the peer sent in its window (each
 //!    envelope stamped with the instant it was sent at, in `from..=to`, and the [`Route`] it came
 //!    by) and the peer's next spontaneous send instant ([`teleswarm_proto::Peer::next_send`]).
@@ -80,9 +85,26 @@ pub struct Round<Q> {
     pub grants: Vec<Grant<Q>>,
 }
 
-/// What [`Conductor::poll_round`] says.
-pub enum Next<Q> {
-    Round(Round<Q>),
+/// A window decided for one peer whose deliveries are not taken yet: [`Conductor::open`] makes it
+/// the peer's [`Grant`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Opening {
+    pub peer: PeerId,
+    pub from: SimTime,
+    pub to: SimTime,
+    slot: usize,
+}
+
+/// A round whose grants are opened one by one ([`Conductor::poll_plan`]).
+pub struct Plan {
+    /// Peers killed at the round's start: stop them, then report each with `peer_gone`.
+    pub kills: Vec<Kill>,
+    pub openings: Vec<Opening>,
+}
+
+/// What [`Conductor::poll_round`] ([`Round`]) and [`Conductor::poll_plan`] ([`Plan`]) say.
+pub enum Next<R> {
+    Round(R),
     /// A grant is unanswered or a killed peer is not gone yet.
     Wait,
     Finished,
@@ -150,6 +172,8 @@ struct Slot {
     widened_at: Option<SimTime>,
     /// The last instant of its outstanding grant.
     granted: Option<SimTime>,
+    /// Whether the outstanding grant's deliveries were taken ([`Conductor::open`]).
+    opened: bool,
     /// How many deliveries its last grant had: the next one's first guess, so that a grant's
     /// list is not regrown from nothing.
     last_deliveries: usize,
@@ -204,6 +228,7 @@ impl<Q> Conductor<Q> {
                 destinations: Destinations::Any,
                 widened_at: None,
                 granted: None,
+                opened: false,
                 last_deliveries: 0,
                 alive: true,
             })
@@ -239,7 +264,19 @@ impl<Q> Conductor<Q> {
     }
 
     /// The next round, if every grant of the last one was answered and every victim is gone.
-    pub fn poll_round(&mut self) -> Next<Q> {
+    pub fn poll_round(&mut self) -> Next<Round<Q>> {
+        match self.poll_plan() {
+            Next::Round(plan) => {
+                let grants = plan.openings.into_iter().map(|o| self.open(o)).collect();
+                Next::Round(Round { kills: plan.kills, grants })
+            }
+            Next::Wait => Next::Wait,
+            Next::Finished => Next::Finished,
+        }
+    }
+
+    /// The next round as [`Self::poll_round`] gives it, with every grant still to be opened.
+    pub fn poll_plan(&mut self) -> Next<Plan> {
         if self.outstanding > 0 || !self.dying.is_empty() {
             return Next::Wait;
         }
@@ -269,7 +306,7 @@ impl<Q> Conductor<Q> {
             }
             Window::Step => vec![cap; live.len()],
         };
-        let mut grants = Vec::new();
+        let mut openings = Vec::new();
         for (&i, bound) in live.iter().zip(bounds) {
             let at = self.slots[i].at;
             let mut to = bound.min(cap) - self.step;
@@ -279,12 +316,15 @@ impl<Q> Conductor<Q> {
             if to < at {
                 continue;
             }
-            grants.push(self.grant(i, to));
+            // Granted now, so that a message sent this round into the window is refused by `done`
+            // whether or not the window's deliveries were taken yet.
+            self.slots[i].granted = Some(to);
+            openings.push(Opening { peer: self.slots[i].peer, from: at, to, slot: i });
         }
-        self.outstanding = grants.len();
+        self.outstanding = openings.len();
         self.stats.rounds += 1;
-        self.stats.grants += grants.len() as u64;
-        Next::Round(Round { kills, grants })
+        self.stats.grants += openings.len() as u64;
+        Next::Round(Plan { kills, openings })
     }
 
     /// Kills due by `low` (every live peer is at `low` then: the cap stops them there).
@@ -311,18 +351,26 @@ impl<Q> Conductor<Q> {
             .map_or(end, |k| k.at.min(end))
     }
 
-    fn grant(&mut self, i: usize, to: SimTime) -> Grant<Q> {
-        let (peer, from) = (self.slots[i].peer, self.slots[i].at);
-        let mut deliveries = Vec::with_capacity(self.slots[i].last_deliveries + 4);
+    /// The grant of `opening`: its deliveries, taken from the relay. Each opening of the last
+    /// plan is opened once, before its peer's `done`.
+    pub fn open(&mut self, opening: Opening) -> Grant<Q> {
+        let Opening { peer, from, to, slot: i } = opening;
+        let slot = &self.slots[i];
+        assert!(
+            slot.granted == Some(to) && slot.at == from && !slot.opened,
+            "{peer}: an opening opened twice or not of the last plan"
+        );
+        let mut deliveries = Vec::with_capacity(slot.last_deliveries + 4);
         while let Some((_, env, due)) = self.relay.pop_due_for(peer, to) {
             let at = self.relay.delivery_instant(env.sent_at, due);
             debug_assert!(at >= from, "a delivery to {peer} at {at} s before its window from {from} s");
             let how = self.proxies.deliver((env.src, env.seq));
             deliveries.push(Delivered { at, env, how });
         }
-        self.slots[i].granted = Some(to);
-        self.slots[i].last_deliveries = deliveries.len();
-        self.slots[i].widened_at = deliveries.iter().find(|d| d.env.body.is_control()).map(|d| d.at);
+        let slot = &mut self.slots[i];
+        slot.opened = true;
+        slot.last_deliveries = deliveries.len();
+        slot.widened_at = deliveries.iter().find(|d| d.env.body.is_control()).map(|d| d.at);
         self.stats.steps += (to - from).as_nanos() / self.step.as_nanos() + 1;
         self.stats.deliveries += deliveries.len() as u64;
         Grant { peer, from, to, deliveries }
@@ -341,8 +389,8 @@ impl<Q> Conductor<Q> {
     ) -> Result<Vec<Route<()>>, ConductorError> {
         let i = self.slot(peer).ok_or(ConductorError::NotGranted { peer })?;
         let (from, to) = match self.slots[i].granted {
-            Some(to) => (self.slots[i].at, to),
-            None => return Err(ConductorError::NotGranted { peer }),
+            Some(to) if self.slots[i].opened => (self.slots[i].at, to),
+            _ => return Err(ConductorError::NotGranted { peer }),
         };
         if let Some(s) = sent.iter().find(|s| s.env.sent_at < from || s.env.sent_at > to) {
             return Err(ConductorError::OutsideWindow { peer, sent_at: s.env.sent_at, from, to });
@@ -394,6 +442,7 @@ impl<Q> Conductor<Q> {
         slot.next_control = declared.next_control_send.max(declared.next_send).max(slot.at);
         slot.destinations = declared.destinations;
         slot.granted = None;
+        slot.opened = false;
         slot.widened_at = None;
         self.outstanding -= 1;
         Ok(refused)

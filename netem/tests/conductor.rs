@@ -5,7 +5,8 @@
 //! what they receive (a peer answers some deliveries at once, and every negotiation request), so
 //! a delivery moved by one step would change everything after it. Toys that declare their
 //! destinations and control instants get the same deliveries again, and a toy that breaks its
-//! declaration is refused.
+//! declaration is refused. All of it holds whether a round's grants are taken with the round or
+//! opened one by one between the other peers' answers.
 
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
@@ -148,6 +149,17 @@ struct Outcome {
     rounds: u64,
 }
 
+/// When a driver takes each grant of a round.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Opened {
+    /// All at once, with the round ([`Conductor::poll_round`]).
+    WithTheRound,
+    /// Each just before its peer steps, after the `done` of every earlier peer of the round
+    /// ([`Conductor::poll_plan`] and [`Conductor::open`]): every message sent earlier in the round
+    /// is queued before the grant's deliveries are taken.
+    OneByOne,
+}
+
 /// Runs the toys over `s`; with `declare` they declare their destinations and control instants,
 /// and `liar` breaks its word as it says.
 fn run(
@@ -156,6 +168,18 @@ fn run(
     periods: &[(u64, u64)],
     declare: bool,
     liar: Option<(usize, Lie)>,
+) -> Result<Outcome, ConductorError> {
+    run_opened(s, window, periods, declare, liar, Opened::WithTheRound)
+}
+
+/// [`run`], with the grants taken as `opened` says.
+fn run_opened(
+    s: &Scenario,
+    window: Window,
+    periods: &[(u64, u64)],
+    declare: bool,
+    liar: Option<(usize, Lie)>,
+    opened: Opened,
 ) -> Result<Outcome, ConductorError> {
     let ids: Vec<PeerId> = std::iter::once(PeerId::Operator).chain(s.uav_ids().into_iter().map(PeerId::Uav)).collect();
     let relay = Relay::new(s).expect("a valid network");
@@ -187,16 +211,24 @@ fn run(
     let mut c: Conductor<()> = Conductor::new(relay, &ids, 7, H, s.end_time(), Kill::of_scenario(s), window);
     let mut dead = vec![false; ids.len()];
     loop {
-        let round = match c.poll_round() {
-            Next::Round(r) => r,
-            Next::Finished => break,
-            Next::Wait => panic!("nothing to wait for"),
+        let (kills, grants) = match opened {
+            Opened::WithTheRound => match c.poll_round() {
+                Next::Round(r) => (r.kills, r.grants.into_iter().map(Ok).collect::<Vec<_>>()),
+                Next::Finished => break,
+                Next::Wait => panic!("nothing to wait for"),
+            },
+            Opened::OneByOne => match c.poll_plan() {
+                Next::Round(p) => (p.kills, p.openings.into_iter().map(Err).collect()),
+                Next::Finished => break,
+                Next::Wait => panic!("nothing to wait for"),
+            },
         };
-        for k in round.kills {
+        for k in kills {
             dead[ids.iter().position(|&p| p == k.peer).unwrap()] = true;
             c.peer_gone(k.peer)?;
         }
-        for g in round.grants {
+        for g in grants {
+            let g = g.unwrap_or_else(|opening| c.open(opening));
             let i = ids.iter().position(|&p| p == g.peer).unwrap();
             assert!(!dead[i], "a grant to a killed peer");
             let toy = &mut toys[i];
@@ -328,15 +360,18 @@ fn same_as_lockstep(seed: u64, uavs: u16, declare: bool) -> Result<(), TestCaseE
     let s = scenario(seed, uavs, 1.5);
     let p = periods(seed, uavs as usize + 1);
     let step = run(&s, Window::Step, &p, declare, None).expect("the lockstep is never refused");
-    let windowed = run(&s, Window::Lookahead, &p, declare, None).expect("honest peers are never refused");
     // A rare draw (seed 11579289919249503512, 2 UAVs) carries too little to tell the two
     // apart: it is drawn again rather than passed or failed.
     prop_assume!(step.logs.iter().map(Vec::len).sum::<usize>() > 100, "too little traffic to tell");
-    for (i, (a, b)) in step.logs.iter().zip(&windowed.logs).enumerate() {
-        prop_assert_eq!(a, b, "peer {}'s deliveries differ", i);
+    for opened in [Opened::WithTheRound, Opened::OneByOne] {
+        let windowed =
+            run_opened(&s, Window::Lookahead, &p, declare, None, opened).expect("honest peers are never refused");
+        for (i, (a, b)) in step.logs.iter().zip(&windowed.logs).enumerate() {
+            prop_assert_eq!(a, b, "{:?}: peer {}'s deliveries differ", opened, i);
+        }
+        prop_assert_eq!(&step.finished, &windowed.finished, "{:?}", opened);
+        prop_assert!(windowed.rounds <= step.rounds);
     }
-    prop_assert_eq!(&step.finished, &windowed.finished);
-    prop_assert!(windowed.rounds <= step.rounds);
     Ok(())
 }
 
@@ -387,6 +422,13 @@ fn a_peer_that_sends_before_it_announced_is_caught() {
         Err(e) => panic!("another error: {e}"),
         Ok(_) => panic!("the lie went unnoticed"),
     }
+    // The operator, first in every round, lies the same way: opened one by one, every window it
+    // breaks into is not opened yet when its sends are checked, and the same message is caught.
+    let p = vec![(5, 0), (33, 0), (33, 7)];
+    let caught = run(&s, Window::Lookahead, &p, false, Some((0, Lie::NextSend))).err();
+    assert!(matches!(caught, Some(ConductorError::Lookahead { src: PeerId::Operator, .. })), "{caught:?}");
+    let one_by_one = run_opened(&s, Window::Lookahead, &p, false, Some((0, Lie::NextSend)), Opened::OneByOne);
+    assert_eq!(one_by_one.err(), caught);
     // The lockstep never trusts an announcement, so it is not fooled.
     run(&s, Window::Step, &p, false, Some((1, Lie::NextSend))).expect("the lockstep needs no announcement");
 }

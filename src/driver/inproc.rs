@@ -13,7 +13,7 @@ use teleswarm_agents::{AgentPeer, SwarmSetup};
 use teleswarm_config::Scenario;
 use teleswarm_live::LiveSink;
 use teleswarm_netem::Relay;
-use teleswarm_netem::conductor::{Conductor, Declared, Grant, Kill, Next, Sent, Window};
+use teleswarm_netem::conductor::{Conductor, Declared, Grant, Kill, Next, Opening, Sent, Window};
 use teleswarm_netem::proxy::{Delivery, MessageKey, Route};
 use teleswarm_operator::OperatorPeer;
 use teleswarm_proto::reject::Rejects;
@@ -54,6 +54,43 @@ pub struct InProcessDriver {
 
 /// Observations at metric instants, waiting until every live peer has passed the instant.
 type PendingSamples = BTreeMap<SimTime, Vec<Option<Observation>>>;
+
+/// The driver's side of the rounds: the conductor, and the observations waiting until every live
+/// peer has passed their instant.
+struct Host<'a> {
+    conductor: Conductor<()>,
+    pending: PendingSamples,
+    metrics: MetricsRecorder,
+    live: Option<&'a LiveSink>,
+    /// The peers in their fixed order (an outcome's index is into it).
+    ids: &'a [PeerId],
+    /// Every live peer has stepped every instant before it.
+    passed: SimTime,
+}
+
+impl Host<'_> {
+    /// The conductor hears peer `i`'s window; its observations wait for the other peers.
+    fn take(&mut self, i: usize, outcome: Outcome) -> Result<()> {
+        for key in outcome.unanswered {
+            self.conductor.forward_ended(key, false);
+        }
+        let n = self.ids.len();
+        for (t, obs) in outcome.samples {
+            self.pending.entry(t).or_insert_with(|| vec![None; n])[i] = Some(obs);
+        }
+        self.conductor.done(self.ids[i], outcome.sent, outcome.declared)?;
+        Ok(())
+    }
+
+    /// Hands the metrics (and the live view) every instant before `passed`, in time order.
+    fn record_passed(&mut self) {
+        while self.pending.first_key_value().is_some_and(|(&t, _)| t < self.passed) {
+            let (t, samples) = self.pending.pop_first().expect("checked");
+            show_live(self.live, t, &samples);
+            self.metrics.record(t, samples.into_iter().flatten());
+        }
+    }
+}
 
 impl InProcessDriver {
     pub fn new(scenario: &Scenario) -> Result<Self> {
@@ -126,62 +163,55 @@ impl InProcessDriver {
                 dead: false,
             });
         }
-        let mut metrics = MetricsRecorder::new(s)?;
-        let mut conductor: Conductor<()> =
-            Conductor::new(self.relay, &ids, self.run_id, h, end, Kill::of_scenario(s), self.window);
-        let mut pending: PendingSamples = BTreeMap::new();
+        let conductor = Conductor::new(self.relay, &ids, self.run_id, h, end, Kill::of_scenario(s), self.window);
+        let mut host = Host {
+            conductor,
+            pending: BTreeMap::new(),
+            metrics: MetricsRecorder::new(s)?,
+            live: self.live.as_ref(),
+            ids: &ids,
+            passed: SimTime::ZERO,
+        };
         let mut driver_events = Vec::new();
         let mut killed = Vec::new();
         let (mut reported, mut fraction) = (SimTime::ZERO, 0.0);
         progress(fraction);
         loop {
-            let round = match conductor.poll_round() {
-                Next::Round(round) => round,
+            let plan = match host.conductor.poll_plan() {
+                Next::Round(plan) => plan,
                 Next::Finished => break,
                 Next::Wait => anyhow::bail!("the conductor waits for nothing in process: a driver bug"),
             };
-            for kill in round.kills {
+            if !plan.kills.is_empty() {
+                // What was passed before a kill is recorded before the metrics hear of it.
+                host.record_passed();
+            }
+            for kill in plan.kills {
                 let i = index[&kill.peer];
                 running[i].dead = true;
                 killed.push((kill.peer, kill.at));
-                metrics.lose(kill.peer, kill.at);
+                host.metrics.lose(kill.peer, kill.at);
                 driver_events.push(PeerEvent { time: kill.at, kind: "fault_start".into(), detail: kill.what });
-                conductor.peer_gone(kill.peer)?;
+                host.conductor.peer_gone(kill.peer)?;
             }
-            let order: Vec<usize> = round.grants.iter().map(|g| index[&g.peer]).collect();
-            run_grants(&mut running, &order, round.grants, self.run_id, h, |i, outcome| {
-                // The conductor hears each peer's window in grant order, as if stepped one by one.
-                for key in outcome.unanswered {
-                    conductor.forward_ended(key, false);
-                }
-                for (t, obs) in outcome.samples {
-                    pending.entry(t).or_insert_with(|| vec![None; ids.len()])[i] = Some(obs);
-                }
-                conductor.done(ids[i], outcome.sent, outcome.declared)?;
-                Ok(())
-            })?;
-            let low = conductor.low_water();
-            while pending.first_key_value().is_some_and(|(&t, _)| t < low) {
-                let (t, samples) = pending.pop_first().expect("checked");
-                show_live(self.live.as_ref(), t, &samples);
-                metrics.record(t, samples.into_iter().flatten());
-            }
-            if low > reported {
-                reported = low;
-                fraction = (low.as_nanos() as f64 / (end + h).as_nanos().max(1) as f64).min(1.0);
+            let order: Vec<usize> = plan.openings.iter().map(|o| index[&o.peer]).collect();
+            run_grants(&mut running, &order, plan.openings, &mut host, self.run_id, h)?;
+            host.passed = host.conductor.low_water();
+            if host.passed > reported {
+                reported = host.passed;
+                fraction = (reported.as_nanos() as f64 / (end + h).as_nanos().max(1) as f64).min(1.0);
                 progress(fraction);
             }
         }
         if fraction < 1.0 {
             progress(1.0);
         }
-        for (t, samples) in std::mem::take(&mut pending) {
-            show_live(self.live.as_ref(), t, &samples);
-            metrics.record(t, samples.into_iter().flatten());
-        }
+        host.passed = SimTime::MAX;
+        host.record_passed();
         for r in running.iter_mut() {
             r.trace.flush()?;
         }
+        let Host { conductor, mut metrics, .. } = host;
         let finished = conductor.finish();
         // Within one instant: the driver, the peers in order, then netem (link faults), then the
         // recorder, as the Zenoh driver orders them.
@@ -241,52 +271,56 @@ struct Outcome {
 /// thread, one after the other: the default scenario's lockstep has 6 a round.
 const SMALL_ROUND_STEPS: u64 = 32;
 
-/// Steps every granted peer through its window on rayon's threads, and hands each outcome to
-/// `take` on this thread, in grant order, as soon as it and every one before it are done: a
-/// window depends only on its own grant, so the peers of a round are independent, and the
-/// conductor's work on one outcome overlaps the stepping of the next ones. The order makes the
-/// run the same on any number of threads. `order[k]` is the index in `running` of the peer of
-/// `grants[k]`; `take` gets that index. The first error stops the handing over (the windows
-/// still running finish, and their outcomes are dropped). A round of few steps is stepped here
-/// instead, in the same order.
+/// Opens every opening and steps its peer through the window on rayon's threads, and hands each
+/// outcome to the host on this thread, in grant order, as soon as it and every one before it are
+/// done: a window depends only on its own grant, so the peers of a round are independent, and the
+/// conductor's work (opening the next grants, the earlier outcomes, the metrics of the instants
+/// passed in the last round) overlaps the stepping. The order makes the run the same on any
+/// number of threads. `order[k]` is the index in `running` of the peer of `openings[k]`. The
+/// first error stops the handing over (the windows still running finish, and their outcomes are
+/// dropped). A round of few steps is stepped here instead, in the same order.
 fn run_grants(
     running: &mut [Running],
     order: &[usize],
-    grants: Vec<Grant<()>>,
+    openings: Vec<Opening>,
+    host: &mut Host,
     run_id: u64,
     h: SimTime,
-    mut take: impl FnMut(usize, Outcome) -> Result<()>,
 ) -> Result<()> {
     let mut slots: Vec<Option<&mut Running>> = running.iter_mut().map(Some).collect();
-    let granted: Vec<(&mut Running, Grant<()>)> = order
+    let granted: Vec<(&mut Running, Opening)> = order
         .iter()
-        .zip(grants)
-        .map(|(&i, grant)| (slots[i].take().expect("one grant per peer and round"), grant))
+        .zip(openings)
+        .map(|(&i, opening)| (slots[i].take().expect("one grant per peer and round"), opening))
         .collect();
     // A round of few physics steps (the lockstep of a small swarm) costs less here than handed to
     // other threads.
-    let steps: u64 = granted.iter().map(|(_, g)| (g.to - g.from).as_nanos() / h.as_nanos() + 1).sum();
+    let steps: u64 = granted.iter().map(|(_, o)| (o.to - o.from).as_nanos() / h.as_nanos() + 1).sum();
     if steps < SMALL_ROUND_STEPS {
-        for (k, (r, grant)) in granted.into_iter().enumerate() {
-            take(order[k], run_grant(r, grant, run_id, h)?)?;
+        host.record_passed();
+        for (k, (r, opening)) in granted.into_iter().enumerate() {
+            let grant = host.conductor.open(opening);
+            host.take(order[k], run_grant(r, grant, run_id, h)?)?;
         }
         return Ok(());
     }
     let (tx, rx) = std::sync::mpsc::channel();
     rayon::in_place_scope(|scope| {
-        for (k, (r, grant)) in granted.into_iter().enumerate() {
+        for (k, (r, opening)) in granted.into_iter().enumerate() {
+            let grant = host.conductor.open(opening);
             let tx = tx.clone();
             // A closed channel means the caller stopped on an error: the outcome is not wanted.
             scope.spawn(move |_| drop(tx.send((k, run_grant(r, grant, run_id, h)))));
         }
         drop(tx);
+        host.record_passed();
         let mut early: BTreeMap<usize, Result<Outcome>> = BTreeMap::new();
         let mut next = 0;
         while next < order.len() {
             let Some((k, outcome)) = next_outcome(&rx) else { break };
             early.insert(k, outcome);
             while let Some(outcome) = early.remove(&next) {
-                take(order[next], outcome?)?;
+                host.take(order[next], outcome?)?;
                 next += 1;
             }
         }
