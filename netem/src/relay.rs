@@ -119,7 +119,7 @@ impl Relay {
     /// Queues `env` for `dst`; `link` is the id of the link it crosses, `None` for netem's own.
     fn enqueue(&mut self, due: SimTime, dst: PeerId, env: Envelope, link: Option<LinkId>) {
         let at = self.delivery_instant(env.sent_at, due);
-        let key = (at.as_nanos(), due.as_nanos(), env.src.order_key(), env.seq, dst.order_key(), self.submissions);
+        let key = (at.as_nanos(), due.as_nanos(), env.src.order_key(), env.seq, self.submissions);
         self.submissions += 1;
         self.queue.push(key, dst, env, link.unwrap_or(NO_LINK));
     }
@@ -270,10 +270,7 @@ impl Relay {
 
     fn pop_due(&mut self, now: SimTime) -> Option<(PeerId, Envelope, SimTime)> {
         // The destination whose next delivery comes first, of those due by `now`.
-        let (key, dst) = self.queue.first()?;
-        if key.0 > now.as_nanos() {
-            return None;
-        }
+        let dst = self.queue.first_due(now.as_nanos())?;
         self.pop_due_for(dst, now)
     }
 
@@ -291,17 +288,17 @@ impl Relay {
 
     /// The earliest delivery instant in the queue: a conductor may skip idle time up to it.
     pub fn next_due(&self) -> Option<SimTime> {
-        self.queue.first().map(|(k, _)| SimTime::from_nanos(k.0))
+        self.queue.first_at_any().map(SimTime::from_nanos)
     }
 
     /// The earliest delivery instant of what is on its way to `dst`.
     pub fn next_due_for(&self, dst: PeerId) -> Option<SimTime> {
-        self.queue.peek(dst).map(|k| SimTime::from_nanos(k.0))
+        self.queue.first_at(dst).map(SimTime::from_nanos)
     }
 
     /// The earliest delivery instant of a control message ([`Body::is_control`]) on its way to `dst`.
     pub fn next_control_due_for(&self, dst: PeerId) -> Option<SimTime> {
-        self.queue.first_control(dst).map(|k| SimTime::from_nanos(k.0))
+        self.queue.first_control_at(dst).map(SimTime::from_nanos)
     }
 
     /// Envelopes queued and not yet delivered.
