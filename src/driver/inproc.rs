@@ -172,40 +172,40 @@ impl InProcessDriver {
             ids: &ids,
             passed: SimTime::ZERO,
         };
-        let mut driver_events = Vec::new();
-        let mut killed = Vec::new();
-        let (mut reported, mut fraction) = (SimTime::ZERO, 0.0);
-        progress(fraction);
-        loop {
-            let plan = match host.conductor.poll_plan() {
-                Next::Round(plan) => plan,
-                Next::Finished => break,
-                Next::Wait => anyhow::bail!("the conductor waits for nothing in process: a driver bug"),
-            };
-            if !plan.kills.is_empty() {
-                // What was passed before a kill is recorded before the metrics hear of it.
-                host.record_passed();
-            }
-            for kill in plan.kills {
-                let i = index[&kill.peer];
-                running[i].dead = true;
-                killed.push((kill.peer, kill.at));
-                host.metrics.lose(kill.peer, kill.at);
-                driver_events.push(PeerEvent { time: kill.at, kind: "fault_start".into(), detail: kill.what });
-                host.conductor.peer_gone(kill.peer)?;
-            }
-            let order: Vec<usize> = plan.openings.iter().map(|o| index[&o.peer]).collect();
-            run_grants(&mut running, &order, plan.openings, &mut host, self.run_id, h)?;
-            host.passed = host.conductor.low_water();
-            if host.passed > reported {
-                reported = host.passed;
-                fraction = (reported.as_nanos() as f64 / (end + h).as_nanos().max(1) as f64).min(1.0);
-                progress(fraction);
-            }
+        progress(0.0);
+        let mut rounds = Rounds {
+            running: &mut running,
+            host: &mut host,
+            index: &index,
+            run_id: self.run_id,
+            h,
+            end,
+            driver_events: Vec::new(),
+            killed: Vec::new(),
+        };
+        // The rounds run on a thread of rayon's pool, which steps windows itself while it waits
+        // for outcomes: one thread per core, none of them idle while the conductor works.
+        if rayon::current_thread_index().is_some() {
+            rounds.run(&mut progress)?;
+        } else {
+            let (tx, rx) = std::sync::mpsc::channel();
+            let mut ran = Ok(());
+            let (ran_into, rounds) = (&mut ran, &mut rounds);
+            rayon::in_place_scope(|scope| {
+                // `tx` goes with the rounds: the channel closes when they end (or panic).
+                scope.spawn(move |_| {
+                    *ran_into = rounds.run(&mut |f| {
+                        let _ = tx.send(f);
+                    })
+                });
+                for f in &rx {
+                    progress(f);
+                }
+            });
+            ran?;
         }
-        if fraction < 1.0 {
-            progress(1.0);
-        }
+        let Rounds { driver_events, killed, .. } = rounds;
+        progress(1.0);
         host.passed = SimTime::MAX;
         host.record_passed();
         for r in running.iter_mut() {
@@ -244,6 +244,53 @@ impl InProcessDriver {
             windows: Some(finished.stats),
             information_age,
         })
+    }
+}
+
+/// The rounds of a run: the peers, the host, and what the driver itself records.
+struct Rounds<'a, 'h> {
+    running: &'a mut Vec<Running>,
+    host: &'a mut Host<'h>,
+    index: &'a BTreeMap<PeerId, usize>,
+    run_id: u64,
+    h: SimTime,
+    end: SimTime,
+    /// The kills as events (source `driver`).
+    driver_events: Vec<PeerEvent>,
+    killed: Vec<(PeerId, SimTime)>,
+}
+
+impl Rounds<'_, '_> {
+    /// Every round until the conductor is finished; `report` hears the fraction done after every
+    /// round that moved the time every peer has passed.
+    fn run(&mut self, report: &mut dyn FnMut(f64)) -> Result<()> {
+        let host = &mut *self.host;
+        let mut reported = SimTime::ZERO;
+        loop {
+            let plan = match host.conductor.poll_plan() {
+                Next::Round(plan) => plan,
+                Next::Finished => return Ok(()),
+                Next::Wait => anyhow::bail!("the conductor waits for nothing in process: a driver bug"),
+            };
+            if !plan.kills.is_empty() {
+                // What was passed before a kill is recorded before the metrics hear of it.
+                host.record_passed();
+            }
+            for kill in plan.kills {
+                self.running[self.index[&kill.peer]].dead = true;
+                self.killed.push((kill.peer, kill.at));
+                host.metrics.lose(kill.peer, kill.at);
+                self.driver_events.push(PeerEvent { time: kill.at, kind: "fault_start".into(), detail: kill.what });
+                host.conductor.peer_gone(kill.peer)?;
+            }
+            let order: Vec<usize> = plan.openings.iter().map(|o| self.index[&o.peer]).collect();
+            run_grants(self.running, &order, plan.openings, host, self.run_id, self.h)?;
+            host.passed = host.conductor.low_water();
+            if host.passed > reported {
+                reported = host.passed;
+                report((reported.as_nanos() as f64 / (self.end + self.h).as_nanos().max(1) as f64).min(1.0));
+            }
+        }
     }
 }
 
