@@ -98,11 +98,59 @@ fn force_sum_portable(c: &Columns, q: [f64; 3], s2: f64) -> [f64; 3] {
     force_sum_blocked(c, q, s2)
 }
 
-/// The same code compiled for AVX2 (four-wide lanes); no FMA is enabled, so no rounding differs.
+/// Four terms at a time in AVX2 lanes, each group's terms added in order while the next group's
+/// square roots and divisions run: the in-order sum is a chain of dependent additions, and
+/// interleaving it with the next terms keeps both the divider and the adder busy. The same IEEE
+/// operations as the plain loop, in the same order (no FMA: every product is rounded).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn force_sum_avx2(c: &Columns, q: [f64; 3], s2: f64) -> [f64; 3] {
-    force_sum_blocked(c, q, s2)
+    use std::arch::x86_64::*;
+    let n = c.w.len();
+    let groups = n / 4;
+    let (qx, qy, qz, vs2) = (_mm256_set1_pd(q[0]), _mm256_set1_pd(q[1]), _mm256_set1_pd(q[2]), _mm256_set1_pd(s2));
+    let terms = |i: usize| {
+        // SAFETY: i + 4 <= n for every group, and the four columns have n entries.
+        let load = |col: &[f64]| unsafe { _mm256_loadu_pd(col.as_ptr().add(i)) };
+        let (dx, dy, dz) = (_mm256_sub_pd(qx, load(c.x)), _mm256_sub_pd(qy, load(c.y)), _mm256_sub_pd(qz, load(c.z)));
+        let r2 = _mm256_add_pd(
+            _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz)),
+            vs2,
+        );
+        let a = _mm256_div_pd(load(c.w), _mm256_mul_pd(r2, _mm256_sqrt_pd(r2)));
+        (_mm256_mul_pd(a, dx), _mm256_mul_pd(a, dy), _mm256_mul_pd(a, dz))
+    };
+    let (mut fx, mut fy, mut fz) = (0.0, 0.0, 0.0);
+    let mut add_in_order = |t: (__m256d, __m256d, __m256d)| {
+        let (mut tx, mut ty, mut tz) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+        // SAFETY: each array holds four f64.
+        unsafe {
+            _mm256_storeu_pd(tx.as_mut_ptr(), t.0);
+            _mm256_storeu_pd(ty.as_mut_ptr(), t.1);
+            _mm256_storeu_pd(tz.as_mut_ptr(), t.2);
+        }
+        for k in 0..4 {
+            fx += tx[k];
+            fy += ty[k];
+            fz += tz[k];
+        }
+    };
+    if groups > 0 {
+        let mut pending = terms(0);
+        for g in 1..groups {
+            let next = terms(4 * g);
+            add_in_order(pending);
+            pending = next;
+        }
+        add_in_order(pending);
+    }
+    for j in 4 * groups..n {
+        let (dx, dy, dz) = (q[0] - c.x[j], q[1] - c.y[j], q[2] - c.z[j]);
+        let r2 = dx * dx + dy * dy + dz * dz + s2;
+        let a = c.w[j] / (r2 * r2.sqrt());
+        (fx, fy, fz) = (fx + a * dx, fy + a * dy, fz + a * dz);
+    }
+    [fx, fy, fz]
 }
 
 #[inline(always)]
