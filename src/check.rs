@@ -277,7 +277,7 @@ pub const COST_WARN_ENVELOPES: f64 = 2e7;
 /// `teleswarm bench virtual`'s row `grid50 inproc lookahead` on the project's 2-core machine
 /// (docs/performance.md, "Per-envelope cost"). Every cost of the run is charged to its
 /// envelopes, physics included.
-pub const INPROC_US_PER_ENVELOPE: f64 = 3.0;
+pub const INPROC_US_PER_ENVELOPE: f64 = 1.8;
 
 /// What a run costs, from the number of UAVs and links alone: an upper bound, taking the most
 /// links the run can fly at once for its whole duration.
@@ -354,7 +354,7 @@ impl Cost {
     pub fn estimate(&self) -> String {
         let per_sim_s = self.envelopes_per_s * INPROC_US_PER_ENVELOPE * 1e-6;
         format!(
-            "estimated wall time in process: about {:.0} s ({:.2} s per simulated second) = the envelopes above x {INPROC_US_PER_ENVELOPE} us, the wall time per envelope `teleswarm bench virtual` measured for 50 UAVs in process on a 2-core machine (docs/performance.md); an estimate, not a bound: the cost per envelope moves with the machine, its load and the swarm's size (about 3.5 us at 200 UAVs and 7 us at 1,000 in `teleswarm bench scale`), and a run over Zenoh is slower",
+            "estimated wall time in process: about {:.0} s ({:.2} s per simulated second) = the envelopes above x {INPROC_US_PER_ENVELOPE} us, the wall time per envelope `teleswarm bench virtual` measured for 50 UAVs in process on a 2-core machine (docs/performance.md); an estimate, not a bound: the cost per envelope moves with the machine, its load and the swarm's size (about 3 us at 200 UAVs and 6-8 us at 1,000 in `teleswarm bench scale`), and a run over Zenoh is slower",
             self.estimated_inproc_wall_s(),
             per_sim_s
         )

@@ -8,7 +8,8 @@
 //! block's terms are then added one by one in charge order: every lane does the same IEEE
 //! operations (subtract, multiply, add, square root, divide, each correctly rounded, and no fused
 //! multiply-add) as the plain loop, so the sum is bit for bit the plain loop's on every machine.
-//! Where the CPU has AVX2 (checked once, at run time) the lanes are four wide, else two (SSE2).
+//! Where the CPU has AVX2 (checked once, at run time) the lanes are four wide, and each group of
+//! four terms is added while the next group's are computed; else two (SSE2), a block at a time.
 
 use std::ops::Range;
 
