@@ -182,6 +182,7 @@ impl InProcessDriver {
             end,
             driver_events: Vec::new(),
             killed: Vec::new(),
+            reported: 0.0,
         };
         // The rounds run on a thread of rayon's pool, which steps windows itself while it waits
         // for outcomes: one thread per core, none of them idle while the conductor works.
@@ -204,8 +205,10 @@ impl InProcessDriver {
             });
             ran?;
         }
-        let Rounds { driver_events, killed, .. } = rounds;
-        progress(1.0);
+        let Rounds { driver_events, killed, reported, .. } = rounds;
+        if reported < 1.0 {
+            progress(1.0);
+        }
         host.passed = SimTime::MAX;
         host.record_passed();
         for r in running.iter_mut() {
@@ -258,6 +261,8 @@ struct Rounds<'a, 'h> {
     /// The kills as events (source `driver`).
     driver_events: Vec<PeerEvent>,
     killed: Vec<(PeerId, SimTime)>,
+    /// The last fraction done reported.
+    reported: f64,
 }
 
 impl Rounds<'_, '_> {
@@ -265,7 +270,7 @@ impl Rounds<'_, '_> {
     /// round that moved the time every peer has passed.
     fn run(&mut self, report: &mut dyn FnMut(f64)) -> Result<()> {
         let host = &mut *self.host;
-        let mut reported = SimTime::ZERO;
+        let mut passed = SimTime::ZERO;
         loop {
             let plan = match host.conductor.poll_plan() {
                 Next::Round(plan) => plan,
@@ -286,9 +291,10 @@ impl Rounds<'_, '_> {
             let order: Vec<usize> = plan.openings.iter().map(|o| self.index[&o.peer]).collect();
             run_grants(self.running, &order, plan.openings, host, self.run_id, self.h)?;
             host.passed = host.conductor.low_water();
-            if host.passed > reported {
-                reported = host.passed;
-                report((reported.as_nanos() as f64 / (self.end + self.h).as_nanos().max(1) as f64).min(1.0));
+            if host.passed > passed {
+                passed = host.passed;
+                self.reported = (passed.as_nanos() as f64 / (self.end + self.h).as_nanos().max(1) as f64).min(1.0);
+                report(self.reported);
             }
         }
     }
