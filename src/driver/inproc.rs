@@ -184,27 +184,7 @@ impl InProcessDriver {
             killed: Vec::new(),
             reported: 0.0,
         };
-        // The rounds run on a thread of rayon's pool, which steps windows itself while it waits
-        // for outcomes: one thread per core, none of them idle while the conductor works.
-        if rayon::current_thread_index().is_some() {
-            rounds.run(&mut progress)?;
-        } else {
-            let (tx, rx) = std::sync::mpsc::channel();
-            let mut ran = Ok(());
-            let (ran_into, rounds) = (&mut ran, &mut rounds);
-            rayon::in_place_scope(|scope| {
-                // `tx` goes with the rounds: the channel closes when they end (or panic).
-                scope.spawn(move |_| {
-                    *ran_into = rounds.run(&mut |f| {
-                        let _ = tx.send(f);
-                    })
-                });
-                for f in &rx {
-                    progress(f);
-                }
-            });
-            ran?;
-        }
+        rounds.run_on_the_pool(&mut progress)?;
         let Rounds { driver_events, killed, reported, .. } = rounds;
         if reported < 1.0 {
             progress(1.0);
@@ -266,6 +246,30 @@ struct Rounds<'a, 'h> {
 }
 
 impl Rounds<'_, '_> {
+    /// [`Self::run`] on a thread of rayon's pool, which steps windows itself while it waits for
+    /// outcomes: one thread per core, none of them idle while the conductor works. From outside
+    /// the pool this thread only hands `progress` what the rounds report.
+    fn run_on_the_pool(&mut self, progress: &mut impl FnMut(f64)) -> Result<()> {
+        if rayon::current_thread_index().is_some() {
+            return self.run(progress);
+        }
+        let (tx, rx) = std::sync::mpsc::channel();
+        let mut ran = Ok(());
+        let (ran_into, rounds) = (&mut ran, self);
+        rayon::in_place_scope(|scope| {
+            // `tx` goes with the rounds: the channel closes when they end (or panic).
+            scope.spawn(move |_| {
+                *ran_into = rounds.run(&mut |f| {
+                    let _ = tx.send(f);
+                })
+            });
+            for f in &rx {
+                progress(f);
+            }
+        });
+        ran
+    }
+
     /// Every round until the conductor is finished; `report` hears the fraction done after every
     /// round that moved the time every peer has passed.
     fn run(&mut self, report: &mut dyn FnMut(f64)) -> Result<()> {
