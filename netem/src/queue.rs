@@ -74,7 +74,7 @@ impl ForOne {
         }
         self.rest_first = first;
         // Keys are unique (the submission index), so the order is the same however it is sorted.
-        self.ready.sort_unstable_by(|a, b| b.key.cmp(&a.key));
+        self.ready.sort_unstable_by_key(|e| std::cmp::Reverse(e.key));
     }
 
     fn pop_until(&mut self, until_ns: u64) -> Option<Entry> {
