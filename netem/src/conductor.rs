@@ -41,81 +41,17 @@
 
 mod declared;
 mod kill;
+mod round;
 
 pub use declared::Declared;
 pub use kill::Kill;
+pub use round::{Delivered, Grant, Next, Opening, Plan, Round, Sent, Window};
 
 use crate::lookahead::{Lookahead, Sender};
-use crate::proxy::{Delivery, MessageKey, Proxies, QueryCounts, Route};
+use crate::proxy::{MessageKey, Proxies, QueryCounts, Route};
 use crate::{LinkStats, Relay, Submitted, WindowMessages};
 use std::collections::{BTreeSet, VecDeque};
-use teleswarm_proto::{Destinations, Envelope, PeerEvent, PeerId, SimTime};
-
-/// How long a grant may be.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Window {
-    /// Up to the lookahead bound: as far as nothing unsent could reach the peer.
-    #[default]
-    Lookahead,
-    /// One physics step per grant: the lockstep.
-    Step,
-}
-
-/// One envelope handed to a peer at the physics instant `at`.
-pub struct Delivered<Q> {
-    pub at: SimTime,
-    pub env: Envelope,
-    /// How it reaches the peer: published, a forwarded request, or the reply to a request.
-    pub how: Delivery<Q>,
-}
-
-/// Leave for one peer to step from `from` to `to` (both included) with these deliveries.
-pub struct Grant<Q> {
-    pub peer: PeerId,
-    pub from: SimTime,
-    pub to: SimTime,
-    /// In delivery order: by instant, then (due, source, sequence).
-    pub deliveries: Vec<Delivered<Q>>,
-}
-
-/// What the driver must carry out in one round.
-pub struct Round<Q> {
-    /// Peers killed at the round's start: stop them, then report each with `peer_gone`.
-    pub kills: Vec<Kill>,
-    pub grants: Vec<Grant<Q>>,
-}
-
-/// A window decided for one peer whose deliveries are not taken yet: [`Conductor::open`] makes it
-/// the peer's [`Grant`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Opening {
-    pub peer: PeerId,
-    pub from: SimTime,
-    pub to: SimTime,
-    slot: usize,
-}
-
-/// A round whose grants are opened one by one ([`Conductor::poll_plan`]).
-pub struct Plan {
-    /// Peers killed at the round's start: stop them, then report each with `peer_gone`.
-    pub kills: Vec<Kill>,
-    pub openings: Vec<Opening>,
-}
-
-/// What [`Conductor::poll_round`] ([`Round`]) and [`Conductor::poll_plan`] ([`Plan`]) say.
-pub enum Next<R> {
-    Round(R),
-    /// A grant is unanswered or a killed peer is not gone yet.
-    Wait,
-    Finished,
-}
-
-/// One envelope a peer sent in its window, with how it left the peer.
-pub struct Sent<Q> {
-    pub dst: PeerId,
-    pub env: Envelope,
-    pub route: Route<Q>,
-}
+use teleswarm_proto::{Destinations, PeerEvent, PeerId, SimTime};
 
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum ConductorError {
