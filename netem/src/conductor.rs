@@ -2,7 +2,7 @@
 //! (DESIGN.md, "Time"). It owns the clock, the relay and its link models, the negotiation
 //! proxies' bookkeeping, the scheduled kills and the order of every delivery; it does no I/O and
 //! holds no thread, socket or clock. The in-process driver runs it with the peers in a loop; the
-//! Zenoh virtual driver ([`crate::shuttle`]) carries its grants and the peers' answers over Zenoh.
+//! Zenoh virtual driver (netem-peer/src/shuttle.rs) carries its grants and the peers' answers over Zenoh.
 //!
 //! # Call protocol
 //!
