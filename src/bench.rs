@@ -72,7 +72,7 @@ pub struct StepRate {
     /// Simulated seconds per wall second in the timed part.
     pub real_time_factor: f64,
     /// Wall time of the timed part per envelope sent in it, us (every cost of the run charged to
-    /// its envelopes; `check`'s estimate takes grid50's in process, src/check.rs).
+    /// its envelopes; `check`'s estimate takes grid50's in process, src/check/cost.rs).
     pub us_per_envelope: f64,
     /// The whole run, start-up and shutdown included.
     pub total_wall_s: f64,

@@ -1,5 +1,5 @@
 //! `check`'s cost against what a run carries: the envelopes per simulated second it counts from the
-//! scenario (src/check.rs, `Cost`) against the envelopes a short in-process run sent on its links
+//! scenario (src/check/cost.rs, `Cost`) against the envelopes a short in-process run sent on its links
 //! (summary.json `links[*].sent`), and the in-process driver's progress reports.
 
 use teleswarm::InProcessDriver;

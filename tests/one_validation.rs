@@ -132,7 +132,7 @@ fn check_estimates_the_cost_and_warns_when_large() {
     // feedback + 4 members' reports at 1 Hz; 170 s at 1 ms.
     assert!(text.contains("cost: 5 UAVs; with at most 20 directed UAV links at once"), "{text}");
     assert!(text.contains("4234 envelopes per simulated second") && text.contains("170000 physics steps"), "{text}");
-    // 4234 x 170 envelopes x 1.8 us (src/check.rs INPROC_US_PER_ENVELOPE) = 1.3 s.
+    // 4234 x 170 envelopes x 1.8 us (src/check/cost.rs INPROC_US_PER_ENVELOPE) = 1.3 s.
     assert!(text.contains("estimated wall time in process: about 1 s (0.01 s per simulated second)"), "{text}");
     assert!(text.contains("an estimate, not a bound"), "{text}");
     assert!(!text.contains("warning"), "{text}");
