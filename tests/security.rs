@@ -12,9 +12,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use teleswarm_runner::{ZenohEndpoints, runtime};
 
 mod common;
+use common::Reaped;
 use common::intruders::{Forge, attack, bare_stranger, credentials, identity};
 use common::summary_json::{count, figures, summary};
-use common::{Reaped, free_loopback_port};
 
 const SETTINGS: [&str; 4] = ["--set", "duration_s=20", "--set", "metrics.final_hover_s=5"];
 
@@ -60,8 +60,10 @@ fn reference(tmp: &Path) -> serde_json::Value {
     summary(&clean)
 }
 
-fn endpoint() -> String {
-    format!("tcp/127.0.0.1:{}", free_loopback_port())
+/// Two distinct free loopback endpoints: the observer's and the recorder's.
+fn two_endpoints() -> (String, String) {
+    let [a, b] = common::free_loopback_ports::<2>().map(|p| format!("tcp/127.0.0.1:{p}"));
+    (a, b)
 }
 
 #[test]
@@ -71,7 +73,7 @@ fn mtls_refuses_strangers_and_impostors_and_changes_nothing() {
     credentials(&creds);
     credentials(&other_ca);
     let scenario = scenario_file(tmp.path(), Some(&creds));
-    let (observer, recorder) = (endpoint(), endpoint());
+    let (observer, recorder) = two_endpoints();
     let rt = runtime().unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     // The impostor listens where every peer connects, with uav3's valid certificate.
@@ -121,7 +123,7 @@ fn mtls_refuses_strangers_and_impostors_and_changes_nothing() {
 fn in_an_open_run_the_impostors_forgeries_reach_uav1_and_netem_reports_them() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = scenario_file(tmp.path(), None);
-    let (observer, recorder) = (endpoint(), endpoint());
+    let (observer, recorder) = two_endpoints();
     let rt = runtime().unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let impostor = ZenohEndpoints { listen: vec![observer.clone()], ..Default::default() };

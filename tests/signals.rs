@@ -367,8 +367,7 @@ fn a_peer_exits_when_its_supervisors_token_goes_and_only_then() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = tmp.path().join("scenario.toml");
     std::fs::write(&scenario, teleswarm_config::DEFAULT_SCENARIO_TOML).unwrap();
-    let free = || format!("tcp/127.0.0.1:{}", common::free_loopback_port());
-    let (supervisor, nobody) = (free(), free());
+    let [supervisor, nobody] = common::free_loopback_ports::<2>().map(|p| format!("tcp/127.0.0.1:{p}"));
     let rt = runtime().unwrap();
     let session =
         rt.block_on(open_session(&ZenohEndpoints { listen: vec![supervisor.clone()], ..Default::default() })).unwrap();

@@ -18,7 +18,14 @@ pub fn teleswarm() -> Command {
 
 /// A TCP port on 127.0.0.1 that was free a moment ago (the OS picked it), for a Zenoh endpoint.
 pub fn free_loopback_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    free_loopback_ports::<1>()[0]
+}
+
+/// `N` distinct TCP ports on 127.0.0.1 that were free a moment ago. The listeners are held until
+/// all are picked: a port just released can be handed out again at once.
+pub fn free_loopback_ports<const N: usize>() -> [u16; N] {
+    let held: [std::net::TcpListener; N] = std::array::from_fn(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap());
+    held.map(|l| l.local_addr().unwrap().port())
 }
 
 /// A child process that is killed and reaped whatever happens to the test.

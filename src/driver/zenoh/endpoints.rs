@@ -20,13 +20,15 @@ pub(super) struct Endpoints {
 }
 
 impl Endpoints {
-    /// Picks the ports. Netem's free loopback port is taken before the recorder's.
+    /// Picks the ports. Netem's free loopback port is taken before the recorder's, and its
+    /// listener is held until the recorder's is picked: a port just released can be handed out
+    /// again at once, and netem and the recorder on one port would fail to start.
     pub fn resolve(s: &Scenario, recorder_listen: Option<&str>) -> Result<Self> {
         let on_hosts = !s.network.endpoints.is_empty();
-        let netem_at = if on_hosts {
-            s.netem_connect_endpoints()
-        } else {
-            vec![format!("tcp/127.0.0.1:{}", free_loopback_port()?)]
+        let netem_hold = if on_hosts { None } else { Some(free_loopback_listener()?) };
+        let netem_at = match &netem_hold {
+            Some(l) => vec![format!("tcp/127.0.0.1:{}", l.local_addr()?.port())],
+            None => s.netem_connect_endpoints(),
         };
         let recorder = match recorder_listen {
             Some(ep) => {
@@ -39,8 +41,9 @@ impl Endpoints {
                     format!("the recorder listens on netem's address {host} unless told where (--recorder-listen)")
                 })?
             }
-            None => format!("tcp/127.0.0.1:{}", free_loopback_port()?),
+            None => format!("tcp/127.0.0.1:{}", free_loopback_listener()?.local_addr()?.port()),
         };
+        drop(netem_hold);
         let (_, recorder_port) = parse_endpoint(&recorder).map_err(anyhow::Error::msg)?;
         Ok(Endpoints { on_hosts, netem_at, recorder, recorder_port })
     }
@@ -99,9 +102,9 @@ fn flags(flag: &str, values: &[String]) -> Vec<String> {
     values.iter().flat_map(|v| [flag.to_string(), v.clone()]).collect()
 }
 
-fn free_loopback_port() -> Result<u16> {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
-    Ok(l.local_addr()?.port())
+/// A listener on a free loopback port: the port stays taken while it is held.
+fn free_loopback_listener() -> Result<std::net::TcpListener> {
+    std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")
 }
 
 /// A free TCP port on `host` (an address of this machine), as an endpoint.
@@ -110,4 +113,21 @@ fn free_endpoint_on(host: &str) -> Result<String> {
     let l = std::net::TcpListener::bind((ip, 0)).with_context(|| format!("no free port on {host}"))?;
     let port = l.local_addr()?.port();
     Ok(if ip.is_ipv6() { format!("tcp/[{ip}]:{port}") } else { format!("tcp/{ip}:{port}") })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Netem and the recorder never share a loopback port. A port released and picked again
+    /// at once comes back about once in 10,000 pairs here, so 20,000 resolutions would catch
+    /// a release between the two picks most of the time.
+    #[test]
+    fn netem_and_the_recorder_get_distinct_loopback_ports() {
+        let s = teleswarm_config::default_scenario();
+        for _ in 0..20_000 {
+            let ep = Endpoints::resolve(&s, None).unwrap();
+            assert_ne!(ep.netem_at, vec![ep.recorder.clone()]);
+        }
+    }
 }
