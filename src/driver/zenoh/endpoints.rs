@@ -37,7 +37,14 @@ impl Endpoints {
             }
             None if on_hosts => {
                 let (host, _) = parse_endpoint(&netem_at[0]).map_err(anyhow::Error::msg)?;
-                free_endpoint_on(&host).with_context(|| {
+                let listened: Vec<u16> = s
+                    .network
+                    .endpoints
+                    .values()
+                    .flat_map(|e| &e.listen)
+                    .filter_map(|ep| parse_endpoint(ep).ok().map(|(_, port)| port))
+                    .collect();
+                free_endpoint_on(&host, &listened).with_context(|| {
                     format!("the recorder listens on netem's address {host} unless told where (--recorder-listen)")
                 })?
             }
@@ -107,11 +114,21 @@ fn free_loopback_listener() -> Result<std::net::TcpListener> {
     std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")
 }
 
-/// A free TCP port on `host` (an address of this machine), as an endpoint.
-fn free_endpoint_on(host: &str) -> Result<String> {
+/// A free TCP port on `host` (an address of this machine), as an endpoint, other than the
+/// scenario's `listened` ports: those peers may not have started yet, so their ports can look
+/// free now.
+fn free_endpoint_on(host: &str, listened: &[u16]) -> Result<String> {
     let ip: std::net::IpAddr = host.parse().with_context(|| format!("`{host}` is not an IP address"))?;
-    let l = std::net::TcpListener::bind((ip, 0)).with_context(|| format!("no free port on {host}"))?;
-    let port = l.local_addr()?.port();
+    let mut held = Vec::new();
+    let port = loop {
+        let l = std::net::TcpListener::bind((ip, 0)).with_context(|| format!("no free port on {host}"))?;
+        let port = l.local_addr()?.port();
+        if !listened.contains(&port) {
+            break port;
+        }
+        // Held, so that the next bind is given another port.
+        held.push(l);
+    };
     Ok(if ip.is_ipv6() { format!("tcp/[{ip}]:{port}") } else { format!("tcp/{ip}:{port}") })
 }
 
