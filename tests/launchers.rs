@@ -154,7 +154,7 @@ fn the_shell_script_with_the_real_binary_on_one_host_flies_the_in_process_trace(
     let bin = tmp.path().join("bin");
     std::fs::create_dir(&bin).unwrap();
     std::os::unix::fs::symlink(env!("CARGO_BIN_EXE_teleswarm"), bin.join("teleswarm")).unwrap();
-    let port = common::free_loopback_port().to_string();
+    let port = common::free_loopback_port_run(2).to_string();
     let short = ["--set", "duration_s=20", "--set", "metrics.final_hover_s=5"];
     let mut args = vec!["--hosts", "1", "--address", "127.0.0.1", "--port", &port, "--timeout-s", "60"];
     args.extend(short);

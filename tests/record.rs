@@ -78,6 +78,18 @@ fn start_host(dir: &Path, scenario: &Path, commands: &[Vec<String>]) -> Vec<Reap
     peers
 }
 
+/// Every peer's stderr on the hosts `dirs` (`<dir>/<i>.err`), for a failure's message.
+fn host_logs(dirs: &[PathBuf], hosts: &[Vec<Vec<String>>]) -> String {
+    let mut logs = String::new();
+    for (h, dir) in dirs.iter().enumerate() {
+        for i in 0..hosts[h].len() {
+            let e = std::fs::read_to_string(dir.join(format!("{i}.err"))).unwrap_or_default();
+            logs.push_str(&format!("\n[host{} peer {i}] {}", h + 1, e.trim()));
+        }
+    }
+    logs
+}
+
 fn record_command(dir: &Path, words: &[String], out: &Path) -> Command {
     let mut cmd = common::teleswarm();
     cmd.arg("record").args(words).arg("--out").arg(out).arg("--no-views").current_dir(dir);
@@ -91,14 +103,14 @@ fn summary(dir: &Path) -> serde_json::Value {
 #[test]
 fn plan_on_one_host_and_record_give_the_run_directory_of_teleswarm_run() {
     let tmp = tempfile::tempdir().unwrap();
-    let (hosts, record) = plan(tmp.path(), 1, common::free_loopback_port());
+    let (hosts, record) = plan(tmp.path(), 1, common::free_loopback_port_run(2));
     let scenario = tmp.path().join("scenario.toml");
     let host = tmp.path().join("host1");
     let mut peers = start_host(&host, &scenario, &hosts[0]);
     let recorded = tmp.path().join("recorded");
     let out = record_command(tmp.path(), &record, &recorded).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "record failed: {err}");
+    assert!(out.status.success(), "record failed: {err}{}", host_logs(&[host.clone()], &hosts));
     assert!(err.contains("collected the files of 7 peers"), "{err}");
     // Confirmed, every peer exits, successfully.
     for p in &mut peers {
@@ -146,7 +158,7 @@ fn plan_on_one_host_and_record_give_the_run_directory_of_teleswarm_run() {
 #[test]
 fn a_host_killed_mid_run_fails_the_record_naming_its_peers_and_host() {
     let tmp = tempfile::tempdir().unwrap();
-    let (hosts, record) = plan(tmp.path(), 3, common::free_loopback_port());
+    let (hosts, record) = plan(tmp.path(), 3, common::free_loopback_port_run(2));
     let scenario = tmp.path().join("scenario.toml");
     let dirs: Vec<PathBuf> = (1..=3).map(|h| tmp.path().join(format!("host{h}"))).collect();
     let mut started: Vec<Vec<Reaped>> = Vec::new();
@@ -175,13 +187,7 @@ fn a_host_killed_mid_run_fails_the_record_naming_its_peers_and_host() {
     // SAFETY: a signal to a process group this test made.
     assert_eq!(unsafe { libc::kill(-(started[2][0].0.id() as i32), libc::SIGKILL) }, 0);
     let status = rec.0.wait().unwrap();
-    let mut err = std::fs::read_to_string(&stderr).unwrap();
-    for (h, dir) in dirs.iter().enumerate() {
-        for i in 0..hosts[h].len() {
-            let e = std::fs::read_to_string(dir.join(format!("{i}.err"))).unwrap_or_default();
-            err.push_str(&format!("\n[host{} peer {i}] {}", h + 1, e.trim()));
-        }
-    }
+    let err = std::fs::read_to_string(&stderr).unwrap() + &host_logs(&dirs, &hosts);
     assert!(!status.success(), "record succeeded without host 3: {err}");
     for id in 2..=5 {
         assert!(
@@ -220,14 +226,15 @@ fn record_refuses_a_scenario_with_process_faults_and_a_bad_endpoint() {
 fn in_wall_time_record_states_the_start_offsets_of_every_peer_and_host() {
     let tmp = tempfile::tempdir().unwrap();
     let extra = ["--clock", "wall", "--set", "duration_s=4", "--set", "metrics.final_hover_s=1"];
-    let (hosts, record) = plan_with(tmp.path(), 3, common::free_loopback_port(), &extra);
+    let (hosts, record) = plan_with(tmp.path(), 3, common::free_loopback_port_run(2), &extra);
     assert!(record.windows(2).any(|w| w == ["--clock", "wall"]), "{record:?}");
     let scenario = tmp.path().join("scenario.toml");
     let _started: Vec<Vec<Reaped>> =
         (0..3).map(|h| start_host(&tmp.path().join(format!("host{}", h + 1)), &scenario, &hosts[h])).collect();
     let recorded = tmp.path().join("recorded");
     let out = record_command(tmp.path(), &record, &recorded).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let dirs: Vec<PathBuf> = (1..=3).map(|h| tmp.path().join(format!("host{h}"))).collect();
+    assert!(out.status.success(), "{}{}", String::from_utf8_lossy(&out.stderr), host_logs(&dirs, &hosts));
     let clock = &summary(&recorded)["wall_clock"];
     let offsets = clock["start_offset_s"].as_object().expect("start_offset_s");
     assert_eq!(offsets.len(), 6, "the operator and every UAV: {clock}");
@@ -249,7 +256,7 @@ fn a_secure_plan_is_recorded_as_recorder_with_the_in_process_trace() {
     let creds = tmp.path().join("creds");
     let creds_arg = creds.display().to_string();
     let (hosts, record) =
-        plan_with(tmp.path(), 1, common::free_loopback_port(), &["--set", DURATION, "--secure", &creds_arg]);
+        plan_with(tmp.path(), 1, common::free_loopback_port_run(2), &["--set", DURATION, "--secure", &creds_arg]);
     let scenario = tmp.path().join("scenario.toml");
     // Each side keeps `credentials/` beside its scenario.toml, without the CA's key.
     for dir in [tmp.path().to_path_buf(), tmp.path().join("host1")] {
@@ -264,7 +271,8 @@ fn a_secure_plan_is_recorded_as_recorder_with_the_in_process_trace() {
     let _peers = start_host(&tmp.path().join("host1"), &scenario, &hosts[0]);
     let recorded = tmp.path().join("recorded");
     let out = record_command(tmp.path(), &record, &recorded).output().unwrap();
-    assert!(out.status.success(), "record failed: {}", String::from_utf8_lossy(&out.stderr));
+    let logs = host_logs(&[tmp.path().join("host1")], &hosts);
+    assert!(out.status.success(), "record failed: {}{logs}", String::from_utf8_lossy(&out.stderr));
     let status = common::teleswarm()
         .args(["run", "scenario.toml", "--no-views", "--transport", "inproc", "--out", "inproc"])
         .current_dir(tmp.path())

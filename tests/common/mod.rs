@@ -21,6 +21,21 @@ pub fn free_loopback_port() -> u16 {
     free_loopback_ports::<1>()[0]
 }
 
+/// The first of `k` consecutive TCP ports on 127.0.0.1 that were all free a moment ago, for
+/// `teleswarm plan --port`, which gives netem the first and the recorder the next.
+pub fn free_loopback_port_run(k: u16) -> u16 {
+    let bind = |port: u16| std::net::TcpListener::bind(("127.0.0.1", port));
+    loop {
+        let first = bind(0).unwrap();
+        let p = first.local_addr().unwrap().port();
+        let Some(last) = p.checked_add(k - 1) else { continue };
+        let rest: Result<Vec<_>, _> = (p + 1..=last).map(bind).collect();
+        if rest.is_ok() {
+            return p;
+        }
+    }
+}
+
 /// `N` distinct TCP ports on 127.0.0.1 that were free a moment ago. The listeners are held until
 /// all are picked: a port just released can be handed out again at once.
 pub fn free_loopback_ports<const N: usize>() -> [u16; N] {
