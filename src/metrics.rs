@@ -201,7 +201,7 @@ impl MetricsRecorder {
         let (mut sq, mut n) = (0.0, 0u32);
         let (mut min_pair, mut hover_sq) = (self.min_pair, self.sq_err_sum);
         for &(a, b, d) in &self.pairs {
-            if !everyone && !(self.alive(a, now) && self.alive(b, now)) {
+            if !everyone && (!self.alive(a, now) || !self.alive(b, now)) {
                 continue;
             }
             let dist = (self.positions[a] - self.positions[b]).norm();

@@ -102,10 +102,10 @@ pub fn watch(
                 }
                 // What does not decode, or is not of the peer its key names, is not shown.
                 let peer: Option<PeerId> = Keys::last_peer(key);
-                if let Ok((t, o)) = decode_obs_sample(sample.payload()) {
-                    if Some(o.peer()) == peer {
-                        sink.offer(t, o);
-                    }
+                if let Ok((t, o)) = decode_obs_sample(sample.payload())
+                    && Some(o.peer()) == peer
+                {
+                    sink.offer(t, o);
                 }
             })
             .await

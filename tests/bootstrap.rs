@@ -38,7 +38,7 @@ fn a_swarm_of_twelve_boots_on_its_nearest_neighbours_and_full_stays_available() 
     let nearest = flown(&s);
     assert_eq!(nearest, planned(&s));
     let total: usize = nearest.values().sum();
-    assert!(total < 12 * 11 && total >= 6 * 12, "{total} arcs");
+    assert!((6 * 12..12 * 11).contains(&total), "{total} arcs");
     s.negotiation.bootstrap = Bootstrap::Full;
     let full = flown(&s);
     assert!(full.values().all(|&n| n == 11), "{full:?}");

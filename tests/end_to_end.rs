@@ -67,8 +67,8 @@ fn leader_tracking(dir: &Path, s: &Scenario) -> (f64, f64) {
     (lag as f64 * dt, cov / var)
 }
 
-/// The feedback force f_m in operator.csv against eq. (18), f_m = -k_m (k_n q_m - v_1(t - T_1m))
-/// - alpha_m qdot_m, computed from the traces: q_m, qdot_m from operator.csv and v_1 from the
+/// The feedback force f_m in operator.csv against eq. (18),
+/// f_m = -k_m (k_n q_m - v_1(t - T_1m)) - alpha_m qdot_m, computed from the traces: q_m, qdot_m from operator.csv and v_1 from the
 /// leader's trace at some send time within the delay bound (plus one feedback period) before t.
 /// Checks, per row and axis, (1) the direction: when the leader is slower than commanded over
 /// that whole window and the stylus is not moving back, the force pushes the hand back, and the

@@ -110,7 +110,7 @@ fn plan_on_one_host_and_record_give_the_run_directory_of_teleswarm_run() {
     let recorded = tmp.path().join("recorded");
     let out = record_command(tmp.path(), &record, &recorded).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "record failed: {err}{}", host_logs(&[host.clone()], &hosts));
+    assert!(out.status.success(), "record failed: {err}{}", host_logs(std::slice::from_ref(&host), &hosts));
     assert!(err.contains("collected the files of 7 peers"), "{err}");
     // Confirmed, every peer exits, successfully.
     for p in &mut peers {

@@ -64,7 +64,7 @@ pub fn validate(s: &Scenario) -> Result<(), (String, String)> {
         );
     }
     let period = 1.0 / f.report_rate_hz as f64;
-    if !(f.max_age_s > period) {
+    if f.max_age_s.is_nan() || f.max_age_s <= period {
         return fail(
             "max_age_s",
             format!(

@@ -151,14 +151,14 @@ impl Hub {
                 for sub in subscriptions {
                     if !channels.iter().any(|ch| ch.id == sub.channel_id) {
                         errors.push(format!("subscribe: no channel {} (see the advertisements)", sub.channel_id));
-                    } else if c.subscriptions.contains_key(&sub.id) {
-                        errors.push(format!("subscribe: subscription id {} is already in use", sub.id));
-                    } else {
-                        c.subscriptions.insert(sub.id, sub.channel_id);
+                    } else if let std::collections::btree_map::Entry::Vacant(e) = c.subscriptions.entry(sub.id) {
+                        e.insert(sub.channel_id);
                         if let Some((t, payload)) = latched.get(&sub.channel_id) {
                             c.outbox.push(Frame::Binary(protocol::message_data(sub.id, *t, payload)));
                             self.sent.fetch_add(1, Ordering::Relaxed);
                         }
+                    } else {
+                        errors.push(format!("subscribe: subscription id {} is already in use", sub.id));
                     }
                 }
             }

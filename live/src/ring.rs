@@ -42,11 +42,11 @@ impl<T: Lossy> DropOldest<T> {
     pub fn push(&self, item: T) {
         {
             let mut items = self.items.lock().unwrap_or_else(|e| e.into_inner());
-            if items.len() >= self.capacity {
-                if let Some(k) = items.iter().position(Lossy::may_drop) {
-                    items.remove(k);
-                    self.dropped.fetch_add(1, Ordering::Relaxed);
-                }
+            if items.len() >= self.capacity
+                && let Some(k) = items.iter().position(Lossy::may_drop)
+            {
+                items.remove(k);
+                self.dropped.fetch_add(1, Ordering::Relaxed);
             }
             items.push_back(item);
         }

@@ -44,14 +44,14 @@ impl std::fmt::Debug for LiveSink {
 impl LiveSink {
     /// Hands over one observation at `t`; only those at the view's instants are kept.
     pub fn offer(&self, t: SimTime, obs: Observation) {
-        if t.as_nanos() % self.period_ns == 0 {
+        if t.as_nanos().is_multiple_of(self.period_ns) {
             self.input.push(Sample(t, obs));
         }
     }
 
     /// Whether `t` is one of the view's instants (a caller may skip building what is not).
     pub fn wants(&self, t: SimTime) -> bool {
-        t.as_nanos() % self.period_ns == 0
+        t.as_nanos().is_multiple_of(self.period_ns)
     }
 }
 

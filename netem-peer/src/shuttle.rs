@@ -362,6 +362,9 @@ async fn publish_grant(
     Ok(n)
 }
 
+/// A peer's Done: how many queries it announced, the end of its window, and its envelopes.
+type DoneReport = (u32, SimTime, Vec<(PeerId, Envelope)>);
+
 /// Waits for every granted peer's Done and the queries it announced, and for every killed peer's
 /// token to go, then hands each peer's envelopes to the conductor in peer order.
 async fn collect_round(
@@ -373,8 +376,8 @@ async fn collect_round(
 ) -> Result<(), DriverError> {
     // Per peer, what came as queries or replies, and what its Done carried.
     let mut queried: BTreeMap<PeerId, Vec<Sent<Box<Query>>>> = BTreeMap::new();
-    let mut done: BTreeMap<PeerId, (u32, SimTime, Vec<(PeerId, Envelope)>)> = BTreeMap::new();
-    let complete = |queried: &BTreeMap<PeerId, Vec<Sent<Box<Query>>>>, done: &BTreeMap<PeerId, (u32, SimTime, _)>| {
+    let mut done: BTreeMap<PeerId, DoneReport> = BTreeMap::new();
+    let complete = |queried: &BTreeMap<PeerId, Vec<Sent<Box<Query>>>>, done: &BTreeMap<PeerId, DoneReport>| {
         windows.keys().all(|p| done.get(p).is_some_and(|(n, _, _)| queried.get(p).map_or(0, Vec::len) == *n as usize))
     };
     let protocol = |e: ConductorError| DriverError::Protocol(e.to_string());
@@ -426,7 +429,7 @@ async fn collect_round(
 fn late_error(
     conductor: &Conductor<Box<Query>>,
     windows: &BTreeMap<PeerId, (SimTime, SimTime)>,
-    done: &BTreeMap<PeerId, (u32, SimTime, Vec<(PeerId, Envelope)>)>,
+    done: &BTreeMap<PeerId, DoneReport>,
 ) -> DriverError {
     let dying: Vec<String> = conductor.dying().map(|p| p.to_string()).collect();
     if !dying.is_empty() {

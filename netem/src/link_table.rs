@@ -83,10 +83,10 @@ impl LinkTable {
     pub(crate) fn insert(&mut self, link: LinkModel) {
         let (from, to) = (link.from(), link.to());
         let mut link = Some(link);
-        if let Some((_, slot)) = self.get_or_insert_with(from, to, || link.take()) {
-            if let Some(l) = link {
-                *slot = l;
-            }
+        if let Some((_, slot)) = self.get_or_insert_with(from, to, || link.take())
+            && let Some(l) = link
+        {
+            *slot = l;
         }
     }
 

@@ -176,6 +176,8 @@ impl Lookahead {
             }
             let from = senders[q].peer;
             let count = if every { n } else { declared.len() };
+            // k is a destination's index itself when every peer is one, else a declared one's.
+            #[allow(clippy::needless_range_loop)]
             for k in 0..count {
                 let Some(r) = (if every { Some(k) } else { slot.of(declared[k]) }) else { continue };
                 if r == q {

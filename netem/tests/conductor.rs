@@ -91,9 +91,13 @@ impl Toy {
             match &env.body {
                 Body::TopologyPrepare(p) if env.src != PeerId::Netem => out.push((
                     env.src,
-                    Body::TopologyVote(TopologyVote { epoch: p.epoch, id, accept: mix(p.epoch, id as u64) % 2 == 0 }),
+                    Body::TopologyVote(TopologyVote {
+                        epoch: p.epoch,
+                        id,
+                        accept: mix(p.epoch, id as u64).is_multiple_of(2),
+                    }),
                 )),
-                _ if self.declared.contains(&env.src) && mix(env.src.order_key() as u64, env.seq) % 4 == 0 => {
+                _ if self.declared.contains(&env.src) && mix(env.src.order_key() as u64, env.seq).is_multiple_of(4) => {
                     out.push((env.src, state(id)))
                 }
                 _ => {}
@@ -102,11 +106,11 @@ impl Toy {
         let k = now.as_nanos() / H.as_nanos();
         if self.spontaneous(k) {
             for &o in &self.declared {
-                if mix(k, o.order_key() as u64) % 2 == 0 {
+                if mix(k, o.order_key() as u64).is_multiple_of(2) {
                     out.push((o, state(id)));
                 }
             }
-            if self.lie == Some(Lie::Destination) && mix(k, 99) % 3 == 0 {
+            if self.lie == Some(Lie::Destination) && mix(k, 99).is_multiple_of(3) {
                 out.extend(self.others.iter().find(|o| !self.declared.contains(o)).map(|&o| (o, state(id))));
             }
             if self.prepares_at(k) {
@@ -118,7 +122,7 @@ impl Toy {
     }
 
     fn prepares_at(&self, k: u64) -> bool {
-        self.spontaneous(k) && mix(k, 77) % 5 == 0 && !self.declared.is_empty()
+        self.spontaneous(k) && mix(k, 77).is_multiple_of(5) && !self.declared.is_empty()
     }
 
     /// The next instant after its last step for which `sends` holds (far ahead if none comes).
@@ -189,8 +193,11 @@ fn run_opened(
         .map(|(i, &id)| {
             let others: Vec<PeerId> = ids.iter().copied().filter(|&o| o != id && relay.is_link(id, o)).collect();
             // Without declarations a toy may send to every peer; with them, to about half.
-            let mut declared: Vec<PeerId> =
-                others.iter().copied().filter(|o| !declare || mix(o.order_key() as u64, i as u64) % 2 == 0).collect();
+            let mut declared: Vec<PeerId> = others
+                .iter()
+                .copied()
+                .filter(|o| !declare || mix(o.order_key() as u64, i as u64).is_multiple_of(2))
+                .collect();
             if declared.is_empty() {
                 declared.extend(others.first());
             }
@@ -444,7 +451,7 @@ fn fast_undeclared_links(seed: u64, uavs: u16, declared_s: f64) -> (Scenario, Ve
         let (from, to) = (ids.iter().position(|x| *x == l.from).unwrap(), ids.iter().position(|x| *x == l.to).unwrap());
         let to_id: PeerId = ids[to].parse().unwrap();
         // The toys' own rule for their first declared set (`run`).
-        let d = if mix(to_id.order_key() as u64, from as u64) % 2 == 0 { declared_s } else { 0.001 };
+        let d = if mix(to_id.order_key() as u64, from as u64).is_multiple_of(2) { declared_s } else { 0.001 };
         l.delay = DelayProcess::Constant { value_s: d };
         l.delay_bound_s = d;
         l.loss = LossModel::None;

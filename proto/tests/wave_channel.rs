@@ -12,6 +12,8 @@ use teleswarm_proto::wave::{Vec3, WaveImpedance, dot, wave_power};
 use teleswarm_proto::wave_receiver::WaveReceiver;
 
 const DT: f64 = 0.005;
+/// A wave on its way: (arrival step, send step, wave).
+type InFlight = (usize, usize, Vec3);
 
 fn rand3(rng: &mut rand_chacha::ChaCha8Rng, r: f64) -> Vec3 {
     [rng.random_range(-r..r), rng.random_range(-r..r), rng.random_range(-r..r)]
@@ -57,8 +59,8 @@ fn with_time_varying_delays_only_the_reservoir_keeps_the_stored_energy_non_negat
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             let (w, k, steps) = (WaveImpedance::new(2.3).unwrap(), 2.3, 4000usize);
             let (mut to_leader, mut to_master) = (WaveReceiver::new(DT, limit), WaveReceiver::new(DT, limit));
-            // (arrival step, send step, wave), both directions.
-            let (mut fwd, mut ret): (Vec<(usize, usize, Vec3)>, Vec<(usize, usize, Vec3)>) = (Vec::new(), Vec::new());
+            // Both directions.
+            let (mut fwd, mut ret): (Vec<InFlight>, Vec<InFlight>) = (Vec::new(), Vec::new());
             let (mut stored, mut lowest) = (0.0f64, 0.0f64);
             // A delay that drifts slowly (so it stretches and squeezes the stream) plus jitter.
             let delay = |n: usize, rng: &mut rand_chacha::ChaCha8Rng| {

@@ -68,7 +68,7 @@ fn rows(runs: &[RunData]) -> Vec<(String, Vec<String>)> {
 
 /// One value of the summary, by path, as text ("-" when absent).
 fn cell(summary: &Value, path: &[&str]) -> String {
-    let v = path.iter().fold(Some(summary), |v, k| v.and_then(|v| v.get(*k)));
+    let v = path.iter().try_fold(summary, |v, k| v.get(*k));
     match v {
         None => "-".into(),
         Some(Value::Null) => {

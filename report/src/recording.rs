@@ -272,7 +272,7 @@ fn event(run: &RunData, k: usize, out: &mut String) {
     out.push_str("{\"timestamp\":");
     push_time(out, ns(e.t));
     out.push_str(&format!(",\"level\":{},\"message\":", level(&e.kind)));
-    push_str(out, &format!("{} {}", e.kind, e.detail).trim_end().to_string());
+    push_str(out, format!("{} {}", e.kind, e.detail).trim_end());
     out.push_str(",\"name\":");
     push_str(out, &e.source);
     // The row's line in events.csv (after the header).

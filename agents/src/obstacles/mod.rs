@@ -70,6 +70,9 @@ pub(crate) fn from_parry(v: PVector) -> Vector3<f64> {
 }
 
 /// The avoidance field a UAV feels, as selected by `obstacles.field`.
+// Built once per UAV and then only borrowed: boxing the larger variant would put an indirection
+// in every force evaluation and save nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 pub enum AvoidanceField {
     Flux(FluxField),

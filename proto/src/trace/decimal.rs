@@ -109,6 +109,8 @@ mod tests {
     }
 
     #[test]
+    // The midpoints are written exactly, as the values they are (clippy would round them).
+    #[allow(clippy::excessive_precision)]
     fn the_edges_are_written_as_format_writes_them() {
         let edges = [
             0.0,
