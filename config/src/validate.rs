@@ -1,11 +1,15 @@
 //! Semantic checks after parsing. The first failure is returned as (key, what is allowed).
 
-use crate::limits::{MAX_CHARGE_ESTIMATE, MAX_COORDINATE_M, MAX_DURATION_S};
+use crate::limits::{MAX_COORDINATE_M, MAX_DURATION_S};
 use crate::{Scenario, ShapeSpec};
 use std::collections::BTreeSet;
 
 mod network;
+mod obstacles;
+mod operator;
 use network::network;
+use obstacles::obstacles;
+use operator::{live_input, operator};
 
 type Check = Result<(), (String, String)>;
 
@@ -284,157 +288,6 @@ fn gains(s: &Scenario) -> Check {
         ("stability.epsilon", s.stability.epsilon),
     ] {
         positive(k, v)?;
-    }
-    Ok(())
-}
-
-fn obstacles(s: &Scenario) -> Check {
-    let o = &s.obstacles;
-    positive("obstacles.flux_field.k_obs", o.flux_field.k_obs)?;
-    positive("obstacles.flux_field.charge_spacing_m", o.flux_field.charge_spacing_m)?;
-    positive("obstacles.flux_field.softening_m", o.flux_field.softening_m)?;
-    if let Some(t) = o.flux_field.far_field_tolerance_n.filter(|t| !(t.is_finite() && *t > 0.0)) {
-        return fail(
-            "obstacles.flux_field.far_field_tolerance_n",
-            format!("must be a force > 0 N (got {t}); leave it out for the exact sum"),
-        );
-    }
-    positive("obstacles.potential_field.eta", o.potential_field.eta)?;
-    positive("obstacles.potential_field.influence_m", o.potential_field.influence_m)?;
-    positive("obstacles.potential_field.min_clearance_m", o.potential_field.min_clearance_m)?;
-    if o.potential_field.min_clearance_m >= o.potential_field.influence_m {
-        return fail(
-            "obstacles.potential_field.min_clearance_m",
-            format!("must be below influence_m = {}", o.potential_field.influence_m),
-        );
-    }
-    // A coarse bound on the flux field's surface charges (area / spacing^2): far past it, even
-    // counting the charges exactly takes minutes (one cap ring per spacing of a cylinder's
-    // radius). The exact limit is the agents' (2,000,000), which `check` and `run` test by building
-    // the field; this guard only keeps absurd spacings from hanging them first.
-    if o.field == crate::FieldKind::Flux {
-        let h = o.flux_field.charge_spacing_m;
-        let area: f64 = o.list.iter().flat_map(|ob| &ob.parts).map(ShapeSpec::surface_area_m2).sum();
-        let estimate = area / (h * h);
-        // Too big even at the default spacing: the obstacle is to blame, not the spacing.
-        if area / (0.25 * 0.25) > MAX_CHARGE_ESTIMATE {
-            let parts =
-                o.list.iter().enumerate().flat_map(|(i, ob)| ob.parts.iter().enumerate().map(move |(j, p)| (i, j, p)));
-            let (i, j, p) =
-                parts.max_by(|a, b| a.2.surface_area_m2().total_cmp(&b.2.surface_area_m2())).expect("area > 0");
-            return fail(
-                format!("obstacles.list[{i}].parts[{j}]"),
-                format!(
-                    "{:.3e} m^2 of surface: even at charge_spacing_m = 0.25 m the flux field would need about {:.3e} charges, over {MAX_CHARGE_ESTIMATE:.0e}; make it smaller",
-                    p.surface_area_m2(),
-                    p.surface_area_m2() / 0.0625
-                ),
-            );
-        }
-        if estimate > MAX_CHARGE_ESTIMATE {
-            return fail(
-                "obstacles.flux_field.charge_spacing_m",
-                format!(
-                    "{h} m is too fine for {area:.1} m^2 of obstacle surface: about {estimate:.3e} surface charges, over {MAX_CHARGE_ESTIMATE:.0e}; raise it (the default is 0.25 m)"
-                ),
-            );
-        }
-    }
-    let mut names = BTreeSet::new();
-    for (i, ob) in o.list.iter().enumerate() {
-        let key = format!("obstacles.list[{i}]");
-        if !names.insert(ob.name.as_str()) {
-            return fail(format!("{key}.name"), format!("duplicate obstacle name `{}`", ob.name));
-        }
-        positive(&format!("{key}.flux"), ob.flux)?;
-        if ob.parts.is_empty() {
-            return fail(format!("{key}.parts"), "an obstacle needs at least one part");
-        }
-        for (j, p) in ob.parts.iter().enumerate() {
-            let pk = format!("{key}.parts[{j}]");
-            match p {
-                ShapeSpec::Cuboid { half_extents_m, .. } => {
-                    positive3(&format!("{pk}.half_extents_m"), *half_extents_m)?
-                }
-                ShapeSpec::Cylinder { radius_m, half_height_m, .. } => {
-                    positive(&format!("{pk}.radius_m"), *radius_m)?;
-                    positive(&format!("{pk}.half_height_m"), *half_height_m)?;
-                }
-                ShapeSpec::Ball { radius_m, .. } => positive(&format!("{pk}.radius_m"), *radius_m)?,
-            }
-        }
-    }
-    Ok(())
-}
-
-fn operator(s: &Scenario) -> Check {
-    let op = &s.operator;
-    positive("operator.hand.stiffness_n_m", op.hand.stiffness_n_m)?;
-    non_negative("operator.hand.damping_n_s_m", op.hand.damping_n_s_m)?;
-    positive("operator.hand.max_force_n", op.hand.max_force_n)?;
-    positive3("operator.workspace_half_m", op.workspace_half_m)?;
-    let d = &op.device;
-    positive("operator.device.link_lengths_m[0]", d.link_lengths_m[0])?;
-    positive("operator.device.link_lengths_m[1]", d.link_lengths_m[1])?;
-    for (i, k) in d.inertia_k.iter().enumerate() {
-        positive(&format!("operator.device.inertia_k[{i}]"), *k)?;
-    }
-    for i in 0..3 {
-        if d.joint_min_rad[i] >= d.joint_max_rad[i] {
-            return fail(format!("operator.device.joint_max_rad[{i}]"), "must exceed joint_min_rad");
-        }
-        if !(d.joint_min_rad[i]..=d.joint_max_rad[i]).contains(&d.home_joint_rad[i]) {
-            return fail(format!("operator.device.home_joint_rad[{i}]"), "must lie within the joint limits");
-        }
-        non_negative(&format!("operator.device.joint_damping_n_m_s[{i}]"), d.joint_damping_n_m_s[i])?;
-    }
-    positive("operator.device.max_joint_difference_rad", d.max_joint_difference_rad)?;
-    if (d.home_joint_rad[1] - d.home_joint_rad[2]).abs() >= d.max_joint_difference_rad {
-        return fail("operator.device.home_joint_rad", "|theta_2 - theta_3| must stay below max_joint_difference_rad");
-    }
-    let w = &op.script.waypoints;
-    if w.is_empty() {
-        return fail("operator.script.waypoints", "needs at least one waypoint");
-    }
-    for (i, p) in w.iter().enumerate() {
-        let key = format!("operator.script.waypoints[{i}]");
-        non_negative(&format!("{key}.t_s"), p.t_s)?;
-        if i > 0 && p.t_s <= w[i - 1].t_s {
-            return fail(format!("{key}.t_s"), "waypoint times must be strictly increasing");
-        }
-        for k in 0..3 {
-            let lim = op.workspace_half_m[k];
-            if p.position_m[k].abs() > lim {
-                return fail(
-                    format!("{key}.position_m[{k}]"),
-                    format!("must lie within the stylus workspace, |x| <= {lim} m (operator.workspace_half_m)"),
-                );
-            }
-        }
-    }
-    Ok(())
-}
-
-/// The live input's timeout below the leader's command timeout, and its feedback rate within the
-/// haptic rate (used or not, so that switching `operator.input` never uncovers an error).
-fn live_input(s: &Scenario) -> Check {
-    let l = &s.operator.live;
-    let limit = s.failsafe.command_timeout_s;
-    if !(l.timeout_s > 0.0 && l.timeout_s < limit) {
-        return fail(
-            "operator.live.timeout_s",
-            format!(
-                "must be > 0 and below failsafe.command_timeout_s = {limit} s, so that the target goes home before the leader's own failsafe trips (got {})",
-                l.timeout_s
-            ),
-        );
-    }
-    let haptic = s.time.haptic_rate_hz;
-    if l.feedback_rate_hz == 0 || l.feedback_rate_hz > haptic {
-        return fail(
-            "operator.live.feedback_rate_hz",
-            format!("must be 1 ..= time.haptic_rate_hz = {haptic} Hz (got {})", l.feedback_rate_hz),
-        );
     }
     Ok(())
 }
