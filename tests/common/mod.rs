@@ -21,17 +21,28 @@ pub fn free_loopback_port() -> u16 {
     free_loopback_ports::<1>()[0]
 }
 
-/// The first of `k` consecutive TCP ports on 127.0.0.1 that were all free a moment ago, for
-/// `teleswarm plan --port`, which gives netem the first and the recorder the next.
+/// The first of `k` consecutive TCP ports on 127.0.0.1, all free a moment ago, for
+/// `teleswarm plan --port`, which gives netem the first and the recorder the next. They lie below
+/// the kernel's ephemeral range: the kernel gives outgoing connections even ephemeral ports (and
+/// `bind` to port 0 odd ones), so an even port taken from that range could be some peer's
+/// connection by the time the recorder binds it.
 pub fn free_loopback_port_run(k: u16) -> u16 {
-    let bind = |port: u16| std::net::TcpListener::bind(("127.0.0.1", port));
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    let ephemeral_low = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
+        .ok()
+        .and_then(|r| r.split_whitespace().next()?.parse::<u32>().ok())
+        .unwrap_or(32768);
+    let (low, span) = (ephemeral_low.saturating_sub(12_000).max(1024), 12_000.min(ephemeral_low.saturating_sub(1024)));
+    assert!(span > 2 * u32::from(k), "no room below the ephemeral range ({ephemeral_low})");
+    // Each test binary starts somewhere else, and its tests never probe the same ports.
+    let start = (std::process::id() * 7919) % span;
+    let bind = |port: u32| std::net::TcpListener::bind(("127.0.0.1", port as u16));
     loop {
-        let first = bind(0).unwrap();
-        let p = first.local_addr().unwrap().port();
-        let Some(last) = p.checked_add(k - 1) else { continue };
-        let rest: Result<Vec<_>, _> = (p + 1..=last).map(bind).collect();
-        if rest.is_ok() {
-            return p;
+        let first = low + (start + NEXT.fetch_add(u32::from(k), Ordering::Relaxed)) % (span - u32::from(k));
+        let held: Result<Vec<_>, _> = (first..first + u32::from(k)).map(bind).collect();
+        if held.is_ok() {
+            return first as u16;
         }
     }
 }
