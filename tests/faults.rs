@@ -165,13 +165,11 @@ fn killing_netem_ends_the_run_with_an_error_naming_netem_within_the_lease() {
     let err = run_scenario(&s, &out, zenoh(ClockMode::Virtual), |f| progress.push(f)).unwrap_err();
     let msg = format!("{err:#}");
     println!("{msg}");
-    // First the run never reached its end (the kill came a third of the way). Progress over Zenoh
-    // is shown from the peers' `obs` samples, which are dropped under load (docs/wire.md): in one
-    // full-suite run, with the binary's other Zenoh runs beside it, none had been shown by the
-    // kill. That the run got under way is the kill itself, which fires at 10 s of simulated time
-    // and which the verdict below names.
+    // First the progress moved, and never reached the end (the kill came a third of the way).
+    // In virtual time it is netem's `clock/passed`: one message every 50 ms of wall time, so it
+    // moves whether or not every peer's `obs` samples got through.
     let furthest = progress.iter().copied().fold(0.0, f64::max);
-    assert!(furthest < 1.0, "progress reported up to {furthest}: {msg}");
+    assert!(furthest > 0.0 && furthest < 1.0, "progress reported up to {furthest}: {msg}");
     // Then the supervisor's verdict, once every other peer had exited: named netem and the fault.
     let (verdict, peers) = msg.split_once(":\n").unwrap_or_else(|| panic!("no per-peer lines: {msg}"));
     let expected = "netem is gone (the scenario's fault `kill netem at 10 s`); every peer stopped within ";

@@ -1,7 +1,7 @@
 //! Hostile input on the wire: an attacker publishes garbage, truncated messages, messages of
 //! another protocol version, envelopes of another run and messages that disagree with their key,
 //! on every key family a live Zenoh run receives on (tx, rx, obs, clock/tick, clock/done,
-//! clock/start, clock/end; liveliness tokens carry no payload), for the whole run. No peer may
+//! clock/passed, clock/start, clock/end; liveliness tokens carry no payload), for the whole run. No peer may
 //! crash, every receiver must count what it dropped, by key and cause, in `summary.json`, and the
 //! run's figures and trace hash must be those of a clean run of the same scenario and seed.
 //!
@@ -21,7 +21,7 @@ use teleswarm_proto::{
 };
 use teleswarm_runner::{ZenohEndpoints, open_session, runtime};
 use teleswarm_wire::clock::{
-    Delivery, Done, Grant, Handed, encode_done, encode_grant, encode_obs_sample, encode_start,
+    Delivery, Done, Grant, Handed, encode_done, encode_grant, encode_obs_sample, encode_passed, encode_start,
 };
 use teleswarm_wire::encode_envelope;
 
@@ -123,7 +123,7 @@ fn receivers(family: &str, key: &str, peers: &[PeerId]) -> Vec<String> {
     let segments: Vec<&str> = key.split('/').collect();
     match family {
         "tx" | "clock/done" | "net" => vec!["netem".into()],
-        "obs" => vec!["recorder".into()],
+        "obs" | "clock/passed" => vec!["recorder".into()],
         "rx" | "clock/tick" => vec![segments.last().unwrap().to_string()],
         "ctl/topology" => vec![segments[segments.len() - 2].to_string()],
         "clock/start" | "clock/end" => peers.iter().map(|p| p.to_string()).collect(),
@@ -249,6 +249,11 @@ impl Attacker {
                 push("clock/done", key, Kind::WrongKey, done);
             }
         }
+        // clock/passed: the supervisor's progress in virtual time.
+        let passed = encode_passed(SimTime::from_millis(self.seq)).to_bytes().into_owned();
+        push("clock/passed", keys.passed(), Kind::Garbage, self.garbage(0));
+        push("clock/passed", keys.passed(), Kind::Truncated, self.truncated(&passed, 0));
+        push("clock/passed", keys.passed(), Kind::WrongVersion, self.wrong_version(&passed));
         let start = encode_start(1_700_000_000_000_000_000).to_bytes().into_owned();
         push("clock/start", keys.start(), Kind::Garbage, self.garbage(0));
         push("clock/start", keys.start(), Kind::Truncated, self.truncated(&start, 0));
@@ -417,6 +422,7 @@ fn hostile_input_on_every_key_is_counted_and_changes_nothing() {
         ("netem".into(), "clock/done", vec!["malformed", "wrong_version", "wrong_key"]),
         ("netem".into(), "net", envelope_causes.to_vec()),
         ("recorder".into(), "obs", vec!["malformed", "wrong_version", "wrong_key"]),
+        ("recorder".into(), "clock/passed", vec!["malformed", "wrong_version"]),
     ];
     for p in &peers {
         expected.push((p.to_string(), "rx", envelope_causes.to_vec()));

@@ -122,6 +122,8 @@ struct Wiring {
     tick: BTreeMap<PeerId, Publisher<'static>>,
     /// The observers' copies of the Grants.
     view: BTreeMap<PeerId, Publisher<'static>>,
+    /// The progress, on `clock/passed`.
+    passed: Publisher<'static>,
     rejects: Arc<RejectCounter>,
 }
 
@@ -204,7 +206,8 @@ async fn wire_up(session: &Session, keys: &Keys, peers: &[PeerId], run_id: u64) 
             .map_err(DriverError::zenoh)?;
         tick.insert(p, pub_tick);
     }
-    Ok(Wiring { events, send, _subs: subs, _proxy: proxy, _token: token, tick, view, rejects })
+    let passed = observer_publisher(session, keys.passed()).await?;
+    Ok(Wiring { events, send, _subs: subs, _proxy: proxy, _token: token, tick, view, passed, rejects })
 }
 
 /// The envelopes a Done carries that are `src`'s, of this run, to a peer of the run; the others
@@ -286,6 +289,7 @@ pub async fn run_virtual(
     let mut conductor: Conductor<Box<Query>> =
         Conductor::new(relay, peers, run_id, opts.step, opts.end, opts.kills.clone(), opts.window);
     let mut relayed = 0u64;
+    let mut progress = PassedPublisher::default();
     loop {
         let round = match conductor.poll_round() {
             Next::Round(round) => round,
@@ -298,7 +302,10 @@ pub async fn run_virtual(
             relayed += publish_grant(session, keys, &w, grant).await?;
         }
         collect_round(&mut w, &mut conductor, peers, &windows, opts.peer_timeout).await?;
+        progress.offer(&w.passed, conductor.low_water(), false).await?;
     }
+    // The last word, whatever the period: every instant was stepped.
+    progress.offer(&w.passed, conductor.low_water(), true).await?;
     session.put(keys.end(), Vec::<u8>::new()).await.map_err(DriverError::zenoh)?;
     // Let the end reach every peer before netem's liveliness token goes away with its session.
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
@@ -321,6 +328,34 @@ pub async fn run_virtual(
         queries: finished.queries,
         windows: Some(finished.stats),
     })
+}
+
+/// How often, in wall time, netem says on `clock/passed` how far every peer has come: often
+/// enough for a progress bar, and a few small messages a second whatever the swarm's size.
+const PASSED_PERIOD: Duration = Duration::from_millis(50);
+
+/// The progress on `clock/passed`: the conductor's low water, when it has moved and at most once
+/// a [`PASSED_PERIOD`] (but for the last). A lost message only delays the bar: the next one
+/// names a later instant.
+#[derive(Default)]
+struct PassedPublisher {
+    said: Option<(std::time::Instant, SimTime)>,
+}
+
+impl PassedPublisher {
+    async fn offer(
+        &mut self,
+        publisher: &Publisher<'static>,
+        low_water: SimTime,
+        last: bool,
+    ) -> Result<(), DriverError> {
+        let due = self.said.is_none_or(|(at, t)| low_water > t && (last || at.elapsed() >= PASSED_PERIOD));
+        if due {
+            publisher.put(clock::encode_passed(low_water)).await.map_err(DriverError::zenoh)?;
+            self.said = Some((std::time::Instant::now(), low_water));
+        }
+        Ok(())
+    }
 }
 
 /// Sends a grant's queried deliveries the way the conductor says, then the Grant that carries the

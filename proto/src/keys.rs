@@ -49,6 +49,11 @@ impl Keys {
     pub fn view_done(&self, src: PeerId) -> String {
         format!("{}/view/done/{src}", self.prefix)
     }
+    /// Virtual time, netem -> the recorder and observers: every live peer has stepped every
+    /// instant before the one named (the progress), dropped rather than waited for.
+    pub fn passed(&self) -> String {
+        format!("{}/clock/passed", self.prefix)
+    }
     /// Netem -> everyone: the run is over (virtual and wall time).
     pub fn end(&self) -> String {
         format!("{}/clock/end", self.prefix)

@@ -75,10 +75,12 @@ pub enum KeyFamily {
     Net,
     /// Queries on a peer's `ctl/<id>/topology` queryable, and their replies to netem.
     Ctl,
+    /// Netem's progress in virtual time, at the recorder.
+    Passed,
 }
 
 impl KeyFamily {
-    pub const ALL: [KeyFamily; 9] = [
+    pub const ALL: [KeyFamily; 10] = [
         KeyFamily::Tx,
         KeyFamily::Rx,
         KeyFamily::Obs,
@@ -88,6 +90,7 @@ impl KeyFamily {
         KeyFamily::End,
         KeyFamily::Net,
         KeyFamily::Ctl,
+        KeyFamily::Passed,
     ];
 
     /// The family's keys after `teleswarm/<run>/`, without their peer chunks.
@@ -102,6 +105,7 @@ impl KeyFamily {
             KeyFamily::End => "clock/end",
             KeyFamily::Net => "net",
             KeyFamily::Ctl => "ctl/topology",
+            KeyFamily::Passed => "clock/passed",
         }
     }
 }

@@ -87,7 +87,7 @@ fn handover_rules(peer: &str) -> Vec<Value> {
 /// What netem may send: every delivery and every clock message, its proxies' queryable and
 /// replies, its forwarded queries.
 fn netem_rules() -> Vec<Value> {
-    let publications = ["rx/*", "clock/tick/*", "view/grant/*", "clock/start", "clock/end"];
+    let publications = ["rx/*", "clock/tick/*", "view/grant/*", "clock/passed", "clock/start", "clock/end"];
     vec![
         rule("publish-netem", &["put"], keys(&publications.map(String::from))),
         rule("alive-netem", &["liveliness_token"], keys(&["alive/netem/netem".into()])),

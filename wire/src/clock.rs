@@ -64,6 +64,7 @@ fn header(s: &mut ZSerializer, kind: u8) {
 const KIND_GRANT: u8 = 0x13;
 const KIND_DONE: u8 = 0x14;
 const KIND_START: u8 = 0x12;
+const KIND_PASSED: u8 = 0x15;
 
 /// How a Grant's delivery travels: inside it, or as a query the Grant names.
 const HANDED_CARRIED: u8 = 0;
@@ -126,6 +127,14 @@ pub fn encode_start(unix_ns: u64) -> ZBytes {
     s.finish()
 }
 
+/// Virtual time, on `clock/passed`: every live peer has stepped every instant before `t`.
+pub fn encode_passed(t: SimTime) -> ZBytes {
+    let mut s = ZSerializer::new();
+    header(&mut s, KIND_PASSED);
+    s.serialize(t.as_nanos());
+    s.finish()
+}
+
 /// A ground-truth sample on `obs/<peer>`: the observation's encoding (version byte first), then the
 /// simulated time it was taken at, u64 ns little-endian, as the last 8 bytes.
 pub fn encode_obs_sample(t: SimTime, obs: &Observation) -> ZBytes {
@@ -146,6 +155,7 @@ pub fn decode_obs_sample(bytes: &ZBytes) -> Result<(SimTime, Observation), WireE
 
 /// Bytes of a Start: version, kind, unix_ns.
 const START_LEN: usize = 2 + 8;
+const PASSED_LEN: usize = 2 + 8;
 /// Bytes of a Grant or Done before its list: version, kind, two instants, and a Done's `queried`.
 const GRANT_FIXED_LEN: usize = 2 + 8 + 8 + 4;
 const DONE_FIXED_LEN: usize = 2 + 8 + 8 + 4 + 4;
@@ -242,6 +252,14 @@ pub fn decode_start(bytes: &ZBytes) -> Result<u64, WireError> {
     Ok(unix_ns)
 }
 
+pub fn decode_passed(bytes: &ZBytes) -> Result<SimTime, WireError> {
+    let mut r = Reader::new(bytes);
+    read_header(&mut r, KIND_PASSED)?;
+    let t = SimTime::from_nanos(r.u64("passed.t")?);
+    r.finish(bytes.len(), PASSED_LEN)?;
+    Ok(t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -279,6 +297,11 @@ mod tests {
         };
         assert_eq!(decode_done(&encode_done(&done)).unwrap(), done);
         assert_eq!(decode_start(&encode_start(123)).unwrap(), 123);
+        assert_eq!(decode_passed(&encode_passed(ms(17))).unwrap(), ms(17));
+        assert_eq!(encode_passed(ms(17)).len(), PASSED_LEN);
+        // One clock message is never taken for another of the same length.
+        assert!(decode_passed(&encode_start(123)).is_err());
+        assert!(decode_start(&encode_passed(ms(17))).is_err());
         assert!(decode_grant(&encode_done(&done)).is_err());
         // A delivery outside its window, a window that ends before it starts, deliveries out of order.
         for bad in [
@@ -301,6 +324,8 @@ mod tests {
         let mut long = encode_start(123).to_bytes().into_owned();
         long.push(0);
         assert_eq!(decode_start(&ZBytes::from(long)), Err(WireError::TrailingBytes { count: 1 }));
+        let short = encode_passed(ms(17)).to_bytes()[..PASSED_LEN - 1].to_vec();
+        assert!(decode_passed(&ZBytes::from(short)).is_err());
         let obs = Observation::Uav {
             id: 3,
             position_m: [1.0, 2.0, 3.0],

@@ -1,5 +1,5 @@
-//! Property tests over the clock decoders (Grant and Done with the envelopes they carry, Start, the
-//! observation sample): arbitrary bytes and mutations of valid messages (teleswarm-fuzzkit's bit
+//! Property tests over the clock decoders (Grant and Done with the envelopes they carry, Start,
+//! Passed, the observation sample): arbitrary bytes and mutations of valid messages (teleswarm-fuzzkit's bit
 //! flips, cuts, truncations, splices, field edits) never panic; whatever decodes is canonical
 //! (encoding it again gives the same bytes), so no two byte strings mean the same message; a
 //! count or length field edited is refused as the truncation, trailing bytes or mismatch it made.
@@ -9,10 +9,10 @@ use proptest::prelude::*;
 use teleswarm_fuzzkit::bytes::{add_le, apply, length_delta, mutations, read_le};
 use teleswarm_fuzzkit::messages::{envelope, observation, peer};
 use teleswarm_fuzzkit::no_panic;
-use teleswarm_proto::{SimTime, WireError};
+use teleswarm_proto::{PROTOCOL_VERSION, SimTime, WireError};
 use teleswarm_wire::clock::{
-    Delivery, Done, Grant, Handed, decode_done, decode_grant, decode_obs_sample, decode_start, encode_done,
-    encode_grant, encode_obs_sample, encode_start,
+    Delivery, Done, Grant, Handed, decode_done, decode_grant, decode_obs_sample, decode_passed, decode_start,
+    encode_done, encode_grant, encode_obs_sample, encode_passed, encode_start,
 };
 use zenoh::bytes::ZBytes;
 
@@ -21,11 +21,11 @@ use zenoh::bytes::ZBytes;
 fn decode_all(bytes: &[u8]) -> usize {
     let z = ZBytes::from(bytes.to_vec());
     let out = no_panic("a clock decoder", bytes, || {
-        (decode_grant(&z), decode_done(&z), decode_start(&z), decode_obs_sample(&z))
+        (decode_grant(&z), decode_done(&z), decode_start(&z), decode_obs_sample(&z), decode_passed(&z))
     });
-    for e in
-        [out.0.as_ref().err(), out.1.as_ref().err(), out.2.as_ref().err(), out.3.as_ref().err()].into_iter().flatten()
-    {
+    let errors =
+        [out.0.as_ref().err(), out.1.as_ref().err(), out.2.as_ref().err(), out.3.as_ref().err(), out.4.as_ref().err()];
+    for e in errors.into_iter().flatten() {
         if let WireError::TrailingBytes { count } = e {
             assert!(*count >= 1 && *count < bytes.len(), "{count} trailing of {}", bytes.len());
         }
@@ -45,6 +45,10 @@ fn decode_all(bytes: &[u8]) -> usize {
     }
     if let Ok((t, o)) = &out.3 {
         assert_eq!(encode_obs_sample(*t, o).to_bytes().as_ref(), bytes, "obs sample not canonical");
+        accepted += 1;
+    }
+    if let Ok(t) = &out.4 {
+        assert_eq!(encode_passed(*t).to_bytes().as_ref(), bytes, "passed not canonical");
         accepted += 1;
     }
     accepted
@@ -92,6 +96,7 @@ fn valid_messages() -> impl Strategy<Value = Vec<u8>> {
         grant().prop_map(|g| encode_grant(&g).to_bytes().into_owned()),
         done().prop_map(|d| encode_done(&d).to_bytes().into_owned()),
         any::<u64>().prop_map(|t| encode_start(t).to_bytes().into_owned()),
+        any::<u64>().prop_map(|t| encode_passed(SimTime::from_nanos(t)).to_bytes().into_owned()),
         obs,
     ]
 }
@@ -126,10 +131,10 @@ proptest! {
         decode_all(&bytes);
     }
 
-    /// Version 1 and a clock kind byte first, random after: reaches the field parsers.
+    /// The current version and a clock kind byte first, random after: reaches the field parsers.
     #[test]
-    fn plausible_headers_never_panic(kind in 0x12u8..=0x14, rest in prop::collection::vec(any::<u8>(), 0..120)) {
-        let mut bytes = vec![1u8, kind];
+    fn plausible_headers_never_panic(kind in 0x12u8..=0x15, rest in prop::collection::vec(any::<u8>(), 0..120)) {
+        let mut bytes = vec![PROTOCOL_VERSION, kind];
         bytes.extend(rest);
         decode_all(&bytes);
     }
@@ -165,7 +170,9 @@ proptest! {
         let want = Err(WireError::TrailingBytes { count: extra.len() });
         prop_assert_eq!(decode_grant(&with(bytes_of(encode_grant(&g)))).map(|_| ()), want.clone());
         prop_assert_eq!(decode_done(&with(bytes_of(encode_done(&d)))).map(|_| ()), want.clone());
-        prop_assert_eq!(decode_start(&with(bytes_of(encode_start(t)))).map(|_| ()), want);
+        prop_assert_eq!(decode_start(&with(bytes_of(encode_start(t)))).map(|_| ()), want.clone());
+        let passed = encode_passed(SimTime::from_nanos(t));
+        prop_assert_eq!(decode_passed(&with(bytes_of(passed))).map(|_| ()), want);
     }
 
     /// A Grant's delivery count edited: refused, as the truncation or the trailing deliveries it made.

@@ -257,6 +257,12 @@ impl Follow {
                         progress(f);
                     }
                 }
+                Some(t) = recorder.passed.recv() => {
+                    shown.passed(t);
+                    if let Some(f) = shown.advance(&watch) {
+                        progress(f);
+                    }
+                }
                 Some(event) = handed.recv() => {
                     // What a peer published before it went counts as heard before it went.
                     while let Ok((peer, t)) = recorder.samples.try_recv() {

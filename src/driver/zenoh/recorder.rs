@@ -1,6 +1,7 @@
 //! The recorder: the supervisor's own Zenoh session. It hears the live `obs` stream (for the
-//! progress bar, the live view of `--live`, and in wall time for the simulated time) and netem's grants (the simulated time
-//! in virtual time, for the process faults). The figures do not come from here but from the
+//! progress bar, the live view of `--live`, and in wall time for the simulated time), netem's
+//! `clock/passed` (the progress bar in virtual time) and netem's grants (the simulated time in
+//! virtual time, for the process faults). The figures do not come from here but from the
 //! peers' observation logs (collect.rs): a stream may lose samples under load.
 
 use super::endpoints::Endpoints;
@@ -18,10 +19,13 @@ pub(super) struct Recorder {
     pub samples: UnboundedReceiver<(PeerId, SimTime)>,
     /// The end of each of netem's grants (only when there are process faults to place).
     pub grants: UnboundedReceiver<SimTime>,
+    /// Each instant netem says every live peer has passed (virtual time, `clock/passed`).
+    pub passed: UnboundedReceiver<SimTime>,
     /// What the recorder drops from `obs/*` (docs/wire.md, "Bad input").
     rejects: Arc<RejectCounter>,
     _token: zenoh::liveliness::LivelinessToken,
     _grants: Option<zenoh::pubsub::Subscriber<()>>,
+    _passed: zenoh::pubsub::Subscriber<()>,
     _obs: zenoh::pubsub::Subscriber<()>,
     session: zenoh::Session,
 }
@@ -99,12 +103,34 @@ impl Recorder {
         } else {
             None
         };
+        let (passed_tx, passed) = tokio::sync::mpsc::unbounded_channel();
+        let counter = Arc::clone(&rejects);
+        let passed_sub = session
+            .declare_subscriber(keys.passed())
+            .callback(move |sample| match teleswarm_wire::clock::decode_passed(sample.payload()) {
+                Ok(t) => {
+                    let _ = passed_tx.send(t);
+                }
+                Err(e) => counter.count(KeyFamily::Passed, Cause::of(&e)),
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot subscribe to the clock's progress: {e}"))?;
         let token = session
             .liveliness()
             .declare_token(keys.recorder_alive())
             .await
             .map_err(|e| anyhow::anyhow!("cannot declare the recorder: {e}"))?;
-        Ok(Recorder { samples, grants, rejects, _token: token, _grants: grants_sub, _obs: obs, session })
+        Ok(Recorder {
+            samples,
+            grants,
+            passed,
+            rejects,
+            _token: token,
+            _grants: grants_sub,
+            _passed: passed_sub,
+            _obs: obs,
+            session,
+        })
     }
 
     /// The recorder's session, for what else it asks of the run (record.rs).

@@ -48,6 +48,9 @@ pub(super) async fn supervise(
         while let Ok(t) = recorder.grants.try_recv() {
             sim_now = sim_now.max(t);
         }
+        while let Ok(t) = recorder.passed.try_recv() {
+            shown.passed(t);
+        }
         faults.apply(sim_now, &mut children)?;
         if let Some(f) = shown.advance(w) {
             progress(f);
@@ -115,18 +118,32 @@ fn netem_loss(children: &mut [Supervised], what: &str, at: Instant) -> Option<St
     Some(format!("netem is gone (the scenario's fault `{what}`); {verdict}:\n{}", lines.join("\n")))
 }
 
-/// The progress shown is the slowest live peer's latest sample, not the last complete instant:
-/// the obs stream drops samples under load (Drop congestion control), and one lost sample must
-/// not freeze the progress until the end.
+/// The progress shown: in virtual time, the instant netem's conductor says every live peer has
+/// passed (`clock/passed`); else, and before the first of those, the slowest live peer's latest
+/// sample on `obs`, once every peer has been heard. Both are dropped under load (Drop congestion
+/// control); netem's is one small message whatever the swarm's size, while the samples must come
+/// from every peer, so a large or loaded run shows its progress from `clock/passed`. Neither
+/// waits for a lost message: the next one names a later instant.
 pub(super) struct Progress {
     latest: BTreeMap<PeerId, SimTime>,
+    passed: SimTime,
     shown: SimTime,
     end: f64,
 }
 
 impl Progress {
     pub fn new(end: SimTime) -> Self {
-        Progress { latest: BTreeMap::new(), shown: SimTime::ZERO, end: end.as_secs_f64().max(1e-9) }
+        Progress {
+            latest: BTreeMap::new(),
+            passed: SimTime::ZERO,
+            shown: SimTime::ZERO,
+            end: end.as_secs_f64().max(1e-9),
+        }
+    }
+
+    /// Netem says every live peer has stepped every instant before `t`.
+    pub fn passed(&mut self, t: SimTime) {
+        self.passed = self.passed.max(t);
     }
 
     pub fn heard(&mut self, peer: PeerId, t: SimTime) {
@@ -134,15 +151,46 @@ impl Progress {
         *l = (*l).max(t);
     }
 
-    /// The fraction to show, when it has moved: once every peer alive at the shown time has
-    /// been heard from.
+    /// The fraction to show, when it has moved.
     pub fn advance(&mut self, w: &Watch<'_>) -> Option<f64> {
-        let expected = w.peers.iter().filter(|&&p| w.kills.alive_at(p, self.shown)).count();
-        let slowest = self.latest.iter().filter(|&(&p, &t)| w.kills.alive_at(p, t)).map(|(_, &t)| t).min()?;
-        if self.latest.len() >= expected && slowest > self.shown {
-            self.shown = slowest;
-            return Some(slowest.as_secs_f64() / self.end);
+        let reached = self.slowest_heard(w).unwrap_or(SimTime::ZERO).max(self.passed);
+        if reached > self.shown {
+            self.shown = reached;
+            return Some((reached.as_secs_f64() / self.end).min(1.0));
         }
         None
+    }
+
+    /// The slowest live peer's latest sample, once every peer alive at the shown time has been
+    /// heard from.
+    fn slowest_heard(&self, w: &Watch<'_>) -> Option<SimTime> {
+        let expected = w.peers.iter().filter(|&&p| w.kills.alive_at(p, self.shown)).count();
+        let slowest = self.latest.iter().filter(|&(&p, &t)| w.kills.alive_at(p, t)).map(|(_, &t)| t).min()?;
+        (self.latest.len() >= expected).then_some(slowest)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Netem's word moves the bar before every peer is heard from; then whichever is further
+    /// ahead shows, never past the end, and never backwards.
+    #[test]
+    fn the_progress_is_netems_passed_instant_or_the_slowest_peers_sample() {
+        let peers = [PeerId::Operator, PeerId::Uav(1)];
+        let kills = Kills(Vec::new());
+        let w = Watch { peers: &peers, kills: &kills, clock: ClockMode::Virtual, end: SimTime::from_millis(10_000) };
+        let mut p = Progress::new(w.end);
+        p.heard(PeerId::Operator, SimTime::from_millis(5_000));
+        assert_eq!(p.advance(&w), None, "one peer of two heard, and no word from netem");
+        p.passed(SimTime::from_millis(3_000));
+        assert_eq!(p.advance(&w), Some(0.3));
+        p.heard(PeerId::Uav(1), SimTime::from_millis(4_000));
+        assert_eq!(p.advance(&w), Some(0.4), "every peer heard: the slowest, ahead of netem's word");
+        p.passed(SimTime::from_millis(2_000));
+        assert_eq!(p.advance(&w), None, "an older word from netem moves nothing");
+        p.passed(SimTime::from_millis(10_005));
+        assert_eq!(p.advance(&w), Some(1.0), "netem's low water after the last instant is the end");
     }
 }
