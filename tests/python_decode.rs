@@ -229,6 +229,12 @@ fn the_example_decodes_every_message_of_a_live_default_run() {
     // Every message of the run was heard, and decoded (`errors` is empty, checked in `report`).
     // Virtual time: nothing on tx or rx; the envelopes travel inside the Grants and the Dones.
     assert_eq!((count(counts, "tx"), count(counts, "rx"), count(counts, "start"), count(counts, "end")), (0, 0, 0, 1));
+    // Netem's progress: rising, and last at the end plus one physics step (every instant stepped).
+    let passed: Vec<u64> = report["passed_ns"].as_array().unwrap().iter().map(|t| t.as_u64().unwrap()).collect();
+    assert!(passed.len() >= 2 && passed.windows(2).all(|w| w[0] < w[1]), "clock/passed: {passed:?}");
+    let s = teleswarm_config::default_scenario();
+    let step_ns = 1_000_000_000 / u64::from(s.time.physics_rate_hz());
+    assert_eq!(passed.last().copied(), Some(s.end_time().as_nanos() + step_ns), "the last clock/passed");
     for p in &peers {
         let peer_report = json(&out.join("logs").join(format!("{p}.json")));
         assert_eq!(report["obs_per_peer"][p], peer_report["observed"], "{p}: every observation sample published");

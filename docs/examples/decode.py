@@ -11,7 +11,7 @@ run in CI, so that neither can rot. It imports nothing of teleswarm; `struct` de
 
 It subscribes to the observation samples (`obs/*`), the envelopes on `tx/*/*` and `rx/*` (wall
 time), the observers' copies of every Grant and Done (`view/*/*`, virtual time: they carry the
-envelopes), `clock/start` and `clock/end`, and prints `ready` once subscribed. Zenoh's callback
+envelopes), `clock/passed`, `clock/start` and `clock/end`, and prints `ready` once subscribed. Zenoh's callback
 only queues the bytes; the main thread decodes each one as it comes and rejects what the page
 says a reader rejects. It stops on `clock/end` (plus --grace for samples still on their way), after
 --idle seconds without a sample once one came, or after --seconds in all, and prints one JSON line:
@@ -265,6 +265,14 @@ def decode_start(b):
     return dict(unix_ns=unix_ns)
 
 
+def decode_passed(b):
+    """Passed (clock/passed, virtual time): every live peer has stepped every instant before t_ns."""
+    version, kind, t_ns = struct.unpack("<BBQ", b)  # struct.error unless exactly 10 bytes
+    if version != VERSION or kind != 0x15:
+        raise DecodeError(f"not a Passed: version {version}, kind {kind:#x}")
+    return dict(t_ns=t_ns)
+
+
 # --- the run id (docs/wire.md, "Envelope") ----------------------------------------------------------
 
 MASK64 = (1 << 64) - 1
@@ -304,6 +312,8 @@ def decode_sample(key, payload):
         return run, "done", rest[2:], decode_done(payload)
     if rest == ["clock", "start"]:
         return run, "start", [], decode_start(payload)
+    if rest == ["clock", "passed"]:
+        return run, "passed", [], decode_passed(payload)
     if rest == ["clock", "end"]:
         if len(payload) != 0:
             raise DecodeError(f"clock/end with {len(payload)} bytes, expected none")
@@ -362,7 +372,8 @@ class Tally:
 
     def __init__(self, keep, align_ns):
         self.keep, self.align_ns = keep, align_ns
-        self.counts = dict(obs=0, tx=0, rx=0, grant=0, done=0, start=0, end=0)
+        self.counts = dict(obs=0, tx=0, rx=0, grant=0, done=0, passed=0, start=0, end=0)
+        self.passed_ns = []  # every clock/passed, in the order heard
         self.messages = 0  # every payload, and every envelope a Grant or Done carries
         self.bodies = {}  # body name -> envelopes decoded, on any key
         self.runs, self.run_ids, self.errors = set(), set(), []
@@ -441,6 +452,8 @@ class Tally:
                     named = self.first_named.setdefault(p, [])
                     if len(named) < self.keep:
                         named.append([msg["from_ns"], msg["to_ns"], d["at_ns"], d["src"], d["seq"]])
+        elif family == "passed":
+            self.passed_ns.append(msg["t_ns"])
         elif family == "done":
             p = peers[0]
             self.dones_per_peer[p] = self.dones_per_peer.get(p, 0) + 1
@@ -492,6 +505,7 @@ class Tally:
             "envelopes": dict(sorted(self.first_envelopes.items())),
             "named": dict(sorted(self.first_named.items())),
             "first_dones": dict(sorted(self.first_dones.items())),
+            "passed_ns": self.passed_ns,
             "z_deserialize_checked": self.z_checked,
             "leader_samples": len(leader),
             "leader_velocity_tracking_corr": corr,
@@ -551,7 +565,7 @@ def open_session(listen, connect):
 
 # Not clock/tick/* nor clock/done/*: those are sent with Block congestion control, and a slow
 # subscriber there would hold the run's clock back (docs/wire.md, "A slow observer").
-OBSERVER_KEYS = ["obs/*", "tx/*/*", "rx/*", "view/*/*", "clock/start", "clock/end"]
+OBSERVER_KEYS = ["obs/*", "tx/*/*", "rx/*", "view/*/*", "clock/passed", "clock/start", "clock/end"]
 
 
 def subscribe(session, run, on_sample):
