@@ -118,12 +118,12 @@ fn netem_loss(children: &mut [Supervised], what: &str, at: Instant) -> Option<St
     Some(format!("netem is gone (the scenario's fault `{what}`); {verdict}:\n{}", lines.join("\n")))
 }
 
-/// The progress shown: in virtual time, the instant netem's conductor says every live peer has
-/// passed (`clock/passed`); else, and before the first of those, the slowest live peer's latest
-/// sample on `obs`, once every peer has been heard. Both are dropped under load (Drop congestion
-/// control); netem's is one small message whatever the swarm's size, while the samples must come
-/// from every peer, so a large or loaded run shows its progress from `clock/passed`. Neither
-/// waits for a lost message: the next one names a later instant.
+/// The progress shown: the further of two instants every live peer has reached. One is netem's
+/// word in virtual time (`clock/passed`, the conductor's low water); the other is the slowest
+/// live peer's latest sample on `obs`, once every peer has been heard. Both streams drop under
+/// load (Drop congestion control); netem's is one small message every 50 ms whatever the swarm's
+/// size, while the samples must come from every peer, so a large or loaded run moves on netem's
+/// word. Neither waits for a lost message: the next one names a later instant.
 pub(super) struct Progress {
     latest: BTreeMap<PeerId, SimTime>,
     passed: SimTime,
