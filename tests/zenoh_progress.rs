@@ -1,6 +1,7 @@
-//! Progress over Zenoh in virtual time: netem's `clock/passed` (docs/wire.md), which the
-//! supervisor shows as its progress. An observer listening where every peer connects hears it
-//! rise to the end, and the supervisor's reports rise to 1.
+//! Progress over Zenoh in virtual time: netem's `clock/passed` (docs/wire.md). An observer
+//! listening where every peer connects hears it rise to the end, and the supervisor's reports rise
+//! to 1. That the supervisor takes the further of netem's word and the `obs` samples is the unit
+//! test of `Progress` (src/driver/zenoh/supervise.rs): a live run cannot tell the two apart.
 
 mod common;
 
@@ -13,7 +14,7 @@ use teleswarm_runner::{ClockMode, ZenohEndpoints, open_session, runtime};
 use teleswarm_wire::clock::decode_passed;
 
 #[test]
-fn netem_says_how_far_every_peer_has_come_and_the_supervisor_shows_it() {
+fn netem_says_how_far_every_peer_has_come_and_the_supervisor_reaches_the_end() {
     let tmp = tempfile::tempdir().unwrap();
     let text = DEFAULT_SCENARIO_TOML.replacen("duration_s = 170.0", "duration_s = 20.0", 1);
     assert_ne!(text, DEFAULT_SCENARIO_TOML, "the default scenario's duration");
